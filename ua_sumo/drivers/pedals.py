@@ -1,0 +1,244 @@
+"""The pedal driver of section 2.2.5 (rules a-f): one foot, two pedals, PID throttle.
+
+Rules, as implemented:
+
+a) Safe distance: one car length per 10 mph (``safe_distance_m``).
+b) Never both pedals: one foot (``Foot``) is on the accelerator, on the brake, or on its way.
+c) Within the safe distance the driver brakes if closing in on the leader, else lifts off the
+   accelerator and lets the car coast (``following_demand``).
+d) Moving the foot between the pedals takes ``pedal_switch_s`` (about 0.6 s); meanwhile neither
+   pedal is pressed.
+e) Brake position ``1 - exp(-theta)`` (eq. 2.10) with ``theta = (V_following - V_lead) /
+   headway`` (eq. 2.11, in 1/s).
+f) Throttle by the discrete PID of eq. 2.12 on the position error of eq. 2.13 against a reference
+   trajectory (the Gipps car of Fig. 2.5). Eq. 2.12 steps from ``t`` to ``t + tau``: the driver
+   revises the pedal once per reaction time ``tau`` and holds it in between. With that period the
+   velocity form ``du = K1 e + K2 de + K3 d(de/dt)`` is a PID with integral gain ``K1 / tau``,
+   proportional gain ``K2`` and derivative gain ``K3``. The error rate ``de/dt`` is the speed
+   difference to the reference, which the driver sees directly.
+
+The foot follows the commanded positions with a first-order lag (``pedal_lag_s``): small for a
+driver who changes the pedal often, larger for a smooth one (Fig. 2.11).
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass, replace
+
+from ua_sumo.constants import MPH_TO_MPS
+
+
+class Foot(enum.Enum):
+    """Where the driver's right foot is."""
+
+    ACCEL = "accel"
+    TO_BRAKE = "to_brake"
+    BRAKE = "brake"
+    TO_ACCEL = "to_accel"
+
+
+@dataclass(frozen=True, slots=True)
+class PedalParams:
+    """Parameters of the pedal driver (section 2.2.5)."""
+
+    reaction_time_s: float = 0.5
+    """tau of eq. 2.12: the interval at which the driver revises the pedals [s]."""
+    k1_per_m: float = 0.02
+    """K1 of eq. 2.12, throttle per metre of position error per revision [1/m]."""
+    k2_per_m: float = 0.23
+    """K2 of eq. 2.12, throttle per metre of change of the error [1/m]."""
+    k3_s_per_m: float = 0.45
+    """K3 of eq. 2.12, throttle per m/s of change of the error rate [s/m]."""
+    pedal_switch_s: float = 0.6
+    """Time to move the foot between the pedals (rule d) [s]."""
+    car_length_m: float = 4.5
+    """Car length of the safe-distance rule (rule a) [m]."""
+    standstill_gap_m: float = 2.0
+    """Gap added to rule a so that the driver still brakes when creeping up at low speed [m]
+    (rule a alone shrinks to zero at standstill)."""
+    pedal_lag_s: float = 0.15
+    """Time constant of the foot reaching the commanded pedal position [s]."""
+    throttle_to_leave_brake: float = 0.02
+    """Throttle demand that makes the foot leave a released brake pedal [0, 1]."""
+
+    def __post_init__(self) -> None:
+        for name in ("reaction_time_s", "car_length_m", "pedal_lag_s"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0.0):
+                raise ValueError(f"PedalParams.{name} must be finite and > 0, got {value}")
+        for name in ("k1_per_m", "k2_per_m", "k3_s_per_m", "pedal_switch_s", "standstill_gap_m"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise ValueError(f"PedalParams.{name} must be finite and >= 0, got {value}")
+
+    @property
+    def integral_gain(self) -> float:
+        """Equivalent continuous integral gain K1 / tau [1/(m s)]."""
+        return self.k1_per_m / self.reaction_time_s
+
+
+def safe_distance_m(
+    speed_mps: float, car_length_m: float = 4.5, standstill_gap_m: float = 0.0
+) -> float:
+    """Rule a: one car length per 10 mph of the follower's speed, plus a standstill gap [m]."""
+    return standstill_gap_m + car_length_m * max(speed_mps, 0.0) / (10.0 * MPH_TO_MPS)
+
+
+def brake_theta(following_speed_mps: float, lead_speed_mps: float, headway_m: float) -> float:
+    """Eq. 2.11: theta = (V_following - V_lead) / distance headway [1/s]; 0 when opening."""
+    if not all(map(math.isfinite, (following_speed_mps, lead_speed_mps, headway_m))):
+        raise ValueError(
+            f"brake_theta needs finite inputs, got {following_speed_mps}, "
+            f"{lead_speed_mps}, {headway_m}"
+        )
+    closing = following_speed_mps - lead_speed_mps
+    if closing <= 0.0:
+        return 0.0
+    # A headway at or below zero is a collision: brake fully.
+    return math.inf if headway_m <= 0.0 else closing / headway_m
+
+
+def brake_position(theta: float) -> float:
+    """Eq. 2.10: brake pedal position 1 - exp(-theta), a fraction in [0, 1)."""
+    if math.isnan(theta) or theta < 0.0:
+        raise ValueError(f"theta must be >= 0, got {theta}")
+    return -math.expm1(-theta)
+
+
+@dataclass(frozen=True, slots=True)
+class PedalDemand:
+    """What rule c asks of the foot this revision."""
+
+    theta: float = 0.0
+    """Brake demand of eq. 2.11 [1/s]; 0 means no braking."""
+    lift: bool = False
+    """Keep off the accelerator (rule c, not closing but within the safe distance)."""
+
+
+def following_demand(
+    speed_mps: float, lead_speed_mps: float, gap_m: float, p: PedalParams
+) -> PedalDemand:
+    """Rule c against a leader ``gap_m`` ahead (bumper to bumper)."""
+    if gap_m > safe_distance_m(speed_mps, p.car_length_m, p.standstill_gap_m):
+        return PedalDemand()
+    theta = brake_theta(speed_mps, lead_speed_mps, gap_m)
+    return PedalDemand(theta=theta, lift=True)
+
+
+def combine(*demands: PedalDemand) -> PedalDemand:
+    """The strongest of several demands (the largest theta, lift if any asks for it)."""
+    return PedalDemand(max(d.theta for d in demands), any(d.lift for d in demands))
+
+
+@dataclass(frozen=True, slots=True)
+class PedalState:
+    """Explicit state of the pedal driver."""
+
+    foot: Foot = Foot.ACCEL
+    switch_left_s: float = 0.0
+    """Time left until the foot reaches the other pedal [s]."""
+    throttle_cmd: float = 0.0
+    """u of eq. 2.12, the throttle the driver means to hold [0, 1]."""
+    throttle_held: float = 0.0
+    """The throttle the foot aims at until the next revision: u plus pedal noise [0, 1]."""
+    brake_cmd: float = 0.0
+    """Brake position the driver means to hold (eq. 2.10) [0, 1]."""
+    accel_pedal: float = 0.0
+    """Accelerator pedal position reached by the foot [0, 1]."""
+    brake_pedal: float = 0.0
+    """Brake pedal position reached by the foot [0, 1]."""
+    prev_error_m: float = 0.0
+    """error(t) of eq. 2.12 at the last revision [m]."""
+    prev_error_rate_mps: float = 0.0
+    """derror(t)/dt at the last revision [m/s]."""
+    since_revision_s: float = math.inf
+    """Time since the last revision; infinite forces one at the first step [s]."""
+
+
+def initial_state(
+    throttle: float = 0.0, error_m: float = 0.0, error_rate_mps: float = 0.0
+) -> PedalState:
+    """A foot on the accelerator holding ``throttle``."""
+    return PedalState(
+        throttle_cmd=throttle,
+        throttle_held=throttle,
+        accel_pedal=throttle,
+        prev_error_m=error_m,
+        prev_error_rate_mps=error_rate_mps,
+    )
+
+
+def move_foot(
+    s: PedalState, p: PedalParams, dt_s: float, throttle_target: float, brake_target: float
+) -> PedalState:
+    """Advance the foot towards the wanted pedal by ``dt_s`` (rules b and d, pedal lag).
+
+    A brake demand always wins over a throttle demand. The pedal being left is released with
+    the pedal lag and set to exactly zero when the foot reaches the other pedal, so the two are
+    never pressed at once.
+    """
+    foot, left = s.foot, max(s.switch_left_s - dt_s, 0.0)
+    if foot is Foot.ACCEL and brake_target > 0.0:
+        foot, left = Foot.TO_BRAKE, p.pedal_switch_s
+    elif foot is Foot.BRAKE and brake_target <= 0.0 and throttle_target > p.throttle_to_leave_brake:
+        foot, left = Foot.TO_ACCEL, p.pedal_switch_s
+    elif foot is Foot.TO_BRAKE and left <= 0.0:
+        foot = Foot.BRAKE
+    elif foot is Foot.TO_ACCEL and left <= 0.0:
+        foot = Foot.ACCEL
+    alpha = -math.expm1(-dt_s / p.pedal_lag_s)
+    accel_goal = throttle_target if foot is Foot.ACCEL else 0.0
+    brake_goal = brake_target if foot is Foot.BRAKE else 0.0
+    accel = s.accel_pedal + (accel_goal - s.accel_pedal) * alpha
+    brake = s.brake_pedal + (brake_goal - s.brake_pedal) * alpha
+    if foot is Foot.BRAKE:
+        accel = 0.0
+    if foot is Foot.ACCEL:
+        brake = 0.0
+    return replace(s, foot=foot, switch_left_s=left, accel_pedal=accel, brake_pedal=brake)
+
+
+def pedal_step(
+    s: PedalState,
+    p: PedalParams,
+    dt_s: float,
+    error_m: float,
+    error_rate_mps: float,
+    demand: PedalDemand = PedalDemand(),
+    throttle_jitter: float = 0.0,
+) -> PedalState:
+    """One step of the pedal driver.
+
+    ``error_m`` is eq. 2.13 (reference position minus own position), ``error_rate_mps`` its time
+    derivative (reference speed minus own speed); ``demand`` is rule c. Once every reaction time
+    the driver revises the throttle by eq. 2.12 and the brake by eq. 2.10; ``throttle_jitter``
+    (pedal noise of the "human") is added to the throttle held until the next revision.
+    """
+    if not (math.isfinite(error_m) and math.isfinite(error_rate_mps)):
+        raise ValueError(f"pedal error must be finite, got {error_m}, {error_rate_mps}")
+    if not dt_s > 0.0:
+        raise ValueError(f"dt_s must be > 0, got {dt_s}")
+    since = s.since_revision_s + dt_s
+    # The tolerance keeps float round-off from skipping a revision at exactly tau.
+    if since >= p.reaction_time_s - 1e-9:
+        du = (
+            p.k1_per_m * error_m
+            + p.k2_per_m * (error_m - s.prev_error_m)
+            + p.k3_s_per_m * (error_rate_mps - s.prev_error_rate_mps)
+        )
+        throttle = 0.0 if demand.lift else min(max(s.throttle_cmd + du, 0.0), 1.0)
+        # Pedal noise goes into the held pedal only, so it does not accumulate in u.
+        s = replace(
+            s,
+            throttle_cmd=throttle,
+            throttle_held=min(max(throttle + throttle_jitter, 0.0), 1.0),
+            brake_cmd=brake_position(demand.theta) if demand.theta > 0.0 else 0.0,
+            prev_error_m=error_m,
+            prev_error_rate_mps=error_rate_mps,
+            since_revision_s=0.0,
+        )
+    else:
+        s = replace(s, since_revision_s=since)
+    return move_foot(s, p, dt_s, s.throttle_held, s.brake_cmd)
