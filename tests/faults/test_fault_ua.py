@@ -1,0 +1,225 @@
+"""UA as pedal, torque and wheel-speed errors (eq. 2.14, 2.16, 2.17) and the weak brake (2.15)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from ua_sumo.constants import STEP_S
+from ua_sumo.faults import (
+    BlockScheduleParams,
+    BrakeFault,
+    CompositeFault,
+    FaultKind,
+    FaultSchedule,
+    NoFault,
+    ProgressiveTorqueMap,
+    ScheduledUaFault,
+    UaParams,
+)
+from ua_sumo.signals import DriverCommand, PlantInput, PlantOutput
+from ua_sumo.vehicle.point_mass import PointMassPlant
+
+
+def wavy_pedal(t: float) -> DriverCommand:
+    """A driver sweeping the gas pedal over its whole travel, into the GP_max bound."""
+    return DriverCommand(0.5 + 0.5 * math.sin(0.7 * t), 0.0, 0.01)
+
+
+def test_labels_and_pedal_follow_a_hand_schedule_exactly(drive):
+    sched = FaultSchedule.from_windows([(2.0, 3.0, 0.3), (8.0, 6.0, 0.5)])
+    times, inputs, labels = drive(ScheduledUaFault(sched), wavy_pedal, 20.0)
+    active = np.array([lab.ua_active for lab in labels])
+    # Steps 100..249 and 400..699: exactly 150 and 300 steps.
+    expected = np.zeros(len(times), bool)
+    expected[100:250] = True
+    expected[400:700] = True
+    np.testing.assert_array_equal(active, expected)
+    for t, inp, lab in zip(times, inputs, labels, strict=True):
+        gp_d = wavy_pedal(t).accel_pedal
+        assert inp.accel_pedal <= 1.0
+        if lab.ua_active:
+            e = 0.3 if lab.ua_event_id == 0 else 0.5
+            assert lab.ua_kind is FaultKind.UA_PEDAL
+            assert lab.ua_gp_error == e == lab.magnitude
+            assert inp.accel_pedal == min(gp_d + e, 1.0)
+        else:
+            assert lab.ua_event_id == -1 and lab.magnitude == 0.0
+            assert inp == PlantInput.from_command(wavy_pedal(t), 0.0)
+    # The sweep reached the bound while the error acted, so the min() of eq. 2.16 was used.
+    assert sum(inp.accel_pedal == 1.0 for inp in inputs) > 10
+    assert {lab.ua_event_id for lab in labels} == {-1, 0, 1}
+
+
+def test_drawn_schedule_is_played_exactly(drive):
+    fault = ScheduledUaFault(BlockScheduleParams(start_s=2.0, horizon_s=62.0))
+    times, inputs, labels = drive(fault, wavy_pedal, 70.0, seed=11)
+    sched = fault.schedule
+    assert len(sched.events) >= 2
+    steps = np.arange(len(times))
+    for ev in sched.events:
+        first, n = round(ev.onset_s / STEP_S), round(ev.duration_s / STEP_S)
+        assert n % 150 == 0
+        ids = [labels[k].ua_event_id for k in steps[first : first + n]]
+        assert ids == [ev.event_id] * n
+        assert not labels[first - 1].ua_active
+        assert labels[first + n].ua_event_id != ev.event_id
+        assert labels[first].ua_gp_error == ev.magnitude
+    n_active = sum(lab.ua_active for lab in labels)
+    assert n_active == round(sched.total_duration_s / STEP_S)
+    # Same seed, same schedule; other seed, other schedule.
+    again = ScheduledUaFault(BlockScheduleParams(start_s=2.0, horizon_s=62.0))
+    again.reset(np.random.default_rng(11))
+    other = ScheduledUaFault(BlockScheduleParams(start_s=2.0, horizon_s=62.0))
+    other.reset(np.random.default_rng(12))
+    assert again.schedule == sched != other.schedule
+
+
+def test_no_fault_passes_the_command_through(drive):
+    times, inputs, labels = drive(NoFault(), wavy_pedal, 5.0)
+    for t, inp, lab in zip(times, inputs, labels, strict=True):
+        assert inp == PlantInput.from_command(wavy_pedal(t), 0.0)
+        assert not lab.ua_active and lab.ua_event_id == -1
+
+
+def test_gp_max_bounds_the_pedal_only_while_an_error_acts(drive):
+    sched = FaultSchedule.from_windows([(1.0, 3.0, 0.5)])
+    fault = ScheduledUaFault(sched, UaParams(gp_max=0.8))
+    times, inputs, labels = drive(fault, lambda t: DriverCommand(0.9, 0.0), 6.0)
+    for inp, lab in zip(inputs, labels, strict=True):
+        assert inp.accel_pedal == (0.8 if lab.ua_active else 0.9)
+
+
+def torque_output(rpm: float) -> PlantOutput:
+    return PlantOutput(0, 0, 0, 0, rpm, 20.0, 0, 0, 20.0, 0, 0, gear=3, engine_torque_nm=80.0)
+
+
+def test_torque_offset_is_the_nonlinear_map_difference_of_eq_2_17():
+    tmap = ProgressiveTorqueMap()
+    fault = ScheduledUaFault(
+        FaultSchedule.from_windows([(0.0, 3.0, 0.3)]), UaParams(mechanism="ua_torque")
+    )
+    fault.reset(np.random.default_rng(0))
+    offsets = []
+    for k, gp_d in enumerate((0.0, 0.4, 0.8, 1.0)):
+        inp, lab = fault.step(k * STEP_S, DriverCommand(gp_d, 0.0), torque_output(2500.0), 0.0)
+        expected = tmap.torque_nm(min(gp_d + 0.3, 1.0), 2500.0) - tmap.torque_nm(gp_d, 2500.0)
+        assert inp.engine_torque_offset_nm == pytest.approx(expected, rel=1e-12)
+        assert lab.ua_engine_torque_offset_nm == inp.engine_torque_offset_nm
+        assert inp.accel_pedal == gp_d  # the ECU sees the driver's pedal
+        assert lab.ua_kind is FaultKind.UA_TORQUE and lab.ua_gp_error == 0.3
+        offsets.append(inp.engine_torque_offset_nm)
+    # Concave map: the same pedal error gives less torque higher up; none at full pedal.
+    assert offsets[0] > offsets[1] > offsets[2] > 0.0 == offsets[3]
+    assert tmap.torque_nm(1.0, 3000.0) == pytest.approx(tmap.max_torque_nm)
+    assert tmap.torque_nm(0.0, 3000.0) == 0.0
+
+
+def test_wheel_speed_offset_of_eq_2_14(drive):
+    fault = ScheduledUaFault(
+        FaultSchedule.from_windows([(1.0, 0.02, 0.1)]),
+        UaParams(mechanism=FaultKind.UA_WHEEL_SPEED),
+    )
+    times, inputs, labels = drive(fault, lambda t: DriverCommand(0.2, 0.0), 2.0)
+    kicked = [inp.drive_wheel_speed_offset_mps for inp in inputs]
+    assert kicked.count(0.1) == 1 and kicked.count(0.0) == len(kicked) - 1
+    assert [lab.magnitude for lab in labels if lab.ua_active] == [0.1]
+
+
+def test_halved_brake_of_eq_2_15(drive):
+    brake = lambda t: DriverCommand(0.0, 0.6)  # noqa: E731
+    _, inputs, labels = drive(BrakeFault(), brake, 2.0)
+    assert {inp.brake_effectiveness for inp in inputs} == {0.5}
+    assert all(lab.brake_fault_active and not lab.ua_active for lab in labels)
+    windowed = BrakeFault(0.5, FaultSchedule.from_windows([(0.5, 1.0, 0.0)]))
+    _, inputs, labels = drive(windowed, brake, 2.0)
+    eff = [inp.brake_effectiveness for inp in inputs]
+    assert eff[:25] == [1.0] * 25 and eff[25:75] == [0.5] * 50 and eff[75:] == [1.0] * 25
+    assert [lab.brake_fault_active for lab in labels] == [e == 0.5 for e in eff]
+
+
+def test_composite_merges_ua_and_weak_brake_and_renumbers_events(drive):
+    ua_a = ScheduledUaFault(FaultSchedule.from_windows([(1.0, 3.0, 0.2), (10.0, 3.0, 0.2)]))
+    ua_b = ScheduledUaFault(FaultSchedule.from_windows([(5.0, 3.0, 0.3)]))
+    fault = CompositeFault([ua_a, ua_b, BrakeFault(0.5)])
+    cmd = lambda t: DriverCommand(0.1, 0.2)  # noqa: E731
+    times, inputs, labels = drive(fault, cmd, 15.0)
+    assert all(lab.brake_fault_active and lab.brake_effectiveness == 0.5 for lab in labels)
+    assert all(inp.brake_effectiveness == 0.5 for inp in inputs)
+    onsets = {}
+    for t, lab in zip(times, labels, strict=True):
+        if lab.ua_active:
+            onsets.setdefault(lab.ua_event_id, t)
+    assert sorted(onsets) == [0, 1, 2]
+    assert [round(onsets[i], 6) for i in range(3)] == [1.0, 5.0, 10.0]
+    gp = {lab.ua_event_id: inp.accel_pedal for inp, lab in zip(inputs, labels, strict=True)}
+    assert gp[0] == pytest.approx(0.3) and gp[1] == pytest.approx(0.4)
+
+
+def test_composite_members_draw_from_independent_streams():
+    def member():
+        return ScheduledUaFault(BlockScheduleParams(horizon_s=120.0))
+
+    alone = CompositeFault([member()])
+    with_brake = CompositeFault([member(), member()])
+    alone.reset(np.random.default_rng(5))
+    with_brake.reset(np.random.default_rng(5))
+    assert alone.faults[0].schedule == with_brake.faults[0].schedule
+    assert with_brake.faults[0].schedule != with_brake.faults[1].schedule
+
+
+def run_point_mass(fault, seconds=10.0, pedal=0.2):
+    plant = PointMassPlant()
+    out = plant.reset(20.0, 0.0)
+    fault.reset(np.random.default_rng(2))
+    accels = []
+    for k in range(round(seconds / STEP_S)):
+        inp, _ = fault.step(k * STEP_S, DriverCommand(pedal, 0.0), out, 0.0)
+        out = plant.step(inp, STEP_S)
+        accels.append(out.long_accel_mps2)
+    return np.array(accels)
+
+
+@pytest.mark.parametrize("mechanism, min_rise", [("ua_pedal", 1.2), ("ua_torque", 0.5)])
+def test_ua_raises_the_plant_acceleration(mechanism, min_rise):
+    sched = FaultSchedule.from_windows([(4.0, 3.0, 0.5)])
+    base = run_point_mass(NoFault())
+    ua = run_point_mass(ScheduledUaFault(sched, UaParams(mechanism=mechanism)))
+    # Identical before the onset, clearly higher once the engine lag (0.3 s) has passed: a
+    # 0.5 pedal error at 20 m/s adds 3000 N of drive force, about 2 m/s^2 on 1450 kg, less as
+    # the speed builds (the drive is power-limited); the torque map adds about 0.8 m/s^2.
+    np.testing.assert_array_equal(ua[:200], base[:200])
+    rise = ua[250:350] - base[250:350]
+    assert rise.min() > min_rise
+
+
+@pytest.mark.parametrize(
+    "cmd, message",
+    [
+        (DriverCommand(float("nan"), 0.0), "accel_pedal"),
+        (DriverCommand(0.2, 1.5), "brake_pedal"),
+    ],
+)
+def test_bad_commands_are_refused(cmd, message):
+    fault = ScheduledUaFault(FaultSchedule())
+    fault.reset(np.random.default_rng(0))
+    with pytest.raises(ValueError, match=message):
+        fault.step(0.0, cmd, None, 0.0)
+
+
+def test_bad_params_and_time_going_back_are_refused():
+    with pytest.raises(ValueError, match="unknown UA mechanism"):
+        UaParams(mechanism="ua_magic")
+    with pytest.raises(ValueError, match="gp_max"):
+        UaParams(gp_max=1.2)
+    with pytest.raises(ValueError, match="effectiveness"):
+        BrakeFault(1.5)
+    fault = ScheduledUaFault(FaultSchedule())
+    with pytest.raises(RuntimeError, match="reset"):
+        _ = fault.schedule
+    fault.reset(np.random.default_rng(0))
+    fault.step(1.0, DriverCommand(0.0, 0.0), None, 0.0)
+    with pytest.raises(ValueError, match="time went back"):
+        fault.step(0.5, DriverCommand(0.0, 0.0), None, 0.0)
+    with pytest.raises(ValueError, match="grade"):
+        fault.step(2.0, DriverCommand(0.0, 0.0), None, float("nan"))
