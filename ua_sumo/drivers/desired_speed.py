@@ -1,0 +1,90 @@
+"""Estimate of the driver's desired speed (section 3.3.3, eq. 3.30-3.31, Fig. 3.16).
+
+A fixed-size queue remembers the car's speed every ``sample_period_s`` (eq. 3.30: V(t-3),
+V(t-6), ..., V(t-30), so ten samples three seconds apart); the estimate is the queue's mean
+(eq. 3.31). At the start the queue is filled with the speed limit. Fig. 3.16 decides what a
+sample does:
+
+* free driving (the model is not in car-following mode): enqueue the newest speed once;
+* car following, model and driver agree on the lane: leave the queue alone (the car's speed then
+  says nothing about the desired speed);
+* car following, model and driver disagree about a lane change: enqueue the newest speed
+  ``multi_enqueue`` times, dropping as many of the oldest, so the mean converges faster.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+
+@dataclass(frozen=True, slots=True)
+class DesiredSpeedParams:
+    """Parameters of the desired-speed estimator."""
+
+    queue_size: int = 10
+    """N of eq. 3.31: number of remembered speeds (eq. 3.30 lists ten) [-]."""
+    sample_period_s: float = 3.0
+    """Time between remembered speeds (eq. 3.30) [s]."""
+    multi_enqueue: int = 3
+    """Copies of the newest speed enqueued when model and driver disagree (Fig. 3.16) [-]."""
+
+    def __post_init__(self) -> None:
+        if self.queue_size < 1 or self.multi_enqueue < 1:
+            raise ValueError(
+                f"queue_size and multi_enqueue must be >= 1, got "
+                f"{self.queue_size}, {self.multi_enqueue}"
+            )
+        if not (math.isfinite(self.sample_period_s) and self.sample_period_s > 0):
+            raise ValueError(f"sample_period_s must be > 0, got {self.sample_period_s}")
+
+
+@dataclass(frozen=True, slots=True)
+class DesiredSpeedState:
+    """The queue of eq. 3.30 (oldest first) and the time of the next sample."""
+
+    queue: tuple[float, ...]
+    next_sample_s: float
+
+    @property
+    def estimate_mps(self) -> float:
+        """Eq. 3.31: the mean of the queue [m/s]."""
+        return sum(self.queue) / len(self.queue)
+
+
+def initial_desired_speed(
+    speed_limit_mps: float, params: DesiredSpeedParams = DesiredSpeedParams(), time_s: float = 0.0
+) -> DesiredSpeedState:
+    """A queue filled with the speed limit (no earlier speeds are known)."""
+    if not (math.isfinite(speed_limit_mps) and speed_limit_mps > 0):
+        raise ValueError(f"speed_limit_mps must be finite and > 0, got {speed_limit_mps}")
+    return DesiredSpeedState(
+        (speed_limit_mps,) * params.queue_size, time_s + params.sample_period_s
+    )
+
+
+def update_desired_speed(
+    state: DesiredSpeedState,
+    params: DesiredSpeedParams,
+    time_s: float,
+    speed_mps: float,
+    following: bool,
+    disagrees: bool = False,
+) -> DesiredSpeedState:
+    """Fig. 3.16 at ``time_s``: sample the speed if a sample is due, else return ``state``.
+
+    ``following`` is the model's car-following mode; ``disagrees`` says that the model and the
+    driver differ about changing lanes (``LateralDecision.model_disagrees``).
+    """
+    if not (math.isfinite(time_s) and math.isfinite(speed_mps)):
+        raise ValueError(f"time_s and speed_mps must be finite, got {time_s}, {speed_mps}")
+    if time_s < state.next_sample_s - 1e-9:
+        return state
+    next_sample = state.next_sample_s + params.sample_period_s
+    if following and not disagrees:
+        copies = 0
+    else:
+        copies = params.multi_enqueue if following else 1
+    copies = min(copies, params.queue_size)
+    queue = state.queue[copies:] + (max(speed_mps, 0.0),) * copies
+    return replace(state, queue=queue, next_sample_s=next_sample)
