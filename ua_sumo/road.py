@@ -358,11 +358,26 @@ class Road:
             whole = self.closed and 2.0 * window_m >= self.length_m
             grid = self._window_grid(s_lo, s_hi)
             s, lat, at_edge = self._project_polyline(x_m, y_m, grid)
-            if not at_edge or whole:
-                return s, lat
-            if not self.closed and s_lo <= 0.0 and s_hi >= self.length_m:
-                return s, lat
+            if not at_edge or whole or (not self.closed and s_lo <= 0 and s_hi >= self.length_m):
+                return self._refine(x_m, y_m, s)
             window_m *= 2.0
+
+    def _refine(self, x_m: float, y_m: float, s: float) -> tuple[float, float]:
+        # Newton steps on (p - c(s)) . t(s) = 0 with the interpolated heading, so that project
+        # inverts to_xyz exactly (the polyline foot is off by up to lateral x k ds / 2).
+        for _ in range(3):
+            h = float(self._interp(s, self.heading_rad))
+            cx, cy = float(self.x_at(s)), float(self.y_at(s))
+            along = (x_m - cx) * math.cos(h) + (y_m - cy) * math.sin(h)
+            lat = -(x_m - cx) * math.sin(h) + (y_m - cy) * math.cos(h)
+            k = float(self.curvature_at(s))
+            s_new = s + along / max(1.0 - k * lat, 0.1)
+            if not self.closed:
+                s_new = min(max(s_new, 0.0), self.length_m)
+            s = s_new
+        h = float(self._interp(s, self.heading_rad))
+        cx, cy = float(self.x_at(s)), float(self.y_at(s))
+        return s, -(x_m - cx) * math.sin(h) + (y_m - cy) * math.cos(h)
 
     def _window_grid(self, s_lo: float, s_hi: float) -> FloatArray:
         # The sample nodes inside the window plus its ends (in unwrapped s): the polyline
