@@ -61,6 +61,11 @@ GRADE_FULL_COLOUR = 0.08
 NEIGHBOUR_PAUSE_FACTOR = 1.5
 """A pause in the neighbour log longer than this many median intervals clears the boxes."""
 
+EYE_BACK_M = 45.0
+"""Initial distance of the 3-D eye behind the ego, along its heading [m]."""
+EYE_UP_M = 20.0
+"""Initial height of the 3-D eye above the ego [m]."""
+
 EGO_COLOUR = (230, 120, 20, 255)
 EGO_UA_COLOUR = (220, 30, 200, 255)
 EGO_COLLISION_COLOUR = (200, 0, 0, 255)
@@ -365,7 +370,12 @@ def _log_neighbours(rec: rr.RecordingStream, v: pd.DataFrame) -> int:
         np.array(TRUCK_COLOUR, np.uint8),
         np.array(NEIGHBOUR_COLOUR, np.uint8),
     )
-    rec.log("/world/neighbours", rr.Boxes3D.from_fields(fill_mode="solid"), static=True)
+    # Ids stay in the hover text; drawn labels would crowd the view in dense traffic.
+    rec.log(
+        "/world/neighbours",
+        rr.Boxes3D.from_fields(fill_mode="solid", show_labels=False),
+        static=True,
+    )
     rec.send_columns(
         "/world/neighbours",
         indexes=[_time_column(times)],
@@ -505,22 +515,22 @@ def _blueprint(
         )
     left = rrb.Vertical(scene, events, row_shares=[3, 1])
     if not plots:
-        return rrb.Blueprint(left, collapse_panels=False)
+        return rrb.Blueprint(left, rrb.TimePanel(timeline=TIMELINE))
     return rrb.Blueprint(
         rrb.Horizontal(left, rrb.Vertical(*plots), column_shares=[3, 2]),
-        collapse_panels=False,
+        rrb.TimePanel(timeline=TIMELINE),
     )
 
 
 def _initial_eye(v: pd.DataFrame, ego_id: str | None) -> tuple[FloatArray, FloatArray] | None:
-    """Eye 25 m behind and 12 m above the first ego pose (the whole scene without an ego)."""
+    """Eye :data:`EYE_BACK_M` behind and :data:`EYE_UP_M` above the first ego pose."""
     rows = v.loc[v["vehicle_id"] == ego_id] if ego_id is not None else v
     if rows.empty:
         return None
     first = rows.iloc[0]
     target = np.array([first["x_m"], first["y_m"], first["z_m"]])
     h = float(first["heading_rad"]) if ego_id is not None else 0.0
-    back = np.array([-25.0 * math.cos(h), -25.0 * math.sin(h), 12.0])
+    back = np.array([-EYE_BACK_M * math.cos(h), -EYE_BACK_M * math.sin(h), EYE_UP_M])
     return target + back, target
 
 
