@@ -45,6 +45,9 @@ def test_check_reports_a_stale_file(tmp_path):
     nod = tmp_path / "stop_sign.nod.xml"
     nod.write_text(nod.read_text().replace('z="10.00"', 'z="10.50"', 1))
     assert build.check(tmp_path, ["stop_sign"]) == ["stop_sign.nod.xml (differs)"]
+    assert build.main(["--check", "--out", str(tmp_path), "stop_sign"]) == 1
+    (tmp_path / "stop_sign.rou.xml").unlink()
+    assert "stop_sign.rou.xml (missing)" in build.check(tmp_path, ["stop_sign"])
 
 
 def _start(net: Path, routes: str, tmp_path: Path, extra: list[str] | None = None) -> None:

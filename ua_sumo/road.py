@@ -357,7 +357,7 @@ class Road:
                 s_lo, s_hi = max(s_lo, 0.0), min(s_hi, self.length_m)
             whole = self.closed and 2.0 * window_m >= self.length_m
             grid = self._window_grid(s_lo, s_hi)
-            s, lat, at_edge = self._project_polyline(x_m, y_m, grid)
+            s, at_edge = self._project_polyline(x_m, y_m, grid)
             if not at_edge or whole or (not self.closed and s_lo <= 0 and s_hi >= self.length_m):
                 return self._refine(x_m, y_m, s)
             window_m *= 2.0
@@ -390,24 +390,18 @@ class Road:
             nodes.append(self.s_m[inside] + off)
         return np.unique(np.concatenate([np.array([s_lo, s_hi]), *nodes]))
 
-    def _project_polyline(
-        self, x_m: float, y_m: float, s_grid: FloatArray
-    ) -> tuple[float, float, bool]:
+    def _project_polyline(self, x_m: float, y_m: float, s_grid: FloatArray) -> tuple[float, bool]:
+        """s of the nearest point on the polyline through s_grid, and whether it is an end."""
         px, py = self.x_at(s_grid), self.y_at(s_grid)
         ax, ay = px[:-1], py[:-1]
         dx, dy = np.diff(px), np.diff(py)
         seg2 = dx * dx + dy * dy
         t = np.clip(((x_m - ax) * dx + (y_m - ay) * dy) / np.maximum(seg2, 1e-300), 0.0, 1.0)
-        qx, qy = ax + t * dx, ay + t * dy
-        d2 = (x_m - qx) ** 2 + (y_m - qy) ** 2
+        d2 = (x_m - ax - t * dx) ** 2 + (y_m - ay - t * dy) ** 2
         k = int(np.argmin(d2))
         s = float(s_grid[k] + t[k] * (s_grid[k + 1] - s_grid[k]))
-        seg = math.sqrt(seg2[k])
-        # Signed distance: positive when the point lies to the left of the direction of travel.
-        cross = (dx[k] * (y_m - qy[k]) - dy[k] * (x_m - qx[k])) / seg
-        lat = math.copysign(math.sqrt(d2[k]), cross) if d2[k] > 0.0 else 0.0
         at_edge = (k == 0 and t[k] == 0.0) or (k == len(t) - 1 and t[k] == 1.0)
-        return s, lat, at_edge
+        return s, at_edge
 
     def length_3d_m(self, s0_m: float, s1_m: float) -> float:
         """3-D length of the centre line from s0 to s1 (s1 >= s0; may span laps) [m]."""
