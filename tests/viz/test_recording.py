@@ -352,3 +352,24 @@ def test_viewer_spawns_only_with_a_display(tmp_path, monkeypatch):
     record_episode(tmp_path / "b.rrd", road, trace, vehicles, episode_name="b", spawn_viewer=True)
     assert launched == [rec_mod.viewer_command(tmp_path / "b.rrd")]
     assert rec_mod.has_display({"DISPLAY": ":0"}) and not rec_mod.has_display({})
+
+
+def content(path: Path) -> list:
+    """Every chunk's data without row ids (they carry the wall clock), in a stable order."""
+    out = []
+    for ch in RrdReader(path).stream().to_chunks():
+        rb = ch.to_record_batch()
+        data = {k: v for k, v in rb.to_pydict().items() if k != "rerun.controls.RowId"}
+        out.append((ch.entity_path, repr(data)))
+    return sorted(out)
+
+
+def test_same_episode_gives_the_same_content(tmp_path):
+    road, trace = RingRoad(), make_trace(50)
+    vehicles = make_vehicles(road, 50)
+    a = record_episode(tmp_path / "a.rrd", road, trace, vehicles, episode_name="same")
+    b = record_episode(tmp_path / "b.rrd", road, trace, vehicles, episode_name="same")
+    assert content(a) == content(b)
+    trace2 = trace.assign(speed_mps=trace["speed_mps"] + 1e-3)
+    c = record_episode(tmp_path / "c.rrd", road, trace2, vehicles, episode_name="same")
+    assert content(a) != content(c)

@@ -402,20 +402,16 @@ def _numeric_columns(trace: pd.DataFrame) -> list[str]:
     ]
 
 
-def _log_timelines(rec: rr.RecordingStream, trace: pd.DataFrame, ns: NDArray[np.int64]) -> set:
-    groups = set()
+def _log_timelines(rec: rr.RecordingStream, trace: pd.DataFrame, ns: NDArray[np.int64]) -> None:
     index = [_time_column(ns)]
     for c in _numeric_columns(trace):
-        group = timeline_group(c)
-        groups.add(group)
-        path = f"/timeline/{group}/{c}"
+        path = f"/timeline/{timeline_group(c)}/{c}"
         values = trace[c].to_numpy(dtype=np.float64, na_value=np.nan)
         style = {"names": [c]}
         if c in _SERIES_COLOURS:
             style["colors"] = [_SERIES_COLOURS[c]]
         rec.log(path, rr.SeriesLines(**style), static=True)
         rec.send_columns(path, indexes=index, columns=rr.Scalars.columns(scalars=values))
-    return groups
 
 
 def _flag(trace: pd.DataFrame, column: str) -> NDArray[np.bool_] | None:
