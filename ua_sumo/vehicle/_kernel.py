@@ -1,0 +1,392 @@
+"""Compiled hot path of the full vehicle: one 50 Hz step = ``n_sub`` fixed sub-steps.
+
+State, inputs, parameters and outputs are flat float64 arrays indexed by the constants below
+(``ua_sumo.vehicle.plant`` converts them to and from named dataclasses). The scheme per sub-step:
+
+* first-order lags (throttle tau_e, brake pressure tau_b, lock-up, booster) exactly;
+* wheel and engine speeds linearly implicit in their own (diagonal) Jacobian: the tyre slip
+  stiffness over the low-speed threshold (eq. 2.9) and the brake's static friction make them
+  far too stiff for an explicit step, everything else explicit (Euler; roll and pitch
+  semi-implicit Euler). The scheme is first order (tests/vehicle/test_integration.py).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ua_sumo.vehicle._jit import njit
+from ua_sumo.vehicle.tyre import tyre_forces
+
+# ---- state
+X_VX, X_VY, X_R = 0, 1, 2
+X_W0 = 3  # wheel speeds FL, FR, RL, RR at 3..6 [rad/s]
+X_WE = 7
+X_THR, X_PRESS, X_VAC = 8, 9, 10
+X_ROLL, X_ROLL_RATE, X_PITCH, X_PITCH_RATE = 11, 12, 13, 14
+X_GEAR, X_GEAR_TARGET, X_SHIFT_T, X_LOCK, X_FUEL_CUT = 15, 16, 17, 18, 19
+X_AX, X_AY, X_BRAKE_PREV, X_LEVER = 20, 21, 22, 23
+X_DIST, X_TIME = 24, 25
+# energy accumulators [J]
+X_E_ENGINE, X_E_CONVERTER, X_E_LINE, X_E_DRIVE = 26, 27, 28, 29
+X_E_BRAKE, X_E_ROLL, X_E_SLIP, X_E_DRAG, X_E_GRADE = 30, 31, 32, 33, 34
+N_STATE = 35
+
+# ---- inputs
+U_ACCEL, U_BRAKE, U_STEER, U_GRADE = 0, 1, 2, 3
+U_TORQUE_OFFSET, U_WHEEL_OFFSET, U_BRAKE_EFF, U_ASSIST, U_THR_LIMIT = 4, 5, 6, 7, 8
+N_INPUT = 9
+
+# ---- parameters
+PARAM_NAMES = (
+    "mass", "sprung_mass", "h", "twf", "twr", "lf", "lr", "muf", "mur", "huf", "hur",
+    "iz", "ix", "iy", "d_roll", "d_pitch", "k_roll_f", "k_roll_r", "c_roll_f", "c_roll_r",
+    "k_pitch", "c_pitch", "drag_k", "iw_f", "iw_r", "steer_ratio",
+    "radius", "f_rr", "v_th",
+    "je", "tau_e", "idle_rpm", "idle_base", "idle_gain", "idle_max", "fc_on", "fc_off",
+    "redline", "vac_max", "flow_k0", "flow_k1",
+    "lock_max", "lock_slip", "tau_lock", "lock_gear", "lock_v", "lock_thr",
+    "final_drive", "eta", "hyst", "shift_t", "shift_dip", "n_gears",
+    "tau_b", "pedal_fmax", "pedal_ratio", "boost", "diaphragm", "a_mc", "p_max",
+    "kb_f", "kb_r", "refill", "vac_use", "lock_w",
+    "g",
+)  # fmt: skip
+P = {name: i for i, name in enumerate(PARAM_NAMES)}
+(P_MASS, P_MC, P_H, P_TWF, P_TWR, P_LF, P_LR, P_MUF, P_MUR, P_HUF, P_HUR,
+ P_IZ, P_IX, P_IY, P_DROLL, P_DPITCH, P_KRF, P_KRR, P_CRF, P_CRR,
+ P_KP, P_CP, P_DRAG, P_IWF, P_IWR, P_STEER,
+ P_RAD, P_FRR, P_VTH,
+ P_JE, P_TAUE, P_IDLE, P_IDLE0, P_IDLEK, P_IDLEMAX, P_FCON, P_FCOFF,
+ P_RED, P_VACMAX, P_FK0, P_FK1,
+ P_LOCKMAX, P_LOCKSLIP, P_TAULOCK, P_LOCKGEAR, P_LOCKV, P_LOCKTHR,
+ P_FD, P_ETA, P_HYST, P_SHIFTT, P_SHIFTDIP, P_NG,
+ P_TAUB, P_FPMAX, P_PRATIO, P_BOOST, P_DIAPH, P_AMC, P_PMAX,
+ P_KBF, P_KBR, P_REFILL, P_VACUSE, P_LOCKW,
+ P_G) = range(len(PARAM_NAMES))  # fmt: skip
+N_PARAM = len(PARAM_NAMES)
+
+# ---- outputs of the last sub-step
+A_TE, A_TP, A_TT, A_TC, A_WT, A_LOAD = 0, 1, 2, 3, 4, 5
+A_FX0, A_FY0, A_FZ0, A_MZ0, A_TW0, A_TB0, A_SIG0, A_ALP0 = 6, 10, 14, 18, 22, 26, 30, 34
+A_AX, A_AY, A_DVX, A_DELTA, A_VAC_MAN = 38, 39, 40, 41, 42
+N_AUX = 43
+
+RPM = 2.0 * math.pi / 60.0
+
+
+@njit
+def interp1(xs, ys, v):
+    """Linear interpolation in a short ascending table, clamped at both ends."""
+    n = xs.shape[0]
+    if v <= xs[0]:
+        return ys[0]
+    if v >= xs[n - 1]:
+        return ys[n - 1]
+    i = 1
+    while xs[i] < v:
+        i += 1
+    t = (v - xs[i - 1]) / (xs[i] - xs[i - 1])
+    return ys[i - 1] + t * (ys[i] - ys[i - 1])
+
+
+@njit
+def _bracket(xs, v):
+    n = xs.shape[0]
+    if v <= xs[0]:
+        return 0, 0.0
+    if v >= xs[n - 1]:
+        return n - 2, 1.0
+    i = 1
+    while xs[i] < v:
+        i += 1
+    return i - 1, (v - xs[i - 1]) / (xs[i] - xs[i - 1])
+
+
+@njit
+def engine_map(map_thr, map_rpm, map_tq, throttle, rpm):
+    """Bilinear interpolation of the torque map over (throttle, rpm) [N m]."""
+    i, ti = _bracket(map_thr, throttle)
+    j, tj = _bracket(map_rpm, rpm)
+    a = map_tq[i, j] + tj * (map_tq[i, j + 1] - map_tq[i, j])
+    b = map_tq[i + 1, j] + tj * (map_tq[i + 1, j + 1] - map_tq[i + 1, j])
+    return a + ti * (b - a)
+
+
+@njit
+def upshift_speed(up_lo, up_hi, gear, throttle):
+    """Speed of the upshift from ``gear`` (1-based) at ``throttle`` [m/s]."""
+    return up_lo[gear - 1] + (up_hi[gear - 1] - up_lo[gear - 1]) * throttle
+
+
+@njit
+def advance(x, u, p, tp, map_thr, map_rpm, map_tq, tc_sr, tc_cap, tc_tr, ratios, up_lo, up_hi,
+            n_sub, h, aux):  # fmt: skip
+    """Advance ``x`` in place by ``n_sub`` sub-steps of ``h`` seconds under the inputs ``u``."""
+    g = p[P_G]
+    radius = p[P_RAD]
+    # Once per 50 Hz step: booster vacuum used by pushing the pedal further, and the UA
+    # wheel-speed fault (eq. 2.14) as a jump of the front (drive) wheel speeds.
+    brake = min(max(u[U_BRAKE], 0.0), 1.0)
+    dped = brake - x[X_BRAKE_PREV]
+    if dped > 0.0:
+        x[X_VAC] *= 1.0 - p[P_VACUSE] * dped
+    x[X_BRAKE_PREV] = brake
+    if u[U_WHEEL_OFFSET] != 0.0:
+        x[X_W0] += u[U_WHEEL_OFFSET] / radius
+        x[X_W0 + 1] += u[U_WHEEL_OFFSET] / radius
+    accel = min(max(u[U_ACCEL], 0.0), 1.0)
+    thr_cmd = min(accel, max(u[U_THR_LIMIT], 0.0))
+    delta = u[U_STEER] / p[P_STEER]
+    cd = math.cos(delta)
+    sd = math.sin(delta)
+    gamma = math.atan(u[U_GRADE])
+    sing = math.sin(gamma)
+    cosg = math.cos(gamma)
+    eff = min(max(u[U_BRAKE_EFF], 0.0), 1.0)
+    a_e = 1.0 - math.exp(-h / p[P_TAUE])
+    a_b = 1.0 - math.exp(-h / p[P_TAUB])
+    a_lock = 1.0 - math.exp(-h / p[P_TAULOCK])
+    a_fill = 1.0 - math.exp(-h / p[P_REFILL])
+    m = p[P_MASS]
+    mc = p[P_MC]
+    wb = p[P_LF] + p[P_LR]
+    sum_mh = mc * p[P_H] + p[P_MUF] * p[P_HUF] + p[P_MUR] * p[P_HUR]
+    k_roll = p[P_KRF] + p[P_KRR]
+    n_gears = int(p[P_NG])
+    wheel_x = np.empty(4)
+    wheel_y = np.empty(4)
+    fz = np.empty(4)
+    for _ in range(n_sub):
+        vx = x[X_VX]
+        vy = x[X_VY]
+        r = x[X_R]
+        # ---- throttle (tau_e) and brake pressure (tau_b) lags, vacuum booster (section 1.3.2)
+        x[X_THR] += (thr_cmd - x[X_THR]) * a_e
+        f_in = brake * p[P_FPMAX] * p[P_PRATIO]
+        f_assist = min((p[P_BOOST] - 1.0) * f_in, x[X_VAC] * p[P_DIAPH])
+        p_cmd = (f_in + f_assist) / p[P_AMC] + min(max(u[U_ASSIST], 0.0), 1.0) * p[P_PMAX]
+        p_cmd = min(p_cmd, p[P_PMAX])
+        x[X_PRESS] += (p_cmd - x[X_PRESS]) * a_b
+        # ---- engine: fuel cut, idle control, torque map (eq. 2.17 offset)
+        we = x[X_WE]
+        rpm = we / RPM
+        if accel < 0.01 and rpm > p[P_FCON]:
+            x[X_FUEL_CUT] = 1.0
+        elif accel >= 0.01 or rpm < p[P_FCOFF]:
+            x[X_FUEL_CUT] = 0.0
+        thr_eff = x[X_THR]
+        if x[X_FUEL_CUT] > 0.5 or rpm > p[P_RED]:
+            thr_eff = 0.0
+        else:
+            idle = p[P_IDLE0] + p[P_IDLEK] * (p[P_IDLE] - rpm) / p[P_IDLE]
+            idle = min(max(idle, 0.0), p[P_IDLEMAX])
+            thr_eff = max(thr_eff, idle)
+        te = engine_map(map_thr, map_rpm, map_tq, thr_eff, rpm) + u[U_TORQUE_OFFSET]
+        kf = p[P_FK0] + p[P_FK1] * 1000.0 / max(rpm, 300.0)
+        load = (1.0 - math.exp(-kf * thr_eff)) / (1.0 - math.exp(-kf))
+        vac_man = p[P_VACMAX] * (1.0 - load)
+        if vac_man > x[X_VAC]:  # the check valve only lets the booster gain vacuum
+            x[X_VAC] += (vac_man - x[X_VAC]) * a_fill
+        # ---- torque converter, lock-up clutch, gearbox with shift dip, differential
+        gear = int(x[X_GEAR])
+        ratio = ratios[gear - 1] * p[P_FD] if gear > 0 else 0.0
+        wt = ratio * 0.5 * (x[X_W0] + x[X_W0 + 1])
+        tpump = 0.0
+        tturb = 0.0
+        tclutch = 0.0
+        dtp = 0.0
+        dtc = 0.0
+        scale = 1.0
+        if gear > 0:
+            if wt <= we:
+                sr = wt / we if we > 1e-6 else 0.0
+                cap = interp1(tc_sr, tc_cap, max(sr, 0.0))
+                tpump = cap * we * we
+                tturb = interp1(tc_sr, tc_tr, max(sr, 0.0)) * tpump
+                dtp = 2.0 * tpump / we if we > 1.0 else 0.0
+            else:  # overrun: the turbine drives the pump, fluid coupling
+                cap = interp1(tc_sr, tc_cap, we / wt)
+                tturb = -cap * wt * wt
+                tpump = tturb
+            tcap = x[X_LOCK] * p[P_LOCKMAX]
+            th = math.tanh((we - wt) / p[P_LOCKSLIP])
+            tclutch = tcap * th
+            dtc = tcap / p[P_LOCKSLIP] * (1.0 - th * th)
+            if x[X_SHIFT_T] >= 0.0:
+                scale = 1.0 - p[P_SHIFTDIP] * math.sin(math.pi * x[X_SHIFT_T] / p[P_SHIFTT])
+        t_drive = 0.5 * (tturb + tclutch) * ratio * scale * p[P_ETA]
+        dtd = -0.25 * dtc * ratio * ratio * scale * p[P_ETA]
+        fe = (te - tpump - tclutch) / p[P_JE]
+        dfe = -(dtp + dtc) / p[P_JE]
+        we_new = max(we + h * fe / (1.0 - h * min(dfe, 0.0)), 0.0)
+        # ---- normal loads (Appendix A), accelerations of the previous sub-step
+        ax_prev = x[X_AX]
+        ay_prev = x[X_AY]
+        phi = x[X_ROLL]
+        vmag = math.sqrt(vx * vx + vy * vy)
+        fdrag = p[P_DRAG] * vx * vmag
+        long_f = (-p[P_H] * fdrag - sum_mh * g * sing - sum_mh * ax_prev) / (2.0 * wb)
+        stat_f = m * g * p[P_LR] * cosg / (2.0 * wb)
+        stat_r = m * g * p[P_LF] * cosg / (2.0 * wb)
+        roll_m = (ay_prev * math.cos(phi) + g * math.sin(phi)) * mc * p[P_DROLL]
+        lat_f = (
+            roll_m * p[P_KRF] / (p[P_TWF] * k_roll)
+            + (mc * ay_prev * p[P_HUF] * p[P_LR] / wb + p[P_MUF] * ay_prev * p[P_HUF]) / p[P_TWF]
+        )
+        lat_r = (
+            roll_m * p[P_KRR] / (p[P_TWR] * k_roll)
+            + (mc * ay_prev * p[P_HUR] * p[P_LF] / wb + p[P_MUR] * ay_prev * p[P_HUR]) / p[P_TWR]
+        )
+        # ISO: a positive (leftward) lateral acceleration unloads the left wheels.
+        fz[0] = max(stat_f + long_f - lat_f, 0.0)
+        fz[1] = max(stat_f + long_f + lat_f, 0.0)
+        fz[2] = max(stat_r - long_f - lat_r, 0.0)
+        fz[3] = max(stat_r - long_f + lat_r, 0.0)
+        # ---- wheel-centre velocities (A.2-A.9, ISO signs), slips (2.9, A.1), tyres, wheels
+        wheel_x[0] = vx - r * 0.5 * p[P_TWF]
+        wheel_x[1] = vx + r * 0.5 * p[P_TWF]
+        wheel_x[2] = vx - r * 0.5 * p[P_TWR]
+        wheel_x[3] = vx + r * 0.5 * p[P_TWR]
+        wheel_y[0] = vy + r * p[P_LF]
+        wheel_y[1] = vy + r * p[P_LF]
+        wheel_y[2] = vy - r * p[P_LR]
+        wheel_y[3] = vy - r * p[P_LR]
+        sum_fx = 0.0
+        sum_fy = 0.0
+        yaw_m = 0.0
+        press = x[X_PRESS]
+        for i in range(4):
+            front = i < 2
+            if front:
+                vlong = wheel_x[i] * cd + wheel_y[i] * sd
+                vlat = -wheel_x[i] * sd + wheel_y[i] * cd
+                iw = p[P_IWF]
+                bcap = p[P_KBF] * press * eff
+                td = t_drive
+                dtdi = dtd
+            else:
+                vlong = wheel_x[i]
+                vlat = wheel_y[i]
+                iw = p[P_IWR]
+                bcap = p[P_KBR] * press * eff
+                td = 0.0
+                dtdi = 0.0
+            w = x[X_W0 + i]
+            den = max(abs(vlong), p[P_VTH])
+            sigma = (w * radius - vlong) / den
+            alpha = -math.atan(vlat / den)
+            fx, fy, mz, dfx = tyre_forces(fz[i], sigma, alpha, tp)
+            tb_th = math.tanh(w / p[P_LOCKW])
+            tb = bcap * tb_th
+            dtb = bcap / p[P_LOCKW] * (1.0 - tb_th * tb_th)
+            rr_th = math.tanh(w / 0.5)
+            trr = p[P_FRR] * fz[i] * radius * rr_th
+            dtrr = p[P_FRR] * fz[i] * radius * 2.0 * (1.0 - rr_th * rr_th)
+            fw = (td - tb - trr - fx * radius) / iw
+            dfw = (dtdi - dtb - dtrr - dfx * radius * radius / den) / iw
+            x[X_W0 + i] = w + h * fw / (1.0 - h * min(dfw, 0.0))
+            # body-frame wheel forces (2.4, 2.5)
+            if front:
+                fxb = fx * cd - fy * sd
+                fyb = fx * sd + fy * cd
+                yaw_m += fyb * p[P_LF]
+                half = 0.5 * p[P_TWF]
+            else:
+                fxb = fx
+                fyb = fy
+                yaw_m -= fyb * p[P_LR]
+                half = 0.5 * p[P_TWR]
+            # (2.3) in ISO: the right wheel's force turns the car left.
+            yaw_m += fxb * half if (i == 1 or i == 3) else -fxb * half
+            yaw_m += mz
+            sum_fx += fxb
+            sum_fy += fyb
+            x[X_E_DRIVE] += td * w * h
+            x[X_E_BRAKE] += tb * w * h
+            x[X_E_ROLL] += trr * w * h
+            x[X_E_SLIP] += (fx * (w * radius - vlong) - fy * vlat - mz * r) * h
+            aux[A_FX0 + i] = fx
+            aux[A_FY0 + i] = fy
+            aux[A_FZ0 + i] = fz[i]
+            aux[A_MZ0 + i] = mz
+            aux[A_TW0 + i] = td - tb
+            aux[A_TB0 + i] = tb
+            aux[A_SIG0 + i] = sigma
+            aux[A_ALP0 + i] = alpha
+        # ---- body: (2.1)-(2.3) with drag (2.22) and grade; roll (2.6) and pitch (2.7)
+        fslope = m * g * sing
+        ax = (sum_fx - fdrag - fslope) / m
+        ay = sum_fy / m
+        dvx = ax + vy * r
+        x[X_VX] = vx + h * dvx
+        x[X_VY] = vy + h * (ay - vx * r)
+        x[X_R] = r + h * yaw_m / p[P_IZ]
+        roll_acc = (
+            mc * p[P_DROLL] * (ay * math.cos(phi) + g * math.sin(phi))
+            - (p[P_CRF] + p[P_CRR]) * x[X_ROLL_RATE]
+            - k_roll * phi
+        ) / (p[P_IX] + mc * p[P_DROLL] ** 2)
+        x[X_ROLL_RATE] += h * roll_acc
+        x[X_ROLL] += h * x[X_ROLL_RATE]
+        th_p = x[X_PITCH]
+        pitch_acc = (
+            mc * p[P_DPITCH] * (g * math.sin(th_p) - ax * math.cos(th_p))
+            - p[P_CP] * x[X_PITCH_RATE]
+            - p[P_KP] * th_p
+        ) / (p[P_IY] + mc * p[P_DPITCH] ** 2)
+        x[X_PITCH_RATE] += h * pitch_acc
+        x[X_PITCH] += h * x[X_PITCH_RATE]
+        x[X_AX] = ax
+        x[X_AY] = ay
+        # ---- energy bookkeeping
+        x[X_E_ENGINE] += te * we * h
+        x[X_E_CONVERTER] += (tpump * we - tturb * wt + tclutch * (we - wt)) * h
+        x[X_E_LINE] += ((tturb + tclutch) * wt - 2.0 * t_drive * 0.5 * (x[X_W0] + x[X_W0 + 1])) * h
+        x[X_E_DRAG] += fdrag * vx * h
+        x[X_E_GRADE] += fslope * vx * h
+        x[X_DIST] += vx * h
+        x[X_TIME] += h
+        x[X_WE] = we_new
+        # ---- shift schedule with hysteresis, shift in progress, lock-up
+        if x[X_LEVER] < 0.5:
+            x[X_GEAR] = 0.0
+            x[X_GEAR_TARGET] = 0.0
+            x[X_SHIFT_T] = -1.0
+        elif x[X_SHIFT_T] >= 0.0:
+            x[X_SHIFT_T] += h
+            if x[X_SHIFT_T] >= 0.5 * p[P_SHIFTT]:
+                x[X_GEAR] = x[X_GEAR_TARGET]
+            if x[X_SHIFT_T] >= p[P_SHIFTT]:
+                x[X_SHIFT_T] = -1.0
+        else:
+            gear = int(x[X_GEAR])
+            if gear == 0:
+                x[X_GEAR] = 1.0
+                x[X_GEAR_TARGET] = 1.0
+            else:
+                v = x[X_VX]
+                if gear < n_gears and v > upshift_speed(up_lo, up_hi, gear, x[X_THR]):
+                    x[X_GEAR_TARGET] = gear + 1.0
+                    x[X_SHIFT_T] = 0.0
+                elif gear > 1 and v < upshift_speed(up_lo, up_hi, gear - 1, x[X_THR]) - p[P_HYST]:
+                    x[X_GEAR_TARGET] = gear - 1.0
+                    x[X_SHIFT_T] = 0.0
+        lock_on = (
+            x[X_GEAR] >= p[P_LOCKGEAR]
+            and x[X_SHIFT_T] < 0.0
+            and x[X_VX] > p[P_LOCKV]
+            and x[X_THR] < p[P_LOCKTHR]
+        )
+        x[X_LOCK] += ((1.0 if lock_on else 0.0) - x[X_LOCK]) * a_lock
+        aux[A_TE] = te
+        aux[A_TP] = tpump
+        aux[A_TT] = tturb
+        aux[A_TC] = tclutch
+        aux[A_WT] = wt
+        aux[A_LOAD] = load
+        aux[A_AX] = ax
+        aux[A_AY] = ay
+        aux[A_DVX] = dvx
+        aux[A_DELTA] = delta
+        aux[A_VAC_MAN] = vac_man

@@ -1,0 +1,284 @@
+"""The higher-fidelity ego vehicle as a ``ua_sumo.components.Plant``.
+
+``Vehicle(params).step(inp, dt_s)`` integrates powertrain, brakes, tyres and body over one
+50 Hz step in fixed sub-steps (compiled kernel in ``_kernel``) and returns a ``PlantOutput``
+with the 11 sensor channels of section 2.3.4; ``Vehicle.state`` and ``Vehicle.energy`` give
+the full state and the energy ledger as named, frozen values.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ua_sumo.constants import AIR_DENSITY_KGPM3, GRAVITY_MPS2
+from ua_sumo.signals import PlantInput, PlantOutput
+from ua_sumo.vehicle import _kernel as k
+from ua_sumo.vehicle.params import RPM_TO_RADPS, VehicleParams, midsize_sedan
+
+LEVERS = ("N", "D")
+
+
+@dataclass(frozen=True, slots=True)
+class VehicleState:
+    """Full state of the vehicle model (ISO body axes: x forward, y left, z up)."""
+
+    vx_mps: float
+    vy_mps: float
+    yaw_rate_radps: float
+    wheel_speed_radps: tuple[float, float, float, float]
+    """FL, FR, RL, RR [rad/s]."""
+    engine_speed_radps: float
+    throttle: float
+    """Throttle opening after the tau_e lag [0, 1]."""
+    brake_pressure_pa: float
+    booster_vacuum_pa: float
+    roll_rad: float
+    """Positive: right side down (body rolls out of a left turn)."""
+    roll_rate_radps: float
+    pitch_rad: float
+    """Positive: nose down."""
+    pitch_rate_radps: float
+    gear: int
+    gear_target: int
+    shift_time_s: float
+    """Time into the current shift; negative when no shift is running [s]."""
+    lockup: float
+    """Lock-up clutch engagement [0, 1]."""
+    fuel_cut: bool
+    long_accel_mps2: float
+    lat_accel_mps2: float
+    distance_m: float
+    """Distance travelled along the body x axis since reset [m]."""
+    time_s: float
+
+
+@dataclass(frozen=True, slots=True)
+class EnergyLedger:
+    """Energy flows integrated since reset [J]."""
+
+    engine: float
+    """Work of the engine torque on the crank."""
+    converter_loss: float
+    """Dissipated in the converter fluid and lock-up clutch."""
+    driveline_loss: float
+    """Dissipated in gears and shift clutches."""
+    drive: float
+    """Work of the drive torque on the front wheels."""
+    brake_loss: float
+    rolling_loss: float
+    slip_loss: float
+    """Dissipated by tyre slip (longitudinal, lateral, aligning)."""
+    drag_loss: float
+    grade_work: float
+    """Work against the grade force = gain of potential energy."""
+
+
+def _pack(vp: VehicleParams) -> np.ndarray:
+    b, t, e, c, gb, br = vp.body, vp.tyre, vp.engine, vp.converter, vp.gearbox, vp.brakes
+    values = {
+        "mass": b.mass_kg, "sprung_mass": b.sprung_mass_kg, "h": b.cg_height_m,
+        "twf": b.track_front_m, "twr": b.track_rear_m, "lf": b.cg_to_front_m,
+        "lr": b.cg_to_rear_m, "muf": b.unsprung_front_kg, "mur": b.unsprung_rear_kg,
+        "huf": b.unsprung_height_front_m, "hur": b.unsprung_height_rear_m,
+        "iz": b.yaw_inertia_kgm2, "ix": b.roll_inertia_kgm2, "iy": b.pitch_inertia_kgm2,
+        "d_roll": b.roll_arm_m, "d_pitch": b.pitch_arm_m,
+        "k_roll_f": b.roll_stiffness_front_nmprad, "k_roll_r": b.roll_stiffness_rear_nmprad,
+        "c_roll_f": b.roll_damping_front_nmsprad, "c_roll_r": b.roll_damping_rear_nmsprad,
+        "k_pitch": b.pitch_stiffness_nmprad, "c_pitch": b.pitch_damping_nmsprad,
+        "drag_k": 0.5 * AIR_DENSITY_KGPM3 * b.drag_coefficient * b.frontal_area_m2,
+        "iw_f": b.wheel_inertia_front_kgm2, "iw_r": b.wheel_inertia_rear_kgm2,
+        "steer_ratio": b.steering_ratio,
+        "radius": t.radius_m, "f_rr": t.rolling_resistance, "v_th": t.low_speed_threshold_mps,
+        "je": e.inertia_kgm2, "tau_e": e.throttle_lag_s, "idle_rpm": e.idle_rpm,
+        "idle_base": e.idle_base_throttle, "idle_gain": e.idle_gain,
+        "idle_max": e.idle_max_throttle, "fc_on": e.fuel_cut_on_rpm,
+        "fc_off": e.fuel_cut_off_rpm, "redline": e.redline_rpm,
+        "vac_max": e.max_manifold_vacuum_pa, "flow_k0": e.throttle_flow_gain[0],
+        "flow_k1": e.throttle_flow_gain[1],
+        "lock_max": c.lockup_torque_nm, "lock_slip": c.lockup_slip_radps,
+        "tau_lock": c.lockup_time_s, "lock_gear": c.lockup_min_gear,
+        "lock_v": c.lockup_min_speed_mps, "lock_thr": c.lockup_max_throttle,
+        "final_drive": gb.final_drive, "eta": gb.efficiency,
+        "hyst": gb.downshift_hysteresis_mps, "shift_t": gb.shift_time_s,
+        "shift_dip": gb.shift_torque_dip, "n_gears": gb.n_gears,
+        "tau_b": br.lag_s, "pedal_fmax": br.max_pedal_force_n, "pedal_ratio": br.pedal_ratio,
+        "boost": br.boost_ratio, "diaphragm": br.diaphragm_area_m2,
+        "a_mc": br.master_cylinder_area_m2, "p_max": br.max_pressure_pa,
+        "kb_f": br.front_gain_nm_per_pa, "kb_r": br.rear_gain_nm_per_pa,
+        "refill": br.booster_refill_s, "vac_use": br.vacuum_use_per_stroke,
+        "lock_w": br.lock_speed_radps,
+        "g": GRAVITY_MPS2,
+    }  # fmt: skip
+    return np.array([float(values[name]) for name in k.PARAM_NAMES])
+
+
+def _check_input(inp: PlantInput) -> None:
+    vals = (inp.accel_pedal, inp.brake_pedal, inp.steering_wheel_rad, inp.grade,
+            inp.engine_torque_offset_nm, inp.drive_wheel_speed_offset_mps,
+            inp.brake_effectiveness, inp.assist_brake, inp.throttle_limit)  # fmt: skip
+    if not math.isfinite(math.fsum(vals)):
+        names = ("accel_pedal", "brake_pedal", "steering_wheel_rad", "grade",
+                 "engine_torque_offset_nm", "drive_wheel_speed_offset_mps",
+                 "brake_effectiveness", "assist_brake", "throttle_limit")  # fmt: skip
+        bad = [n for n, v in zip(names, vals, strict=True) if not math.isfinite(v)]
+        raise ValueError(f"PlantInput has non-finite values: {', '.join(bad)}")
+    for name in ("accel_pedal", "brake_pedal", "brake_effectiveness", "assist_brake",
+                 "throttle_limit"):  # fmt: skip
+        v = getattr(inp, name)
+        if not 0.0 <= v <= 1.0:
+            raise ValueError(f"PlantInput.{name} must be in [0, 1], got {v}")
+
+
+class Vehicle:
+    """Full FWD sedan: engine, converter, 5-speed automatic, brakes with booster, Pacejka tyres,
+    body with roll, pitch and load transfer. Satisfies ``ua_sumo.components.Plant``."""
+
+    def __init__(self, params: VehicleParams | None = None) -> None:
+        self.params = params if params is not None else midsize_sedan()
+        vp = self.params
+        self._p = _pack(vp)
+        self._tp = np.array(vp.tyre.as_tuple())
+        self._map_thr = np.array(vp.engine.map_throttle)
+        self._map_rpm = np.array(vp.engine.map_rpm)
+        self._map_tq = np.ascontiguousarray(vp.engine.torque_map_nm)
+        self._tc_sr = np.array(vp.converter.speed_ratio)
+        self._tc_cap = vp.converter.capacity_table
+        self._tc_tr = vp.converter.torque_ratio_table
+        self._ratios = np.array(vp.gearbox.ratios)
+        self._up_lo = np.array(vp.gearbox.upshift_closed_mps)
+        self._up_hi = np.array(vp.gearbox.upshift_open_mps)
+        self._x = np.zeros(k.N_STATE)
+        self._u = np.zeros(k.N_INPUT)
+        self._aux = np.zeros(k.N_AUX)
+        self._grade = 0.0
+        self._last = PlantInput(0.0, 0.0, 0.0, 0.0)
+        self.reset(0.0, 0.0)
+
+    # ------------------------------------------------------------------ Plant interface
+    def reset(self, speed_mps: float, grade: float, lever: str = "D") -> PlantOutput:
+        """Start rolling straight at ``speed_mps`` on ``grade`` with the lever in ``lever``."""
+        if not (math.isfinite(speed_mps) and math.isfinite(grade)):
+            raise ValueError(f"reset: speed_mps={speed_mps} and grade={grade} must be finite")
+        if speed_mps < 0.0:
+            raise ValueError(f"reset: speed_mps must be >= 0, got {speed_mps}")
+        vp = self.params
+        x = self._x
+        x[:] = 0.0
+        x[k.X_VX] = speed_mps
+        x[k.X_W0 : k.X_W0 + 4] = speed_mps / vp.tyre.radius_m
+        x[k.X_SHIFT_T] = -1.0
+        x[k.X_VAC] = vp.engine.max_manifold_vacuum_pa * 0.85
+        self.set_lever(lever)
+        gear = 0
+        if lever == "D":
+            gear = 1 + sum(speed_mps > self._up_lo[i] + 0.2 * (self._up_hi[i] - self._up_lo[i])
+                           for i in range(len(self._up_lo)))  # fmt: skip
+        x[k.X_GEAR] = x[k.X_GEAR_TARGET] = gear
+        idle = vp.engine.idle_rpm * RPM_TO_RADPS
+        wt = self._ratios[gear - 1] * vp.gearbox.final_drive * x[k.X_W0] if gear else 0.0
+        x[k.X_WE] = max(idle, wt)
+        self._grade = float(grade)
+        self._last = PlantInput(0.0, 0.0, 0.0, float(grade))
+        self._aux[:] = 0.0
+        return self._output(self._last)
+
+    def step(self, inp: PlantInput, dt_s: float) -> PlantOutput:
+        """Advance by ``dt_s`` (a whole number of sub-steps) under ``inp``."""
+        _check_input(inp)
+        h = self.params.substep_s
+        n_sub = round(dt_s / h)
+        if n_sub < 1 or abs(n_sub * h - dt_s) > 1e-9:
+            raise ValueError(f"dt_s={dt_s} is not a whole number of sub-steps of {h} s")
+        u = self._u
+        u[k.U_ACCEL] = inp.accel_pedal
+        u[k.U_BRAKE] = inp.brake_pedal
+        u[k.U_STEER] = inp.steering_wheel_rad
+        u[k.U_GRADE] = inp.grade
+        u[k.U_TORQUE_OFFSET] = inp.engine_torque_offset_nm
+        u[k.U_WHEEL_OFFSET] = inp.drive_wheel_speed_offset_mps
+        u[k.U_BRAKE_EFF] = inp.brake_effectiveness
+        u[k.U_ASSIST] = inp.assist_brake
+        u[k.U_THR_LIMIT] = inp.throttle_limit
+        k.advance(self._x, u, self._p, self._tp, self._map_thr, self._map_rpm, self._map_tq,
+                  self._tc_sr, self._tc_cap, self._tc_tr, self._ratios, self._up_lo,
+                  self._up_hi, n_sub, h, self._aux)  # fmt: skip
+        self._grade = inp.grade
+        self._last = inp
+        return self._output(inp)
+
+    # ------------------------------------------------------------------ extras
+    def set_lever(self, lever: str) -> None:
+        """Selector lever: "D" (drive, automatic shifting) or "N" (neutral)."""
+        if lever not in LEVERS:
+            raise ValueError(f"unknown lever position {lever!r}; expected one of {LEVERS}")
+        self._x[k.X_LEVER] = 1.0 if lever == "D" else 0.0
+
+    @property
+    def state(self) -> VehicleState:
+        x = self._x
+        return VehicleState(
+            x[k.X_VX], x[k.X_VY], x[k.X_R], tuple(x[k.X_W0 : k.X_W0 + 4].tolist()),
+            x[k.X_WE], x[k.X_THR], x[k.X_PRESS], x[k.X_VAC], x[k.X_ROLL], x[k.X_ROLL_RATE],
+            x[k.X_PITCH], x[k.X_PITCH_RATE], int(x[k.X_GEAR]), int(x[k.X_GEAR_TARGET]),
+            x[k.X_SHIFT_T], x[k.X_LOCK], bool(x[k.X_FUEL_CUT] > 0.5), x[k.X_AX], x[k.X_AY],
+            x[k.X_DIST], x[k.X_TIME],
+        )  # fmt: skip
+
+    @property
+    def energy(self) -> EnergyLedger:
+        x = self._x
+        return EnergyLedger(*(float(v) for v in x[k.X_E_ENGINE : k.X_E_GRADE + 1]))
+
+    @property
+    def kinetic_energy_j(self) -> float:
+        """Kinetic energy of body (translation, yaw), wheels and engine [J]."""
+        x, b = self._x, self.params.body
+        w = x[k.X_W0 : k.X_W0 + 4]
+        return 0.5 * (
+            b.mass_kg * (x[k.X_VX] ** 2 + x[k.X_VY] ** 2)
+            + b.yaw_inertia_kgm2 * x[k.X_R] ** 2
+            + b.wheel_inertia_front_kgm2 * (w[0] ** 2 + w[1] ** 2)
+            + b.wheel_inertia_rear_kgm2 * (w[2] ** 2 + w[3] ** 2)
+        )
+
+    @property
+    def engine_kinetic_energy_j(self) -> float:
+        return 0.5 * self.params.engine.inertia_kgm2 * self._x[k.X_WE] ** 2
+
+    @property
+    def slip(self) -> tuple[np.ndarray, np.ndarray]:
+        """Slip ratios (2.9) and slip angles (A.1) of the last sub-step, FL FR RL RR."""
+        a = self._aux
+        return a[k.A_SIG0 : k.A_SIG0 + 4].copy(), a[k.A_ALP0 : k.A_ALP0 + 4].copy()
+
+    @property
+    def aligning_moment_nm(self) -> np.ndarray:
+        return self._aux[k.A_MZ0 : k.A_MZ0 + 4].copy()
+
+    def _output(self, inp: PlantInput) -> PlantOutput:
+        x, a = self._x, self._aux
+        vx, vy = x[k.X_VX], x[k.X_VY]
+        gamma = math.atan(inp.grade)
+        return PlantOutput(
+            accel_pedal=inp.accel_pedal,
+            throttle=x[k.X_THR],
+            brake_pedal=inp.brake_pedal,
+            steering_wheel_rad=inp.steering_wheel_rad,
+            engine_rpm=x[k.X_WE] / RPM_TO_RADPS,
+            speed_mps=math.hypot(vx, vy),
+            yaw_rate_radps=x[k.X_R],
+            long_accel_mps2=x[k.X_AX],
+            vx_mps=vx,
+            vy_mps=vy,
+            vz_mps=vx * math.sin(gamma),
+            gear=int(x[k.X_GEAR]),
+            engine_torque_nm=a[k.A_TE],
+            wheel_torque_nm=a[k.A_TW0 : k.A_TW0 + 4].copy(),
+            tyre_fx_n=a[k.A_FX0 : k.A_FX0 + 4].copy(),
+            tyre_fy_n=a[k.A_FY0 : k.A_FY0 + 4].copy(),
+            tyre_fz_n=a[k.A_FZ0 : k.A_FZ0 + 4].copy(),
+            brake_torque_nm=float(a[k.A_TB0 : k.A_TB0 + 4].sum()),
+        )

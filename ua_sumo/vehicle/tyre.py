@@ -1,0 +1,171 @@
+"""Pacejka Magic Formula tyre (dissertation Appendix A, eqs. A.10-A.13) with combined slip.
+
+The dissertation says only that B, C, D, E "are functions of tire normal forces". Here the
+peak D = mu(F_z) F_z with a linear load sensitivity of mu, the slip stiffness B C D is
+proportional to F_z (longitudinal) or follows Pacejka's sin(2 atan(F_z / F_z,peak)) law
+(cornering), and C, E are constants. Combined slip uses normalised slips (each slip divided
+by the slip where its pure-slip curve peaks), so each force reduces exactly to A.10/A.11 in
+pure slip and the resultant never exceeds the friction ellipse.
+
+Sign convention ISO (x forward, y left): a positive slip angle produces a force to the left and
+a negative (restoring) aligning moment.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from ua_sumo.vehicle._jit import njit
+
+
+def _peak_u(c: float, e: float) -> float:
+    """u = B x at the peak of D sin(C atan(u - E (u - atan u))): root of the inner argument."""
+    target = math.tan(math.pi / (2.0 * c))
+    lo, hi = 0.0, 1.0e3
+    for _ in range(200):  # bisection: the inner function rises monotonically for E <= 1
+        mid = 0.5 * (lo + hi)
+        if mid - e * (mid - math.atan(mid)) < target:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
+
+
+@dataclass(frozen=True, slots=True)
+class TyreParams:
+    """One tyre: 215/60 R16 class passenger-car tyre on dry asphalt.
+
+    Shape factors C are the values Pacejka quotes as typical for passenger-car tyres
+    (C_x 1.65, C_y 1.3, C_z 2.4 class); stiffnesses and load sensitivity are typical values
+    for this tyre size (not given in the dissertation).
+    """
+
+    radius_m: float = 0.315
+    """Effective rolling radius r of eq. 2.9 [m]."""
+    nominal_load_n: float = 4000.0
+    """Reference normal load F_z0 for the load sensitivity [N]."""
+    mu_nominal: float = 1.0
+    """Peak friction coefficient at the nominal load (dry asphalt) [-]."""
+    mu_load_sensitivity: float = 0.1
+    """Relative drop of the peak friction per unit relative load increase [-]."""
+    long_stiffness_per_load: float = 16.0
+    """Longitudinal slip stiffness B_x C_x D_x divided by F_z [1 per unit slip]."""
+    cornering_stiffness_max_n_per_rad: float = 95000.0
+    """Maximum of the cornering stiffness B_y C_y D_y over load [N/rad]."""
+    cornering_stiffness_peak_load_n: float = 8000.0
+    """Load at which the cornering stiffness is largest [N]."""
+    c_x: float = 1.65
+    """Shape factor C_x of eq. A.10 [-]."""
+    e_x: float = 0.95
+    """Curvature factor E_x of eq. A.10; 0.95 keeps the locked-wheel force at 98 % of the peak
+    (a gentle fall-off: no ABS is modelled) [-]."""
+    c_y: float = 1.3
+    """Shape factor C_y of eq. A.11 [-]."""
+    e_y: float = -0.5
+    """Curvature factor E_y of eq. A.11 [-]."""
+    c_z: float = 2.4
+    """Shape factor C_z of eq. A.13 [-]."""
+    b_z: float = 10.0
+    """Stiffness factor B_z of eqs. A.12-A.13 [1/rad]."""
+    e_z: float = -1.0
+    """Curvature factor E_z of eq. A.12 [-]."""
+    pneumatic_trail_m: float = 0.03
+    """Pneumatic trail at zero slip angle, fixes D_z = t C_alpha / (B_z C_z) [m]."""
+    rolling_resistance: float = 0.012
+    """Rolling-resistance coefficient f_r (passenger tyre on asphalt, 0.010-0.015) [-]."""
+    low_speed_threshold_mps: float = 1.0
+    """V_threshold of eq. 2.9 (not given in the dissertation; chosen) [m/s]."""
+
+    @property
+    def peak_u_x(self) -> float:
+        """B_x times the slip ratio at the peak of the longitudinal curve [-]."""
+        return _peak_u(self.c_x, self.e_x)
+
+    @property
+    def peak_u_y(self) -> float:
+        """B_y times the slip angle at the peak of the lateral curve [-]."""
+        return _peak_u(self.c_y, self.e_y)
+
+    def as_tuple(self) -> tuple[float, ...]:
+        """The coefficients in the order ``tyre_forces`` expects."""
+        return (
+            self.nominal_load_n,
+            self.mu_nominal,
+            self.mu_load_sensitivity,
+            self.long_stiffness_per_load,
+            self.cornering_stiffness_max_n_per_rad,
+            self.cornering_stiffness_peak_load_n,
+            self.c_x,
+            self.e_x,
+            self.c_y,
+            self.e_y,
+            self.c_z,
+            self.b_z,
+            self.e_z,
+            self.pneumatic_trail_m,
+            self.peak_u_x,
+            self.peak_u_y,
+        )
+
+
+@njit
+def magic_formula(x, b, c, d, e):
+    """D sin(C atan(B x - E (B x - atan(B x)))) (eqs. A.10, A.11)."""
+    u = b * x
+    return d * math.sin(c * math.atan(u - e * (u - math.atan(u))))
+
+
+@njit
+def magic_formula_slope(x, b, c, d, e):
+    """Derivative of ``magic_formula`` with respect to x."""
+    u = b * x
+    phi = u - e * (u - math.atan(u))
+    dphi = b * (1.0 - e + e / (1.0 + u * u))
+    return d * math.cos(c * math.atan(phi)) * c / (1.0 + phi * phi) * dphi
+
+
+@njit
+def cornering_stiffness(fz, c_max, fz_peak):
+    """Cornering stiffness B_y C_y D_y = c_max sin(2 atan(F_z / F_z,peak)) [N/rad]."""
+    if fz <= 0.0:
+        return 0.0
+    return c_max * math.sin(2.0 * math.atan(fz / fz_peak))
+
+
+@njit
+def tyre_forces(fz, sigma, alpha, tp):
+    """Tyre forces for normal load ``fz`` [N], slip ratio ``sigma`` and slip angle ``alpha``.
+
+    ``tp`` is ``TyreParams.as_tuple()``. Returns (F_x [N], F_y [N], M_z [N m], dF_x/dsigma [N]).
+    The slope is that of the pure-slip curve at the combined slip (for the implicit wheel update).
+    """
+    if fz <= 0.0:
+        return 0.0, 0.0, 0.0, 0.0
+    fz0 = tp[0]
+    mu = tp[1] * (1.0 - tp[2] * (fz - fz0) / fz0)
+    if mu < 0.1 * tp[1]:
+        mu = 0.1 * tp[1]
+    d = mu * fz
+    cx, ex, cy, ey, cz, bz, ez = tp[6], tp[7], tp[8], tp[9], tp[10], tp[11], tp[12]
+    c_alpha = cornering_stiffness(fz, tp[4], tp[5])
+    bx = tp[3] * fz / (cx * d)
+    by = c_alpha / (cy * d)
+    sx_peak = tp[14] / bx
+    sy_peak = tp[15] / by
+    nx = sigma / sx_peak
+    ny = alpha / sy_peak
+    s = math.sqrt(nx * nx + ny * ny)
+    # Aligning moment (A.12, A.13); D_z from the pneumatic trail at zero slip.
+    dz = tp[13] * c_alpha / (bz * cz)
+    phi = (1.0 - ez) * alpha + ez / bz * math.atan(bz * alpha)
+    mz0 = -dz * math.sin(cz * math.atan(bz * phi))
+    if s < 1e-12:
+        return 0.0, 0.0, mz0, magic_formula_slope(0.0, bx, cx, d, ex)
+    fx0 = magic_formula(s * sx_peak, bx, cx, d, ex)
+    fy0 = magic_formula(s * sy_peak, by, cy, d, ey)
+    fx = fx0 * nx / s
+    fy = fy0 * ny / s
+    fy_pure = magic_formula(alpha, by, cy, d, ey)
+    mz = mz0 * fy / fy_pure if abs(fy_pure) > 1e-9 else mz0
+    return fx, fy, mz, magic_formula_slope(s * sx_peak, bx, cx, d, ex)
