@@ -1,0 +1,390 @@
+"""The "human": the driver that drives the ego in experiments (issue 4, item 7).
+
+Longitudinal: a virtual reference car (the driver's intended trajectory) follows the real leader
+with the smaller of the ACC-like acceleration (section 3.3.1) and the modified Gipps acceleration
+(eq. 1.1), or with the lane-change game's acceleration while one is negotiated; the pedal driver
+of section 2.2.5 tracks that trajectory (PID of eq. 2.12-2.13, one foot, 0.6 s pedal switch) and
+brakes by eq. 2.10-2.11 against the real leader, and against the reference when the car runs
+ahead of it. The reference is kept within ``max_reference_offset_m`` of the car: a driver does
+not try to win back a large lag or lose a large lead.
+
+Lateral: from a lateral driver (``ua_sumo.drivers.lane_change.LateralDriver``) when one is
+given; without one the human keeps its lane with a PD law on the lateral offset.
+
+Reactions to UA (Fig. 2.7-2.8): the human compares the acceleration it feels with the one it
+expects from its own pedals (``expected_accel_mps2``: its internal model of the car, lagged by
+the car's response time, plus the slope it sees). A slow baseline absorbs a steady mismatch; a
+surplus above ``notice_threshold_mps2`` held for ``notice_persistence_s`` is noticed. After
+``reaction_delay_s`` the driver is shocked: no pedal for ``shock_s``. Then it brakes, hard or
+not; if the car still does not slow down after ``ineffective_after_s`` (brakes weak or lost),
+it presses the brake fully and keeps braking. When the surplus has been gone for
+``release_after_s`` (or the car has stopped) it drives normally again. The driver never sees a
+fault label.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass, field, replace
+from typing import Protocol
+
+import numpy as np
+
+from ua_sumo.constants import GRAVITY_MPS2, STEP_S
+from ua_sumo.drivers.acc import AccParams, AccState, Mode, acc_step
+from ua_sumo.drivers.gipps import GippsParams, target_accel_mps2
+from ua_sumo.drivers.pedals import (
+    PedalDemand,
+    PedalParams,
+    PedalState,
+    combine,
+    following_demand,
+    initial_state,
+    move_foot,
+    pedal_step,
+)
+from ua_sumo.signals import DriverCommand, Neighbour, PlantOutput, WorldSnapshot
+
+
+class Style(enum.Enum):
+    """Driving styles of Fig. 2.11."""
+
+    SMOOTH = "smooth"
+    """Driver one: changes the accelerator smoothly."""
+    FREQUENT = "frequent"
+    """Driver two: changes the accelerator frequently."""
+
+
+class Reaction(enum.Enum):
+    """Phase of the driver's reaction to unexpected acceleration."""
+
+    NORMAL = "normal"
+    NOTICED = "noticed"
+    SHOCK = "shock"
+    BRAKING = "braking"
+
+
+@dataclass(frozen=True, slots=True)
+class UaReactionParams:
+    """How a driver notices and answers unintended acceleration (Fig. 2.7-2.8)."""
+
+    notice_threshold_mps2: float = 1.2
+    """Surplus of felt over expected acceleration that the driver notices [m/s^2]."""
+    notice_persistence_s: float = 0.3
+    """How long the surplus must last to be noticed [s]."""
+    reaction_delay_s: float = 0.8
+    """From noticing to acting [s]."""
+    shock_s: float = 1.0
+    """Hesitation with neither pedal pressed (Fig. 2.8) [s]."""
+    brake_hard: bool = True
+    """Whether the driver brakes hard (``hard_brake``) or moderately (``soft_brake``)."""
+    hard_brake: float = 0.9
+    """Brake pedal of a hard reaction [0, 1]."""
+    soft_brake: float = 0.4
+    """Brake pedal of a moderate reaction [0, 1]."""
+    ineffective_after_s: float = 0.8
+    """Braking time after which a car that is not slowing makes the driver brake fully [s]."""
+    slowing_mps2: float = -1.0
+    """Acceleration below which the driver feels the car slowing [m/s^2]."""
+    release_after_s: float = 1.5
+    """Time without surplus after which the driver drives normally again [s]."""
+    baseline_time_s: float = 3.0
+    """Time constant of the baseline that absorbs a steady mismatch of the internal model [s]."""
+    response_time_s: float = 0.3
+    """Lag of the car's response in the driver's internal model [s]."""
+    accel_per_pedal_mps2: float = 4.1
+    """Internal model: acceleration at full accelerator at low speed [m/s^2]."""
+    power_per_mass_wpkg: float = 83.0
+    """Internal model: full-accelerator power per mass, which caps it at speed [W/kg]."""
+    resistance_mps2: float = 0.12
+    """Internal model: rolling resistance as a deceleration [m/s^2]."""
+    drag_per_speed2_1pm: float = 2.8e-4
+    """Internal model: aerodynamic deceleration per speed squared [1/m]."""
+    decel_per_brake_mps2: float = 8.8
+    """Internal model: deceleration at full brake [m/s^2] (about 0.9 g)."""
+
+
+@dataclass(frozen=True, slots=True)
+class HumanParams:
+    """One driver: the longitudinal models' parameters and the driver's own traits."""
+
+    desired_speed_factor: float = 1.0
+    """Desired speed over the speed limit [-]."""
+    aggressiveness_q: float = 0.0
+    """Aggressiveness q, standard Gaussian over drivers (Fig. 3.14) [-]."""
+    style: Style = Style.SMOOTH
+    """Pedal style of Fig. 2.11."""
+    pedal_noise_std: float = 0.005
+    """Standard deviation of the noise on each throttle revision [0, 1]."""
+    gipps: GippsParams = field(default_factory=GippsParams)
+    acc: AccParams = field(default_factory=AccParams)
+    pedals: PedalParams = field(default_factory=PedalParams)
+    ua: UaReactionParams = field(default_factory=UaReactionParams)
+    reference_brake_gap_m: float = 5.0
+    """Distance of the virtual leader ahead of the reference, for braking when the car runs
+    ahead of its intended trajectory (eq. 2.11 against the reference) [m]."""
+    reference_slack_m: float = 1.0
+    """Lead over the reference that the driver tolerates before braking towards it [m]."""
+    max_reference_offset_m: float = 8.0
+    """Largest distance kept between the car and its reference trajectory [m]."""
+    lane_gain_radpm: float = 0.06
+    """Fallback lane keeping: steering-wheel angle per metre of lateral error [rad/m]."""
+    heading_gain: float = 1.5
+    """Fallback lane keeping: steering-wheel angle per radian of heading error [-]."""
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.desired_speed_factor) and self.desired_speed_factor > 0):
+            raise ValueError(f"desired_speed_factor must be > 0, got {self.desired_speed_factor}")
+        if not (math.isfinite(self.pedal_noise_std) and self.pedal_noise_std >= 0):
+            raise ValueError(f"pedal_noise_std must be >= 0, got {self.pedal_noise_std}")
+        if not math.isfinite(self.aggressiveness_q):
+            raise ValueError(f"aggressiveness_q must be finite, got {self.aggressiveness_q}")
+
+
+class LateralDecisionLike(Protocol):
+    """The fields of ``ua_sumo.drivers.lane_change.LateralDecision`` that the human reads."""
+
+    steering_wheel_rad: float
+    target_lane: int
+    changing: bool
+    accel_request_mps2: float | None
+    model_disagrees: bool
+
+
+class LateralDriverLike(Protocol):
+    """The agreed interface of ``ua_sumo.drivers.lane_change.LateralDriver``."""
+
+    def reset(self, snapshot: WorldSnapshot) -> None: ...
+
+    def step(
+        self, snapshot: WorldSnapshot, plant: PlantOutput, desired_speed_mps: float
+    ) -> LateralDecisionLike: ...
+
+
+@dataclass(frozen=True, slots=True)
+class HumanState:
+    """Everything the human carries from one step to the next."""
+
+    time_s: float
+    reference_m: float
+    """Position of the reference trajectory (front bumper, along the road) [m]."""
+    reference_speed_mps: float
+    acc: AccState
+    pedals: PedalState
+    reaction: Reaction = Reaction.NORMAL
+    phase_time_s: float = 0.0
+    """Time spent in the current reaction phase [s]."""
+    expected_accel_mps2: float = 0.0
+    """Internal-model acceleration, lagged by the car's response [m/s^2]."""
+    baseline_mps2: float = 0.0
+    """Slow mean of felt minus expected acceleration [m/s^2]."""
+    surplus_time_s: float = 0.0
+    """How long the surplus has been above the notice threshold [s]."""
+    calm_time_s: float = 0.0
+    """How long the surplus has been below half the threshold while reacting [s]."""
+    brake_level: float = 0.0
+    """Brake pedal the driver holds in the braking phase [0, 1]."""
+    surplus_mps2: float = 0.0
+    """Felt minus expected acceleration, less the baseline (for logs) [m/s^2]."""
+
+
+class HumanDriver:
+    """The "human" (satisfies ``ua_sumo.components.Driver``)."""
+
+    def __init__(
+        self,
+        params: HumanParams,
+        rng: np.random.Generator,
+        lateral: LateralDriverLike | None = None,
+    ) -> None:
+        self.params = params
+        self.rng = rng
+        self.lateral = lateral
+        self.state: HumanState | None = None
+        self.last_decision: LateralDecisionLike | None = None
+
+    def desired_speed_mps(self, snapshot: WorldSnapshot) -> float:
+        return self.params.desired_speed_factor * snapshot.speed_limit_mps
+
+    def reset(self, snapshot: WorldSnapshot, plant: PlantOutput) -> None:
+        pose = snapshot.pose
+        self.state = HumanState(
+            time_s=snapshot.time_s,
+            reference_m=pose.s_m,
+            reference_speed_mps=pose.speed_mps,
+            acc=AccState(),
+            pedals=initial_state(plant.accel_pedal),
+        )
+        if self.lateral is not None:
+            self.lateral.reset(snapshot)
+
+    def step(self, snapshot: WorldSnapshot, plant: PlantOutput) -> DriverCommand:
+        if self.state is None:
+            raise RuntimeError("HumanDriver.step called before reset")
+        p, s = self.params, self.state
+        dt = snapshot.time_s - s.time_s
+        dt = STEP_S if dt <= 0.0 else dt
+        x, v = snapshot.pose.s_m, snapshot.pose.speed_mps
+        if not (math.isfinite(x) and math.isfinite(v) and math.isfinite(plant.long_accel_mps2)):
+            raise ValueError(f"snapshot/plant not finite: s={x}, v={v}, a={plant.long_accel_mps2}")
+        desired = self.desired_speed_mps(snapshot)
+
+        decision = None
+        if self.lateral is not None:
+            decision = self.lateral.step(snapshot, plant, desired)
+        self.last_decision = decision
+        leader = _leader(snapshot, decision)
+
+        s = self._advance_reference(s, dt, x, desired, leader, decision)
+        s = self._perceive(s, dt, snapshot, plant)
+        jitter = float(self.rng.normal(0.0, p.pedal_noise_std))
+        pedals = self._pedals(s, dt, x, v, leader, jitter)
+        s = replace(s, time_s=snapshot.time_s, pedals=pedals)
+        self.state = s
+        steer = decision.steering_wheel_rad if decision is not None else self._keep_lane(snapshot)
+        return DriverCommand(pedals.accel_pedal, pedals.brake_pedal, steer)
+
+    # ------------------------------------------------------------------ longitudinal
+
+    def _advance_reference(
+        self,
+        s: HumanState,
+        dt: float,
+        x: float,
+        desired: float,
+        leader: Neighbour | None,
+        decision: LateralDecisionLike | None,
+    ) -> HumanState:
+        p = self.params
+        vr = s.reference_speed_mps
+        gap = lead_v = None
+        if leader is not None:
+            gap = leader.gap_m + (x - s.reference_m)
+            lead_v = leader.speed_mps
+        acc_state, acc_out = acc_step(s.acc, p.acc, dt, vr, desired, gap, lead_v)
+        accel = min(acc_out.accel_mps2, target_accel_mps2(vr, desired, p.gipps, gap, lead_v))
+        if decision is not None and decision.accel_request_mps2 is not None:
+            accel = decision.accel_request_mps2
+        new_v = max(vr + accel * dt, 0.0)
+        ref = s.reference_m + 0.5 * (vr + new_v) * dt
+        ref = min(max(ref, x - p.max_reference_offset_m), x + p.max_reference_offset_m)
+        return replace(s, reference_m=ref, reference_speed_mps=new_v, acc=acc_state)
+
+    def _pedals(
+        self,
+        s: HumanState,
+        dt: float,
+        x: float,
+        v: float,
+        leader: Neighbour | None,
+        jitter: float,
+    ) -> PedalState:
+        p = self.params
+        if s.reaction is Reaction.SHOCK:
+            return move_foot(s.pedals, p.pedals, dt, 0.0, 0.0)
+        if s.reaction is Reaction.BRAKING:
+            return move_foot(s.pedals, p.pedals, dt, 0.0, s.brake_level)
+        error = s.reference_m - x
+        demands = [PedalDemand()]
+        if leader is not None:
+            demands.append(following_demand(v, leader.speed_mps, leader.gap_m, p.pedals))
+        if error < -p.reference_slack_m and v > s.reference_speed_mps:
+            virtual_gap = max(p.reference_brake_gap_m + error, 0.5)
+            demands.append(PedalDemand(theta=(v - s.reference_speed_mps) / virtual_gap))
+        return pedal_step(
+            s.pedals, p.pedals, dt, error, s.reference_speed_mps - v, combine(*demands), jitter
+        )
+
+    # ------------------------------------------------------------------ UA reaction
+
+    def _perceive(
+        self, s: HumanState, dt: float, snapshot: WorldSnapshot, plant: PlantOutput
+    ) -> HumanState:
+        ua = self.params.ua
+        v = max(snapshot.pose.speed_mps, 0.0)
+        full = min(ua.accel_per_pedal_mps2, ua.power_per_mass_wpkg / max(v, 1.0))
+        model = (
+            full * s.pedals.accel_pedal
+            - (ua.resistance_mps2 if v > 0.1 else 0.0)
+            - ua.drag_per_speed2_1pm * v * v
+            - ua.decel_per_brake_mps2 * s.pedals.brake_pedal
+            - GRAVITY_MPS2 * math.sin(math.atan(snapshot.grade))
+        )
+        expected = s.expected_accel_mps2 + (model - s.expected_accel_mps2) * (
+            -math.expm1(-dt / ua.response_time_s)
+        )
+        residual = plant.long_accel_mps2 - expected
+        baseline = s.baseline_mps2
+        if s.reaction is Reaction.NORMAL:
+            baseline += (residual - baseline) * (-math.expm1(-dt / ua.baseline_time_s))
+        surplus = residual - baseline
+        above = surplus > ua.notice_threshold_mps2
+        s = replace(
+            s,
+            expected_accel_mps2=expected,
+            baseline_mps2=baseline,
+            surplus_mps2=surplus,
+            surplus_time_s=s.surplus_time_s + dt if above else 0.0,
+            calm_time_s=0.0 if surplus > 0.5 * ua.notice_threshold_mps2 else s.calm_time_s + dt,
+            phase_time_s=s.phase_time_s + dt,
+        )
+        if s.reaction is Reaction.NORMAL:
+            if s.surplus_time_s >= ua.notice_persistence_s:
+                return replace(s, reaction=Reaction.NOTICED, phase_time_s=0.0)
+            return s
+        if s.reaction is Reaction.NOTICED:
+            if s.phase_time_s >= ua.reaction_delay_s:
+                return replace(s, reaction=Reaction.SHOCK, phase_time_s=0.0)
+            return s
+        if s.reaction is Reaction.SHOCK:
+            if s.phase_time_s >= ua.shock_s:
+                level = ua.hard_brake if ua.brake_hard else ua.soft_brake
+                return replace(s, reaction=Reaction.BRAKING, phase_time_s=0.0, brake_level=level)
+            return s
+        # Braking: harder when the car does not slow; back to normal once calm or stopped.
+        if (
+            s.pedals.brake_pedal > 0.0
+            and s.phase_time_s >= ua.ineffective_after_s
+            and plant.long_accel_mps2 > ua.slowing_mps2
+        ):
+            s = replace(s, brake_level=1.0)
+        braked_s = s.phase_time_s - self.params.pedals.pedal_switch_s
+        if (s.calm_time_s >= ua.release_after_s and braked_s > ua.release_after_s) or (
+            snapshot.pose.speed_mps < 0.5
+        ):
+            x, v = snapshot.pose.s_m, snapshot.pose.speed_mps
+            return replace(
+                s,
+                reaction=Reaction.NORMAL,
+                phase_time_s=0.0,
+                reference_m=x,
+                reference_speed_mps=v,
+                acc=AccState(),
+                pedals=replace(s.pedals, throttle_cmd=0.0, throttle_held=0.0),
+                surplus_time_s=0.0,
+            )
+        return s
+
+    # ------------------------------------------------------------------ lateral fallback
+
+    def _keep_lane(self, snapshot: WorldSnapshot) -> float:
+        p = self.params
+        centre = (snapshot.lane_index - 0.5) * snapshot.lane_width_m
+        error = centre - snapshot.pose.lateral_m
+        steer = p.lane_gain_radpm * error - p.heading_gain * snapshot.pose.heading_rad
+        return min(max(steer, -1.0), 1.0)
+
+
+def _leader(snapshot: WorldSnapshot, decision: LateralDecisionLike | None) -> Neighbour | None:
+    """The car to follow: the own-lane leader, and the target-lane leader while changing."""
+    candidates = [snapshot.leader]
+    if decision is not None and decision.changing and decision.target_lane != snapshot.lane_index:
+        candidates.append(snapshot.adjacent_leader)
+    present = [c for c in candidates if c is not None]
+    return min(present, key=lambda n: n.gap_m) if present else None
+
+
+def following_mode(driver: HumanDriver) -> bool:
+    """Whether the driver's ACC-like model is in car-following mode (for the estimator)."""
+    return driver.state is not None and driver.state.acc.mode is Mode.FOLLOWING

@@ -1,0 +1,122 @@
+"""A seeded generator of "human" drivers (issue 4, item 7).
+
+Each driver gets its own reaction time, aggressiveness, PID gains, desired speed, pedal noise,
+style (Fig. 2.11) and UA reaction. Distributions: aggressiveness q ~ N(0, 1) (Fig. 3.14, a
+Gaussian over drivers); the others are truncated normals around the dissertation's values
+(reaction time around Gipps' 0.5 s setting, pedal switch around 0.6 s of section 2.2.5 d) or,
+where the dissertation gives none, plausible ranges stated in ``PopulationParams``. The same seed
+gives the same drivers; ``draw_humans`` spawns one child seed per driver.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from ua_sumo.drivers.human import HumanParams, Style, UaReactionParams
+from ua_sumo.drivers.pedals import PedalParams
+
+
+@dataclass(frozen=True, slots=True)
+class Spread:
+    """A normal distribution truncated to [low, high]."""
+
+    mean: float
+    std: float
+    low: float
+    high: float
+
+    def draw(self, rng: np.random.Generator) -> float:
+        if self.std == 0.0:
+            return self.mean
+        # Resampling keeps the shape inside the bounds; clipping is the fallback.
+        for _ in range(100):
+            x = rng.normal(self.mean, self.std)
+            if self.low <= x <= self.high:
+                return float(x)
+        return float(np.clip(x, self.low, self.high))
+
+
+@dataclass(frozen=True, slots=True)
+class PopulationParams:
+    """Distributions of the per-driver parameters."""
+
+    reaction_time_s: Spread = Spread(0.5, 0.1, 0.3, 0.9)
+    """Reaction time tau of eq. 1.1 and 2.12 [s]."""
+    aggressiveness_q: Spread = Spread(0.0, 1.0, -3.0, 3.0)
+    """Aggressiveness q (Fig. 3.14) [-]."""
+    desired_speed_factor: Spread = Spread(1.05, 0.1, 0.8, 1.3)
+    """Desired speed over the speed limit [-] (like SUMO's speedFactor normc(1.05, 0.1))."""
+    gain_factor: Spread = Spread(1.0, 0.2, 0.6, 1.6)
+    """Factor on the PID gains K1-K3 of eq. 2.12 [-]."""
+    pedal_switch_s: Spread = Spread(0.6, 0.08, 0.4, 0.9)
+    """Time to move between the pedals (section 2.2.5 d) [s]."""
+    frequent_style_probability: float = 0.5
+    """Share of drivers with frequent pedal changes (Fig. 2.11, driver two) [-]."""
+    smooth_noise_std: float = 0.005
+    """Throttle noise per revision of smooth drivers [0, 1]."""
+    frequent_noise_std: float = 0.04
+    """Throttle noise per revision of drivers with frequent pedal changes [0, 1]."""
+    notice_threshold_mps2: Spread = Spread(1.2, 0.3, 0.6, 2.0)
+    """Acceleration surplus a driver notices [m/s^2]."""
+    reaction_delay_s: Spread = Spread(0.9, 0.3, 0.4, 2.0)
+    """From noticing UA to acting [s]."""
+    shock_s: Spread = Spread(1.0, 0.4, 0.3, 2.5)
+    """Hesitation with no pedal (Fig. 2.8) [s]."""
+    hard_brake_probability: float = 0.6
+    """Share of drivers who answer UA with hard braking [-]."""
+
+
+def style_pedals(style: Style, base: PedalParams) -> PedalParams:
+    """Pedal parameters of a style: a frequent changer revises twice as often with a quick foot."""
+    if style is Style.SMOOTH:
+        return replace(base, pedal_lag_s=0.35)
+    return replace(
+        base,
+        reaction_time_s=0.5 * base.reaction_time_s,
+        k1_per_m=0.5 * base.k1_per_m,  # same integral gain K1/tau at half the period
+        pedal_lag_s=0.05,
+    )
+
+
+def draw_human(rng: np.random.Generator, pop: PopulationParams = PopulationParams()) -> HumanParams:
+    """One driver drawn from ``pop``."""
+    base = HumanParams()
+    tau = pop.reaction_time_s.draw(rng)
+    gain = pop.gain_factor.draw(rng)
+    style = Style.FREQUENT if rng.random() < pop.frequent_style_probability else Style.SMOOTH
+    pedals = replace(
+        base.pedals,
+        reaction_time_s=tau,
+        k1_per_m=base.pedals.k1_per_m * gain * tau / base.pedals.reaction_time_s,
+        k2_per_m=base.pedals.k2_per_m * gain,
+        k3_s_per_m=base.pedals.k3_s_per_m * gain,
+        pedal_switch_s=pop.pedal_switch_s.draw(rng),
+    )
+    ua = UaReactionParams(
+        notice_threshold_mps2=pop.notice_threshold_mps2.draw(rng),
+        reaction_delay_s=pop.reaction_delay_s.draw(rng),
+        shock_s=pop.shock_s.draw(rng),
+        brake_hard=bool(rng.random() < pop.hard_brake_probability),
+    )
+    return replace(
+        base,
+        desired_speed_factor=pop.desired_speed_factor.draw(rng),
+        aggressiveness_q=pop.aggressiveness_q.draw(rng),
+        style=style,
+        pedal_noise_std=pop.frequent_noise_std if style is Style.FREQUENT else pop.smooth_noise_std,
+        gipps=replace(base.gipps, reaction_time_s=tau),
+        pedals=style_pedals(style, pedals),
+        ua=ua,
+    )
+
+
+def draw_humans(
+    seed: int | np.random.SeedSequence, n: int, pop: PopulationParams = PopulationParams()
+) -> list[HumanParams]:
+    """``n`` drivers, each from its own child of ``SeedSequence(seed)``."""
+    if n < 0:
+        raise ValueError(f"n must be >= 0, got {n}")
+    seq = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
+    return [draw_human(np.random.default_rng(child), pop) for child in seq.spawn(n)]
