@@ -1,0 +1,245 @@
+"""The sensor component: the 11 channels of section 2.3.4 at 50 Hz, with noise and flags.
+
+Per step (after the plant) ``SensorSuite.step`` samples the plant's true values:
+
+* white Gaussian noise of a configured standard deviation on the noisy channels (section
+  2.3.3: "white noise is added to noisy sensors like accelerometers"); the dissertation gives no
+  levels, the defaults below are typical of ESC sensors and documented per field;
+* the noisy channels also oversampled (section 2.4.1: "The sampling rate of noisy signals is set
+  to be much higher than that of other signals"): ``oversample_factor`` samples per 50 Hz step,
+  at the times t - dt + (k + 1) dt / N, k = 0..N-1, of the truth interpolated linearly from the
+  previous step, each with independent noise of the same standard deviation; the last one is
+  the 50 Hz value;
+* longitudinal, lateral and vertical velocity from the GPS receiver and the grade estimate of
+  eq. 2.21 (``gps.py``);
+* a true value that is NaN or outside the channel's range is flagged invalid and reported as
+  NaN, never passed on as a number.
+
+The pedal sensors measure the pedals the driver moves (GP_d, BP_d): pass the ``DriverCommand``
+so that a UA error on the ECU's pedal signal (eq. 2.16) does not show in the pedal channel.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ua_sumo.sensors.channels import CHANNEL_INDEX, CHANNEL_NAMES, CHANNELS
+from ua_sumo.sensors.gps import (
+    GpsParams,
+    GpsReceiver,
+    GradeEstimator,
+    GradeEstimatorParams,
+)
+from ua_sumo.signals import DriverCommand, PlantOutput
+
+
+@dataclass(frozen=True, slots=True)
+class SensorParams:
+    """Noise levels and sampling of the sensors (levels not in the dissertation)."""
+
+    accel_pedal_noise_std: float = 0.0
+    """Accelerator pedal position sensor (digital, noise-free) [fraction of travel]."""
+    throttle_noise_std: float = 0.0
+    """Throttle position sensor [fraction]."""
+    brake_pedal_noise_std: float = 0.0
+    """Brake pedal position sensor [fraction of travel]."""
+    steering_wheel_noise_std_rad: float = 0.0
+    """Steering-angle sensor [rad]."""
+    engine_rpm_noise_std: float = 0.0
+    """Crankshaft speed sensor [rpm]."""
+    speed_noise_std_mps: float = 0.05
+    """Overall velocity from the wheel-speed sensors [m/s]."""
+    yaw_rate_noise_std_radps: float = 0.005
+    """ESC yaw-rate gyro, about 0.3 deg/s [rad/s]."""
+    long_accel_noise_std_mps2: float = 0.2
+    """ESC longitudinal accelerometer, dominated by body vibration [m/s^2]."""
+    oversample_factor: int = 10
+    """Samples of each oversampled channel per 50 Hz step (500 Hz) [-]."""
+    oversampled_channels: tuple[str, ...] = ("speed_mps", "yaw_rate_radps", "long_accel_mps2")
+    """Channels also given oversampled: the noisy non-GPS ones by default."""
+    gps: GpsParams = field(default_factory=GpsParams)
+    """GPS receiver: rate and noise of vx, vy, vz."""
+    grade: GradeEstimatorParams = field(default_factory=GradeEstimatorParams)
+    """Grade estimate from the GPS velocities (eq. 2.21)."""
+
+    def __post_init__(self) -> None:
+        for name in _NOISE_FIELDS.values():
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"SensorParams.{name} must be finite and >= 0, got {value}")
+        if not (isinstance(self.oversample_factor, int) and self.oversample_factor >= 1):
+            raise ValueError(
+                f"SensorParams.oversample_factor must be an integer >= 1, got "
+                f"{self.oversample_factor!r}"
+            )
+        # Accept a list from a TOML config; keep the stored value hashable.
+        object.__setattr__(self, "oversampled_channels", tuple(self.oversampled_channels))
+        for name in self.oversampled_channels:
+            if name not in CHANNEL_INDEX:
+                raise ValueError(f"unknown channel {name!r} in oversampled_channels")
+            if CHANNELS[CHANNEL_INDEX[name]].gps:
+                raise ValueError(f"{name} comes from the GPS receiver and cannot be oversampled")
+
+    def noise_std(self, channel: str) -> float:
+        """Noise standard deviation of a non-GPS channel [its unit]."""
+        if channel not in _NOISE_FIELDS:
+            raise ValueError(f"no noise level for channel {channel!r}")
+        return getattr(self, _NOISE_FIELDS[channel])
+
+
+_NOISE_FIELDS: dict[str, str] = {
+    "accel_pedal": "accel_pedal_noise_std",
+    "throttle": "throttle_noise_std",
+    "brake_pedal": "brake_pedal_noise_std",
+    "steering_wheel_rad": "steering_wheel_noise_std_rad",
+    "engine_rpm": "engine_rpm_noise_std",
+    "speed_mps": "speed_noise_std_mps",
+    "yaw_rate_radps": "yaw_rate_noise_std_radps",
+    "long_accel_mps2": "long_accel_noise_std_mps2",
+}
+"""Noise field of each non-GPS channel."""
+
+_BUS_NAMES = tuple(name for name in CHANNEL_NAMES if name in _NOISE_FIELDS)
+
+
+@dataclass(frozen=True, slots=True)
+class SensorReading:
+    """What the sensors report at one 50 Hz step. NaN marks an invalid value."""
+
+    time_s: float
+    accel_pedal: float
+    """Accelerator pedal position GP_d [0, 1]."""
+    throttle: float
+    """Throttle opening [0, 1]."""
+    brake_pedal: float
+    """Brake pedal position BP_d [0, 1]."""
+    steering_wheel_rad: float
+    engine_rpm: float
+    speed_mps: float
+    """Overall velocity [m/s]."""
+    yaw_rate_radps: float
+    long_accel_mps2: float
+    vx_mps: float
+    """GPS horizontal velocity along the heading [m/s]."""
+    vy_mps: float
+    """GPS horizontal velocity across the heading, left positive [m/s]."""
+    vz_mps: float
+    """GPS vertical velocity, up positive [m/s]."""
+    valid: np.ndarray
+    """Validity of the 11 channels in ``CHANNEL_NAMES`` order (bool)."""
+    grade_est_rad: float
+    """Road slope angle from eq. 2.21, uphill positive [rad] (held when not fresh)."""
+    grade_valid: bool
+    """The grade estimate was computed in this step from a valid GPS fix."""
+    gps_fresh: bool
+    """The GPS receiver produced a new fix in this step."""
+    oversampled: np.ndarray
+    """Shape (len(oversampled_channels), oversample_factor): the oversampled noisy channels,
+    oldest sample first, the last one equal to the 50 Hz value."""
+
+    @property
+    def grade_est(self) -> float:
+        """Grade estimate as rise over run [-]."""
+        return math.tan(self.grade_est_rad)
+
+    @property
+    def values(self) -> np.ndarray:
+        """The 11 channels in ``CHANNEL_NAMES`` order."""
+        return np.array([getattr(self, name) for name in CHANNEL_NAMES])
+
+    def is_valid(self, channel: str) -> bool:
+        return bool(self.valid[CHANNEL_INDEX[channel]])
+
+    @property
+    def invalid_channels(self) -> tuple[str, ...]:
+        return tuple(n for n, ok in zip(CHANNEL_NAMES, self.valid, strict=True) if not ok)
+
+    def as_row(self) -> dict[str, float | bool]:
+        """Flat trace columns: ``meas_<channel>``, ``meas_<channel>_valid`` and the grade."""
+        row: dict[str, float | bool] = {}
+        for name, ok in zip(CHANNEL_NAMES, self.valid, strict=True):
+            row[f"meas_{name}"] = getattr(self, name)
+            row[f"meas_{name}_valid"] = bool(ok)
+        row["meas_grade_est_rad"] = self.grade_est_rad
+        row["meas_grade_valid"] = self.grade_valid
+        row["meas_gps_fresh"] = self.gps_fresh
+        return row
+
+
+class SensorSuite:
+    """The sensor component of the episode loop."""
+
+    def __init__(self, params: SensorParams | None = None) -> None:
+        self.params = params or SensorParams()
+        self.gps = GpsReceiver(self.params.gps)
+        self.grade = GradeEstimator(self.params.grade)
+        self._std = np.array([self.params.noise_std(n) for n in _BUS_NAMES])
+        self._os_index = np.array(
+            [_BUS_NAMES.index(n) for n in self.params.oversampled_channels], dtype=int
+        )
+        self._rng: np.random.Generator | None = None
+        self._prev_truth: np.ndarray | None = None
+        self._prev_time_s = math.nan
+
+    def reset(self, rng: np.random.Generator) -> None:
+        """Start an episode. The GPS noise draws from its own child stream."""
+        bus_rng, gps_rng = rng.spawn(2)
+        self._rng = bus_rng
+        self.gps.reset(gps_rng)
+        self.grade.reset()
+        self._prev_truth = None
+        self._prev_time_s = math.nan
+
+    def step(
+        self, time_s: float, plant: PlantOutput, command: DriverCommand | None = None
+    ) -> SensorReading:
+        """Measure ``plant`` at ``time_s``; pedal channels from ``command`` when given."""
+        if self._rng is None:
+            raise RuntimeError("SensorSuite needs reset(rng) before step")
+        if not math.isfinite(time_s):
+            raise ValueError(f"time_s must be finite, got {time_s}")
+        truth = {name: float(getattr(plant, name)) for name in CHANNEL_NAMES}
+        if command is not None:
+            truth["accel_pedal"] = command.accel_pedal
+            truth["brake_pedal"] = command.brake_pedal
+        ok = {spec.name: spec.in_range(truth[spec.name]) for spec in CHANNELS}
+        clean = {n: (v if ok[n] else math.nan) for n, v in truth.items()}
+
+        bus_truth = np.array([clean[n] for n in _BUS_NAMES])
+        n_os = self.params.oversample_factor
+        # Fixed draw shape every step, so the stream does not depend on validity.
+        noise = self._rng.standard_normal((n_os, len(_BUS_NAMES)))
+        measured = bus_truth + self._std * noise[-1]
+        oversampled = self._oversample(time_s, bus_truth, noise)
+        self._prev_truth, self._prev_time_s = bus_truth, time_s
+
+        fix = self.gps.step(time_s, clean["vx_mps"], clean["vy_mps"], clean["vz_mps"])
+        grade_rad, grade_ok = self.grade.step(time_s, fix)
+        values = dict(zip(_BUS_NAMES, measured.tolist(), strict=True))
+        values.update(vx_mps=fix.vx_mps, vy_mps=fix.vy_mps, vz_mps=fix.vz_mps)
+        valid = np.array([math.isfinite(values[n]) for n in CHANNEL_NAMES])
+        return SensorReading(
+            time_s=time_s,
+            **values,
+            valid=valid,
+            grade_est_rad=grade_rad,
+            grade_valid=grade_ok,
+            gps_fresh=fix.fresh,
+            oversampled=oversampled,
+        )
+
+    def _oversample(self, time_s: float, truth: np.ndarray, noise: np.ndarray) -> np.ndarray:
+        n_os = self.params.oversample_factor
+        idx = self._os_index
+        if self._prev_truth is None or not time_s > self._prev_time_s:
+            start = truth[idx]  # first step: nothing to interpolate from
+        else:
+            # After an invalid step, start from the current truth rather than from NaN.
+            prev = self._prev_truth[idx]
+            start = np.where(np.isfinite(prev), prev, truth[idx])
+        frac = (np.arange(n_os) + 1.0) / n_os
+        base = start[None, :] + frac[:, None] * (truth[idx] - start)[None, :]
+        return (base + self._std[idx] * noise[:, idx]).T
