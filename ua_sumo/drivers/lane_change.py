@@ -1,0 +1,412 @@
+"""The lateral driver: when to change lanes, the lane-change game, steering (section 3.3.2).
+
+Flow of Fig. 3.6, one call per 50 Hz step:
+
+1. Desire. In the inner lane the driver considers a change when its leader is slower than the
+   desired speed by a margin and close in time, and the passing lane offers more (no leader
+   there, a faster one, or more room). In the passing lane it has the duty to return when the
+   inner lane is free (no leader within ``return_headway_s``, or one not slower than desired).
+2. Game (eq. 3.10-3.28). With a follower C in the target lane, the ego (leader S) plays the
+   Stackelberg game against it, with A (ahead in the target lane) and B (ahead in its own lane)
+   as constraints; the time horizon is T_cl of eq. 3.11 from the lateral distance still to go.
+   The chosen acceleration is requested from the longitudinal driver while negotiating.
+   A solution "change, but end behind C" is carried out as yield first: the ego keeps its lane
+   and slows until C is past, then merges behind it (Appendix C, Fig. C-3), instead of
+   steering across C's path. Once the ego's centre has crossed the lane line the change is
+   committed and the game ends.
+3. Estimation (eq. 3.29, Fig. 3.15): each step the competitor's observed acceleration is
+   compared with the answer the game predicted for it; differences above 0.3 m/s^2 update the
+   estimated aggressiveness. A new competitor starts at the population mean (a normal driver).
+4. Steering: PID to the target lane centre (see ``steering``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from numpy.random import Generator
+
+from ua_sumo.constants import STEP_S
+from ua_sumo.drivers.aggressiveness import AggressivenessEstimate, update_estimate
+from ua_sumo.drivers.game import (
+    CarState,
+    GameParams,
+    GameSituation,
+    build_matrices,
+    competitor_answer,
+    competitor_payoff_terms,
+    solve_game,
+)
+from ua_sumo.drivers.steering import (
+    SteeringParams,
+    SteeringState,
+    lane_change_time_left_s,
+    steering_step,
+)
+from ua_sumo.signals import Neighbour, PlantOutput, WorldSnapshot
+
+N_LANES = 2
+
+
+@dataclass(frozen=True, slots=True)
+class LateralParams:
+    """Parameters of the lateral driver (section 3.3.2)."""
+
+    game: GameParams = field(default_factory=GameParams)
+    """The lane-change game."""
+    steering: SteeringParams = field(default_factory=SteeringParams)
+    """Steering PID and the lane-change duration T_s."""
+    slow_leader_margin_mps: float = 2.0
+    """A leader slower than the desired speed by more than this is 'too slow' (assumed) [m/s]."""
+    consider_headway_s: float = 4.0
+    """A too-slow leader matters when its time gap is below this (assumed) [s]."""
+    adjacent_advantage_mps: float = 1.0
+    """The target lane is better when its leader is faster than B by this (assumed) [m/s]."""
+    adjacent_advantage_m: float = 20.0
+    """... or has this much more room ahead than B (assumed) [m]."""
+    return_headway_s: float = 6.0
+    """The inner lane counts as free when its leader is farther than this in time (assumed) [s]."""
+    min_horizon_s: float = 0.5
+    """Floor on T_cl for the game near the end of a change (avoids a zero horizon) [s]."""
+    complete_tolerance_m: float = 0.2
+    """A change is complete within this lateral distance of the target centre [m]."""
+    ego_length_m: float = 4.5
+    """Length of the ego (not in the snapshot) [m]."""
+    dt_s: float = STEP_S
+    """Step of the driver [s]."""
+
+    def __post_init__(self) -> None:
+        for name in (
+            "consider_headway_s",
+            "return_headway_s",
+            "min_horizon_s",
+            "complete_tolerance_m",
+            "ego_length_m",
+            "dt_s",
+        ):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"LateralParams.{name} must be positive, got {v}")
+
+
+@dataclass(frozen=True, slots=True)
+class LateralDecision:
+    """What the lateral driver does this step."""
+
+    steering_wheel_rad: float
+    """Steering command, counter-clockwise (left) positive [rad]."""
+    target_lane: int
+    """Lane the driver is heading for (0 inner, 1 passing)."""
+    changing: bool
+    """A lane change is in progress (the ego moves towards the other lane)."""
+    accel_request_mps2: float | None
+    """The game's chosen ego acceleration while a lane change is negotiated, else None."""
+    model_disagrees: bool
+    """The driver's wish to change lanes differs from the wish at the reference desired speed
+    (for the desired-speed estimator's multiple-enqueue rule, section 3.3.3)."""
+
+
+@dataclass(frozen=True, slots=True)
+class _Prediction:
+    """What the ego predicted last step for the competitor (for eq. 3.29)."""
+
+    competitor_id: str
+    situation: GameSituation
+    ego_accel_mps2: float
+    ego_changing: bool
+    competitor_accel_mps2: float
+
+
+@dataclass(slots=True)
+class LateralState:
+    """Explicit state of the lateral driver."""
+
+    steering: SteeringState
+    target_lane: int
+    origin_lane: int
+    changing: bool = False
+    competitor_id: str | None = None
+    competitor_estimate: AggressivenessEstimate = field(
+        default_factory=AggressivenessEstimate.initial
+    )
+    prediction: _Prediction | None = None
+
+
+def lane_centre_m(lane: int, lane_width_m: float) -> float:
+    """Lateral position of a lane centre: lane 0 at -LW/2, lane 1 at +LW/2."""
+    if lane not in (0, 1):
+        raise ValueError(f"unknown lane index {lane} (two lanes: 0 inner, 1 passing)")
+    return (lane - 0.5) * lane_width_m
+
+
+def _car(n: Neighbour, ego_length_m: float, ahead: bool) -> CarState:
+    """A neighbour as a game car, positioned relative to the ego's centre (s = 0)."""
+    offset = n.gap_m + 0.5 * (ego_length_m + n.length_m)
+    return CarState(offset if ahead else -offset, max(n.speed_mps, 0.0), n.accel_mps2, n.length_m)
+
+
+def _check_snapshot(snap: WorldSnapshot) -> None:
+    p = snap.pose
+    for name, v in (
+        ("pose.lateral_m", p.lateral_m),
+        ("pose.heading_rad", p.heading_rad),
+        ("pose.speed_mps", p.speed_mps),
+        ("accel_mps2", snap.accel_mps2),
+        ("curvature_1pm", snap.curvature_1pm),
+        ("lane_width_m", snap.lane_width_m),
+    ):
+        if not math.isfinite(v):
+            raise ValueError(f"WorldSnapshot.{name} must be finite, got {v}")
+    if snap.lane_index not in (0, 1):
+        raise ValueError(f"unknown lane index {snap.lane_index} (two lanes: 0 inner, 1 passing)")
+    if snap.lane_width_m <= 0:
+        raise ValueError(f"lane width must be positive, got {snap.lane_width_m}")
+
+
+class LateralDriver:
+    """Lane-change decisions (with the Stackelberg game) and steering for one car."""
+
+    def __init__(self, params: LateralParams, aggressiveness_q: float, rng: Generator):
+        if not math.isfinite(aggressiveness_q):
+            raise ValueError(f"aggressiveness_q must be finite, got {aggressiveness_q}")
+        self.params = params
+        self.q = float(aggressiveness_q)
+        # Kept for per-driver variability; the decision logic itself is deterministic.
+        self.rng = rng
+        self.state: LateralState | None = None
+
+    # ------------------------------------------------------------------ public
+
+    def reset(self, snapshot: WorldSnapshot) -> None:
+        _check_snapshot(snapshot)
+        lane = snapshot.lane_index
+        self.state = LateralState(
+            steering=SteeringState(reference_m=lane_centre_m(lane, snapshot.lane_width_m)),
+            target_lane=lane,
+            origin_lane=lane,
+            competitor_estimate=AggressivenessEstimate.initial(self.params.game.aggressiveness),
+        )
+
+    @property
+    def competitor_q_hat(self) -> float:
+        """Current estimate of the competitor's aggressiveness (population mean before any)."""
+        if self.state is None:
+            raise RuntimeError("LateralDriver.reset must be called before use")
+        return self.state.competitor_estimate.q_hat
+
+    def step(
+        self,
+        snapshot: WorldSnapshot,
+        plant: PlantOutput,
+        desired_speed_mps: float,
+        *,
+        reference_desired_speed_mps: float | None = None,
+    ) -> LateralDecision:
+        """One 50 Hz step. ``reference_desired_speed_mps`` (optional) is the desired speed the
+        model believes in; ``model_disagrees`` compares the lane-change wish at both."""
+        st = self.state
+        if st is None:
+            raise RuntimeError("LateralDriver.reset must be called before step")
+        _check_snapshot(snapshot)
+        if not math.isfinite(desired_speed_mps):
+            raise ValueError(f"desired_speed_mps must be finite, got {desired_speed_mps}")
+        p = self.params
+        lw = snapshot.lane_width_m
+        lane = snapshot.lane_index
+        speed = snapshot.pose.speed_mps
+        accel_request: float | None = None
+
+        wants = self._wants_change(snapshot, desired_speed_mps)
+        disagrees = False
+        if reference_desired_speed_mps is not None:
+            if not math.isfinite(reference_desired_speed_mps):
+                raise ValueError("reference_desired_speed_mps must be finite")
+            disagrees = wants != self._wants_change(snapshot, reference_desired_speed_mps)
+
+        committed = st.changing and lane == st.target_lane and lane != st.origin_lane
+        if committed:
+            # Past the lane line: finish the manoeuvre, no more negotiation.
+            st.prediction = None
+            done = abs(snapshot.pose.lateral_m - lane_centre_m(lane, lw)) < p.complete_tolerance_m
+            if done:
+                st.changing = False
+                st.origin_lane = lane
+        elif wants or st.changing:
+            accel_request = self._negotiate(snapshot, lane, speed)
+        else:
+            st.target_lane = lane
+            st.origin_lane = lane
+            st.changing = False
+            st.prediction = None
+
+        sw, st.steering = steering_step(
+            st.steering,
+            p.steering,
+            lane_centre_m(st.target_lane, lw),
+            snapshot.pose.lateral_m,
+            snapshot.pose.heading_rad,
+            speed,
+            snapshot.curvature_1pm,
+            lw,
+            p.dt_s,
+        )
+        return LateralDecision(sw, st.target_lane, st.changing, accel_request, disagrees)
+
+    # ------------------------------------------------------------------ internals
+
+    def _wants_change(self, snap: WorldSnapshot, desired_speed_mps: float) -> bool:
+        p = self.params
+        v = max(snap.pose.speed_mps, 1.0)
+        if snap.lane_index == 0:
+            b = snap.leader
+            if b is None:
+                return False
+            too_slow = b.speed_mps < desired_speed_mps - p.slow_leader_margin_mps
+            close = b.gap_m / v < p.consider_headway_s
+            a = snap.adjacent_leader
+            better = (
+                a is None
+                or a.speed_mps >= b.speed_mps + p.adjacent_advantage_mps
+                or a.gap_m >= b.gap_m + p.adjacent_advantage_m
+            )
+            return too_slow and close and better
+        inner = snap.adjacent_leader
+        if inner is None:
+            return True
+        far = inner.gap_m / v > p.return_headway_s
+        not_slow = inner.speed_mps >= desired_speed_mps - p.slow_leader_margin_mps
+        return far or (not_slow and inner.gap_m / v > p.consider_headway_s)
+
+    def _negotiate(self, snap: WorldSnapshot, lane: int, speed: float) -> float | None:
+        st, p = self.state, self.params
+        assert st is not None
+        lw = snap.lane_width_m
+        other = 1 - lane
+        # During an uncommitted change the ego is still in the origin lane: the target is the
+        # other lane either way.
+        to_go = abs(lane_centre_m(other, lw) - snap.pose.lateral_m)
+        t_cl = max(
+            lane_change_time_left_s(to_go, lw, p.steering.lane_change_duration_s), p.min_horizon_s
+        )
+        ego = CarState(0.0, max(speed, 0.0), snap.accel_mps2, p.ego_length_m)
+        L = p.ego_length_m
+        comp_n = snap.adjacent_follower
+        sit = GameSituation(
+            ego=ego,
+            competitor=_car(comp_n, L, ahead=False) if comp_n is not None else None,
+            target_leader=_car(snap.adjacent_leader, L, True) if snap.adjacent_leader else None,
+            origin_leader=_car(snap.leader, L, True) if snap.leader is not None else None,
+            t_cl_s=t_cl,
+        )
+        gp = p.game
+        m = build_matrices(sit, gp)
+        self._update_estimate(comp_n)
+        q_hat = st.competitor_estimate.q_hat
+        sol = solve_game(m, self.q, q_hat, gp, prefer_change=True)
+
+        start = sol.change
+        if sol.change and comp_n is not None and sol.competitor_accel_mps2 is not None:
+            t = t_cl
+            ps = 0.5 * sol.ego_accel_mps2 * t * t + speed * t
+            c = sit.competitor
+            assert c is not None
+            pc = c.s_m + c.speed_mps * t + 0.5 * sol.competitor_accel_mps2 * t * t
+            # Merge behind: C is still the follower in the target lane, so hold the lane and
+            # slow until C is past (it then becomes car A), then change behind it.
+            if ps < pc:
+                start = False
+        if start:
+            st.changing = True
+            st.target_lane = other
+        else:
+            st.changing = False
+            st.target_lane = lane
+        st.origin_lane = lane
+
+        if comp_n is None:
+            st.prediction = None
+            return None
+        # Predict C's answer only to a lane change actually under way: that is what C reacts
+        # to (and what eq. 3.29 then compares with C's observed acceleration).
+        st.prediction = None
+        if start:
+            a_pred = competitor_answer(m, sol.ego_accel_mps2, True, q_hat, gp, comp_n.accel_mps2)
+            st.prediction = _Prediction(comp_n.vehicle_id, sit, sol.ego_accel_mps2, True, a_pred)
+        return sol.ego_accel_mps2
+
+    def _update_estimate(self, comp: Neighbour | None) -> None:
+        st, p = self.state, self.params
+        assert st is not None
+        initial = AggressivenessEstimate.initial(p.game.aggressiveness)
+        if comp is None:
+            st.competitor_id = None
+            st.competitor_estimate = initial
+            return
+        if comp.vehicle_id != st.competitor_id:
+            st.competitor_id = comp.vehicle_id
+            st.competitor_estimate = initial
+            return
+        pred = st.prediction
+        if pred is None or pred.competitor_id != comp.vehicle_id:
+            return
+        observed = comp.accel_mps2
+        diff = observed - pred.competitor_accel_mps2
+        terms_obs = competitor_payoff_terms(
+            pred.situation, pred.ego_accel_mps2, pred.ego_changing, observed, p.game
+        )
+        terms_pred = competitor_payoff_terms(
+            pred.situation,
+            pred.ego_accel_mps2,
+            pred.ego_changing,
+            pred.competitor_accel_mps2,
+            p.game,
+        )
+        st.competitor_estimate = update_estimate(
+            st.competitor_estimate, terms_obs, terms_pred, diff, p.game.aggressiveness
+        )
+
+
+@dataclass(frozen=True, slots=True)
+class CompetitorPolicy:
+    """The follower C of the game: how the car in the target lane answers the ego (item 6).
+
+    Pure: given C's own state, the ego's state and action, C's aggressiveness and the car ahead
+    of C, returns C's acceleration for this step by the same game (the follower of eq. 3.28).
+    """
+
+    aggressiveness_q: float
+    params: GameParams = field(default_factory=GameParams)
+    lane_change_duration_s: float = 4.0
+    """T_s used for the horizon T_cl (3.11) [s]."""
+    min_horizon_s: float = 0.5
+    """Floor on T_cl [s]."""
+
+    def accel(
+        self,
+        competitor: CarState,
+        ego: CarState,
+        ego_changing: bool,
+        ego_lateral_to_go_m: float,
+        lane_width_m: float,
+        competitor_leader: CarState | None,
+        ego_leader: CarState | None = None,
+    ) -> float:
+        """C's acceleration this step [m/s^2].
+
+        ``ego_lateral_to_go_m`` is the lateral distance the ego still has to cover to the
+        centre of C's lane (LW before it starts). ``competitor_leader`` is car A.
+        """
+        t_cl = max(
+            lane_change_time_left_s(ego_lateral_to_go_m, lane_width_m, self.lane_change_duration_s),
+            self.min_horizon_s,
+        )
+        sit = GameSituation(ego, competitor, competitor_leader, ego_leader, t_cl)
+        return competitor_answer(
+            sit,
+            ego.accel_mps2,
+            ego_changing,
+            self.aggressiveness_q,
+            self.params,
+            competitor.accel_mps2,
+        )
