@@ -270,3 +270,19 @@ def test_bad_designs_raise_naming_the_cause():
 def test_net_path_finds_the_committed_network(name):
     path = net_path(name)
     assert path.name == f"{name}.net.xml" and path.is_file()
+
+
+@pytest.mark.parametrize("name", ["twisty_rolling", "stop_sign"])
+def test_frame_at_fast_path_equals_vectorised_queries(name):
+    road = load_road(name)
+    top = road.length_m * (3.0 if road.closed else 1.0)
+    for s in np.linspace(0.0, top, 613):
+        for lateral in (-1.8, 0.4):
+            x, y, z, heading, grade, curvature = road.frame_at(s, lateral)
+            np.testing.assert_allclose((x, y, z), road.to_xyz(s, lateral), atol=1e-9)
+            p = road.at(s)
+            assert math.isclose(math.cos(heading - p.heading_rad), 1.0, abs_tol=1e-12)
+            assert grade == pytest.approx(p.grade, abs=1e-12)
+            assert curvature == pytest.approx(p.curvature_1pm, abs=1e-12)
+    with pytest.raises(ValueError, match="finite"):
+        road.frame_at(math.nan)

@@ -28,7 +28,8 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from functools import cache
+from bisect import bisect_right
+from functools import cache, cached_property
 from pathlib import Path
 
 import numpy as np
@@ -315,6 +316,37 @@ class Road:
             curvature_1pm=float(self.curvature_at(s)),
         )
 
+    @cached_property
+    def _columns(self) -> tuple[list[float], ...]:
+        return tuple(a.tolist() for a in (self.s_m, self.x_m, self.y_m, self.z_m,
+                                          self.heading_rad, self.grade, self.curvature_1pm))
+
+    def frame_at(self, s_m: float, lateral_m: float = 0.0) -> tuple[float, ...]:
+        """Scalar fast path for the 50 Hz loop: ``(x, y, z, heading_rad, grade,
+        curvature_1pm)`` of the point ``lateral_m`` left of the centre line at arc length s.
+
+        Same values as ``to_xyz`` and ``at`` (one bisection instead of six numpy calls).
+        """
+        if not (math.isfinite(s_m) and math.isfinite(lateral_m)):
+            raise ValueError(f"road {self.name!r}: s and lateral must be finite, got "
+                             f"{s_m!r}, {lateral_m!r}")
+        cs, cx, cy, cz, ch, cg, ck = self._columns
+        length = cs[-1]
+        if self.closed:
+            s = s_m % length
+        elif -1e-9 <= s_m <= length + 1e-9:
+            s = min(max(s_m, 0.0), length)
+        else:
+            raise ValueError(f"road {self.name!r}: s outside the open road [0, {length:.1f}] m")
+        i = min(max(bisect_right(cs, s) - 1, 0), len(cs) - 2)
+        f = (s - cs[i]) / (cs[i + 1] - cs[i])
+        h = ch[i] + f * (ch[i + 1] - ch[i])
+        x = cx[i] + f * (cx[i + 1] - cx[i]) - lateral_m * math.sin(h)
+        y = cy[i] + f * (cy[i + 1] - cy[i]) + lateral_m * math.cos(h)
+        z = cz[i] + f * (cz[i + 1] - cz[i])
+        heading = (h + math.pi) % (2.0 * math.pi) - math.pi
+        return x, y, z, heading, cg[i] + f * (cg[i + 1] - cg[i]), ck[i] + f * (ck[i + 1] - ck[i])
+
     def to_xyz(self, s_m: ArrayLike, lateral_m: ArrayLike = 0.0) -> FloatArray:
         """World position of a point at arc length s, ``lateral_m`` left of the centre line.
 
@@ -418,9 +450,12 @@ class Road:
     def edge_at(self, s_m: float) -> tuple[str, float]:
         """(edge id, horizontal offset from the edge start [m]) at arc length s."""
         s = float(self.wrap(s_m))
-        starts = np.array([e.start_s_m for e in self.edges])
-        k = int(np.clip(np.searchsorted(starts, s, side="right") - 1, 0, len(self.edges) - 1))
+        k = min(max(bisect_right(self._edge_starts, s) - 1, 0), len(self.edges) - 1)
         return self.edges[k].edge_id, s - self.edges[k].start_s_m
+
+    @cached_property
+    def _edge_starts(self) -> list[float]:
+        return [e.start_s_m for e in self.edges]
 
     def edge_pos_3d(self, s_m: float) -> tuple[str, float]:
         """(edge id, 3-D distance from the edge start [m]): SUMO's lane position."""

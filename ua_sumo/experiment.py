@@ -1,0 +1,431 @@
+"""``python -m ua_sumo.experiment``: Monte Carlo experiments from TOML configs.
+
+With no arguments it runs the default embedded configuration (a few short episodes with
+different seeds in parallel worker processes, since libsumo is one simulation per process) and
+writes, into the output folder:
+
+    config.resolved.toml    the full configuration actually used (defaults filled in)
+    run.json                experiment seed, per-episode seeds, git revision, SUMO version
+    episodes/epNNNN.parquet one trace per episode (schema: ``ua_sumo.trace``)
+    episodes/epNNNN.rrd     Rerun recordings of the episodes listed in ``record``
+    summary.csv             one row per episode (distance, mean speed, collisions, wall time)
+
+An episode whose trace is already in the folder with the same configuration and seeds is not run
+again, so an interrupted experiment resumes where it stopped and a failed episode (its error is
+written to ``epNNNN.error.txt``) never costs the finished ones.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import hashlib
+import json
+import os
+import platform
+import subprocess
+import sys
+import time
+import traceback
+from collections.abc import Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, field
+from multiprocessing import get_context
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ua_sumo.config import ConfigError, from_mapping, load_toml, to_mapping, to_toml
+from ua_sumo.sim.episode import EpisodeParams, EpisodeSeeds
+from ua_sumo.sim.sumo_world import SumoParams
+from ua_sumo.sim.traffic import TrafficParams
+
+PROJECT_ROOT = Path(__file__).resolve().parent.parent
+
+
+@dataclass(frozen=True, slots=True)
+class RunParams:
+    """The Monte Carlo run as a whole."""
+
+    name: str = "default"
+    """Experiment name (the default output folder is ``outputs/<name>``)."""
+    seed: int = 20261214
+    """Experiment seed; every episode's seeds are spawned from it (SeedSequence.spawn)."""
+    episodes: int = 4
+    """Number of episodes."""
+    workers: int = 0
+    """Worker processes (0: one per available core)."""
+    record: tuple[int, ...] = (0,)
+    """Indices of the episodes recorded to Rerun ``.rrd`` files."""
+    spawn_viewer: bool = False
+    """Open the Rerun viewer on each recording (only where a display exists)."""
+
+    def __post_init__(self) -> None:
+        if self.episodes < 1:
+            raise ValueError(f"experiment.episodes must be >= 1, got {self.episodes}")
+        if self.workers < 0:
+            raise ValueError(f"experiment.workers must be >= 0, got {self.workers}")
+        if not self.name or "/" in self.name:
+            raise ValueError(f"experiment.name must be a plain name, got {self.name!r}")
+
+
+@dataclass(frozen=True, slots=True)
+class ExperimentConfig:
+    """A whole experiment: one TOML file, one table per section."""
+
+    experiment: RunParams = field(default_factory=RunParams)
+    episode: EpisodeParams = field(default_factory=EpisodeParams)
+    traffic: TrafficParams = field(default_factory=TrafficParams)
+    sumo: SumoParams = field(default_factory=SumoParams)
+
+    def episode_seeds(self) -> list[EpisodeSeeds]:
+        root = np.random.SeedSequence(self.experiment.seed)
+        return [EpisodeSeeds.spawn(s) for s in root.spawn(self.experiment.episodes)]
+
+    def fingerprint(self) -> str:
+        """Hash of everything that changes an episode's trace (not the run bookkeeping)."""
+        relevant = {k: to_mapping(getattr(self, k)) for k in ("episode", "traffic", "sumo")}
+        relevant["seed"] = self.experiment.seed
+        text = json.dumps(relevant, sort_keys=True)
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def _set_path(data: dict, dotted: str, raw: str) -> None:
+    """Apply a ``--set section.key=value`` override; the value is parsed as TOML."""
+    import tomllib
+
+    parts = dotted.split(".")
+    if len(parts) != 2:
+        raise ConfigError(f"--set expects section.key=value, got {dotted!r}")
+    try:
+        value = tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw  # a bare word is a string
+    data.setdefault(parts[0], {})[parts[1]] = value
+
+
+def resolve_config(path: Path | None, overrides: Sequence[str] = ()) -> ExperimentConfig:
+    """Defaults, then the TOML file, then command-line ``section.key=value`` overrides."""
+    data: dict = {}
+    if path is not None:
+        base = load_toml(ExperimentConfig, path)  # validates the file on its own first
+        data = to_mapping(base)
+    for item in overrides:
+        if "=" not in item:
+            raise ConfigError(f"--set expects section.key=value, got {item!r}")
+        key, raw = item.split("=", 1)
+        _set_path(data, key.strip(), raw.strip())
+    return from_mapping(ExperimentConfig, data)
+
+
+# ---------------------------------------------------------------------- one episode (worker)
+
+
+def _episode_paths(out_dir: Path, index: int) -> tuple[Path, Path, Path]:
+    ep = out_dir / "episodes"
+    return ep / f"ep{index:04d}.parquet", ep / f"ep{index:04d}.rrd", ep / f"ep{index:04d}.error.txt"
+
+
+def run_one(config: ExperimentConfig, index: int, out_dir: Path) -> dict:
+    """Run episode ``index`` of ``config`` and write its files; returns its summary row."""
+    from ua_sumo.road import load_road
+    from ua_sumo.sim.episode import run_episode
+    from ua_sumo.trace import write_parquet
+
+    seeds = config.episode_seeds()[index]
+    trace_path, rrd_path, err_path = _episode_paths(out_dir, index)
+    record = index in config.experiment.record
+    t0 = time.perf_counter()
+    try:
+        road = load_road(config.episode.road)
+        result = run_episode(
+            config.episode, config.traffic, config.sumo, seeds, record_vehicles=record, road=road
+        )
+        meta = {
+            "episode": index,
+            "seeds": dataclasses.asdict(seeds),
+            "fingerprint": config.fingerprint(),
+            "config": to_mapping(config),
+            "collisions": result.collisions,
+        }
+        write_parquet(result.trace, trace_path, meta)
+        if record:
+            from ua_sumo.viz import record_episode
+
+            record_episode(
+                rrd_path,
+                road,
+                result.trace,
+                result.vehicles,
+                episode_name=f"{config.experiment.name}/ep{index:04d}",
+                spawn_viewer=config.experiment.spawn_viewer,
+            )
+        err_path.unlink(missing_ok=True)
+        return summarise(
+            index, seeds, result.trace, result.collisions, time.perf_counter() - t0, result.wall_s
+        )
+    except Exception:
+        err_path.write_text(traceback.format_exc())
+        return {
+            "episode": index,
+            "status": "failed",
+            "error": err_path.name,
+            "wall_s": time.perf_counter() - t0,
+        }
+
+
+def summarise(
+    index: int,
+    seeds: EpisodeSeeds,
+    trace: pd.DataFrame,
+    collisions: list[str],
+    wall_s: float,
+    loop_s: float,
+) -> dict:
+    sim_s = float(trace["time_s"].iloc[-1] - trace["time_s"].iloc[0]) if len(trace) else 0.0
+    distance = float(trace["s_m"].iloc[-1] - trace["s_m"].iloc[0]) if len(trace) else 0.0
+    return {
+        "episode": index,
+        "status": "ok",
+        "steps": len(trace),
+        "sim_time_s": round(sim_s + 0.02, 6) if len(trace) else 0.0,
+        "distance_m": distance,
+        "mean_speed_mps": float(trace["speed_mps"].mean()) if len(trace) else float("nan"),
+        "max_speed_mps": float(trace["speed_mps"].max()) if len(trace) else float("nan"),
+        "lane_changes": int((trace["lane"].diff().fillna(0) != 0).sum()),
+        "collisions": len({c.split(":")[1] for c in collisions}),
+        "ua_steps": int(trace["ua_active"].sum()),
+        "wall_s": wall_s,
+        "loop_real_time_factor": (sim_s / loop_s) if loop_s > 0 else float("nan"),
+        "seed_sumo": seeds.sumo,
+    }
+
+
+def _already_done(config: ExperimentConfig, out_dir: Path, index: int) -> dict | None:
+    from ua_sumo.trace import read_metadata
+
+    trace_path, rrd_path, _ = _episode_paths(out_dir, index)
+    if not trace_path.is_file():
+        return None
+    if index in config.experiment.record and not rrd_path.is_file():
+        return None
+    try:
+        meta = read_metadata(trace_path)
+    except Exception:
+        return None
+    if meta.get("fingerprint") != config.fingerprint():
+        return None
+    trace = pd.read_parquet(trace_path)
+    seeds = EpisodeSeeds(**meta["seeds"])
+    row = summarise(
+        index, seeds, trace, list(meta.get("collisions", [])), float("nan"), float("nan")
+    )
+    row["status"] = "ok (kept)"
+    return row
+
+
+# ---------------------------------------------------------------------- the experiment
+
+
+def git_revision() -> str:
+    try:
+        rev = subprocess.run(
+            ["git", "rev-parse", "HEAD"],
+            cwd=PROJECT_ROOT,
+            capture_output=True,
+            text=True,
+            timeout=10,
+            check=True,
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"],
+            cwd=PROJECT_ROOT,
+            capture_output=True,
+            text=True,
+            timeout=10,
+        )
+        return rev + ("-dirty" if dirty.stdout.strip() else "")
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def _workers(requested: int, episodes: int) -> int:
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    return max(1, min(requested or cores or 1, episodes))
+
+
+def run_experiment(config: ExperimentConfig, out_dir: Path, progress: bool = True) -> pd.DataFrame:
+    """Run every episode of ``config`` into ``out_dir``; returns the summary table."""
+    from importlib.metadata import version
+
+    from tqdm import tqdm
+
+    out_dir = Path(out_dir)
+    (out_dir / "episodes").mkdir(parents=True, exist_ok=True)
+    (out_dir / "config.resolved.toml").write_text(to_toml(config))
+    seeds = config.episode_seeds()
+    run_info = {
+        "experiment": config.experiment.name,
+        "seed": config.experiment.seed,
+        "fingerprint": config.fingerprint(),
+        "episode_seeds": [dataclasses.asdict(s) for s in seeds],
+        "git_revision": git_revision(),
+        "sumo_version": version("eclipse-sumo"),
+        "libsumo_version": version("libsumo"),
+        "python": platform.python_version(),
+        "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+    }
+    (out_dir / "run.json").write_text(json.dumps(run_info, indent=2) + "\n")
+
+    rows: list[dict] = []
+    todo = []
+    for i in range(config.experiment.episodes):
+        kept = _already_done(config, out_dir, i)
+        if kept is None:
+            todo.append(i)
+        else:
+            rows.append(kept)
+    t0 = time.perf_counter()
+    bar = tqdm(
+        total=config.experiment.episodes,
+        initial=len(rows),
+        unit="episode",
+        disable=not progress,
+        desc=config.experiment.name,
+    )
+    workers = _workers(config.experiment.workers, max(1, len(todo)))
+    if todo and workers == 1:
+        for i in todo:
+            rows.append(run_one(config, i, out_dir))
+            bar.update()
+    elif todo:
+        # "spawn": every worker starts a clean interpreter with its own libsumo.
+        with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
+            futures = {pool.submit(run_one, config, i, out_dir): i for i in todo}
+            for fut in as_completed(futures):
+                try:
+                    rows.append(fut.result())
+                except Exception as e:  # a worker died (killed, out of memory)
+                    rows.append({"episode": futures[fut], "status": "failed", "error": repr(e)})
+                bar.update()
+    bar.close()
+    summary = pd.DataFrame(rows).sort_values("episode").reset_index(drop=True)
+    summary.to_csv(out_dir / "summary.csv", index=False)
+    run_info["wall_s"] = time.perf_counter() - t0
+    run_info["workers"] = workers
+    (out_dir / "run.json").write_text(json.dumps(run_info, indent=2) + "\n")
+    return summary
+
+
+def _print_summary(summary: pd.DataFrame, out_dir: Path, wall_s: float) -> None:
+    ok = summary[summary["status"].str.startswith("ok")]
+    print(f"\n{len(ok)}/{len(summary)} episodes ok in {wall_s:.1f} s wall -> {out_dir}")
+    if len(ok):
+        print(f"  distance   {ok['distance_m'].sum() / 1000:.2f} km in total")
+        print(f"  mean speed {ok['mean_speed_mps'].mean():.2f} m/s")
+        print(
+            f"  collisions {int(ok['collisions'].sum())} (episodes with one: "
+            f"{int((ok['collisions'] > 0).sum())})"
+        )
+        print(
+            f"  real-time factor of the loop {ok['loop_real_time_factor'].mean():.1f}x per worker"
+        )
+    for _, row in summary[~summary["status"].str.startswith("ok")].iterrows():
+        print(f"  episode {row['episode']} FAILED: see episodes/{row.get('error', '')}")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="python -m ua_sumo.experiment",
+        description="Monte Carlo experiments on the ua-sumo platform. Without a subcommand, "
+        "'run' is meant; without a config file, the default embedded configuration.",
+    )
+    sub = parser.add_subparsers(dest="command")
+    run = sub.add_parser("run", help="run an experiment (the default command)")
+    run.add_argument(
+        "config",
+        nargs="?",
+        type=Path,
+        help="experiment TOML file (default: the embedded default configuration)",
+    )
+    run.add_argument("--out", type=Path, help="output folder (default: outputs/<experiment.name>)")
+    run.add_argument("--episodes", type=int, help="number of episodes (experiment.episodes)")
+    run.add_argument("--seed", type=int, help="experiment seed (experiment.seed)")
+    run.add_argument("--workers", type=int, help="worker processes, 0 = one per core")
+    run.add_argument("--duration", type=float, help="episode length in s (episode.duration_s)")
+    run.add_argument("--road", help="road design (episode.road)")
+    run.add_argument(
+        "--record",
+        type=int,
+        nargs="*",
+        metavar="INDEX",
+        help="episode indices to record as Rerun .rrd (none: record nothing)",
+    )
+    run.add_argument(
+        "--spawn-viewer",
+        action="store_true",
+        help="open the Rerun viewer on each recording (needs a display)",
+    )
+    run.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="SECTION.KEY=VALUE",
+        help="override any config value, e.g. --set traffic.truck_share=0.2",
+    )
+    run.add_argument("--no-progress", action="store_true", help="no progress bar")
+    val = sub.add_parser("validate", help="check a config file and print it resolved")
+    val.add_argument("config", type=Path)
+    val.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE")
+    sub.add_parser("default-config", help="print the default configuration as TOML")
+    sub.add_parser("schema", help="print the trace columns with units")
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv or argv[0] not in ("run", "validate", "default-config", "schema", "-h", "--help"):
+        argv = ["run", *argv]
+    args = build_parser().parse_args(argv)
+    try:
+        if args.command == "default-config":
+            print(to_toml(ExperimentConfig()), end="")
+            return 0
+        if args.command == "schema":
+            from ua_sumo.trace import schema_markdown
+
+            print(schema_markdown())
+            return 0
+        if args.command == "validate":
+            print(to_toml(resolve_config(args.config, args.set)), end="")
+            return 0
+        overrides = list(args.set)
+        flags = {
+            "episodes": "experiment.episodes",
+            "seed": "experiment.seed",
+            "workers": "experiment.workers",
+            "duration": "episode.duration_s",
+            "road": "episode.road",
+        }
+        for attr, key in flags.items():
+            value = getattr(args, attr)
+            if value is not None:
+                overrides.append(f"{key}={json.dumps(value)}")
+        if args.record is not None:
+            overrides.append(f"experiment.record={json.dumps(args.record)}")
+        if args.spawn_viewer:
+            overrides.append("experiment.spawn_viewer=true")
+        config = resolve_config(args.config, overrides)
+    except ConfigError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    out_dir = args.out or Path("outputs") / config.experiment.name
+    t0 = time.perf_counter()
+    summary = run_experiment(config, out_dir, progress=not args.no_progress)
+    _print_summary(summary, out_dir, time.perf_counter() - t0)
+    return 0 if summary["status"].str.startswith("ok").all() else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

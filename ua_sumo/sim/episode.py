@@ -1,0 +1,301 @@
+"""The episode runner: the fixed 50 Hz loop that wires every component, in one place.
+
+One step, in the order of DESIGN.md (every component decides on the same snapshot before
+anything integrates):
+
+    1. world snapshot      SumoWorld.snapshot(ego)          ego, neighbours, grade
+    2. driver              Driver.step(snapshot, plant)      -> DriverCommand
+    3. faults              Faults.step(...)                  -> PlantInput + ground truth
+    4. mitigation          Mitigation.step(...)              -> PlantInput (brake assist)
+    5. plant               Plant.step(input, dt)             -> PlantOutput
+    6. pose back to SUMO   advance_pose + set_ego_pose, SumoWorld.step()
+    7. sensors, detectors  (their issues plug in here)
+    8. logger              one trace row; vehicle boxes for Rerun when recording
+
+An episode is a function of (config, seed): ``run_episode`` starts and closes its own SUMO.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+import pandas as pd
+
+from ua_sumo.components import Driver, Plant
+from ua_sumo.road import Road, load_road, net_path
+from ua_sumo.signals import DriverCommand, EgoPose, PlantInput, PlantOutput, WorldSnapshot
+from ua_sumo.sim.pose import advance_pose
+from ua_sumo.sim.sumo_world import EgoBody, SumoParams, SumoWorld
+from ua_sumo.sim.traffic import TrafficParams
+from ua_sumo.trace import TraceBuffer
+
+EGO_ID = "ego"
+
+
+@dataclass(frozen=True, slots=True)
+class EpisodeParams:
+    """One episode: the road, its length, which plant and driver, where the ego starts."""
+
+    road: str = "oval_climb"
+    """Road design (``ua_sumo.road.ROAD_NAMES``; a circuit for long episodes)."""
+    duration_s: float = 30.0
+    """Simulated time [s]."""
+    plant: Literal["point_mass", "vehicle"] = "point_mass"
+    """Ego plant: the stand-in point mass or the higher-fidelity vehicle."""
+    driver: Literal["simple", "human"] = "simple"
+    """Ego driver: the stand-in IDM follower or the dissertation's human driver model."""
+    ego_start_s_m: float = 100.0
+    """Where the ego's centre starts along the road [m]."""
+    ego_start_speed_mps: float = 25.0
+    ego_start_lane: int = 0
+    """0 inner lane, 1 passing lane."""
+    stop_on_collision: bool = True
+    """End the episode at the first contact of the ego (the trace keeps the contact step)."""
+    vehicle_log_hz: float = 10.0
+    """Rate at which all vehicle boxes are kept for a Rerun recording [Hz]."""
+
+    def __post_init__(self) -> None:
+        if not self.duration_s > 0:
+            raise ValueError(f"episode.duration_s must be > 0, got {self.duration_s}")
+        if self.ego_start_lane not in (0, 1):
+            raise ValueError(f"episode.ego_start_lane must be 0 or 1, got {self.ego_start_lane}")
+        if self.ego_start_speed_mps < 0:
+            raise ValueError("episode.ego_start_speed_mps must be >= 0")
+
+
+@dataclass(frozen=True, slots=True)
+class EpisodeSeeds:
+    """The seeds of one episode, one per subsystem, spawned from the experiment seed."""
+
+    sumo: int
+    traffic: int
+    driver: int
+    faults: int
+    sensors: int
+
+    @staticmethod
+    def spawn(seed_sequence: np.random.SeedSequence) -> EpisodeSeeds:
+        children = seed_sequence.spawn(5)
+        ints = [int(c.generate_state(1, dtype=np.uint32)[0] & 0x7FFFFFFF) for c in children]
+        return EpisodeSeeds(*ints)
+
+
+@dataclass(slots=True)
+class EpisodeTrace:
+    """What an episode produced."""
+
+    trace: pd.DataFrame
+    vehicles: pd.DataFrame | None
+    """Long-form vehicle boxes for Rerun (only when recording)."""
+    collisions: list[str] = field(default_factory=list)
+    wall_s: float = 0.0
+
+
+def _gap(n) -> float:
+    return math.nan if n is None else n.gap_m
+
+
+def _speed(n) -> float:
+    return math.nan if n is None else n.speed_mps
+
+
+class Episode:
+    """The components of one ego's loop (a fleet study runs several against one world)."""
+
+    def __init__(
+        self,
+        world: SumoWorld,
+        plant: Plant,
+        driver: Driver,
+        ego_id: str = EGO_ID,
+        modify_input: Callable[[float, DriverCommand, PlantOutput, WorldSnapshot], tuple]
+        | None = None,
+    ) -> None:
+        self.world = world
+        self.plant = plant
+        self.driver = driver
+        self.ego_id = ego_id
+        self.modify_input = modify_input
+
+    def run(self, params: EpisodeParams, record_vehicles: bool = False) -> EpisodeTrace:
+        world, road, dt = self.world, self.world.road, self.world.params.step_s
+        n_steps = round(params.duration_s / dt)
+        pose = EgoPose(
+            s_m=params.ego_start_s_m,
+            lateral_m=road.lane_lateral_m(params.ego_start_lane),
+            heading_rad=0.0,
+            speed_mps=params.ego_start_speed_mps,
+        )
+        out = self.plant.reset(pose.speed_mps, road.at(pose.s_m).grade)
+        world.add_ego(self.ego_id, pose)
+        world.step()  # SUMO inserts the ego
+        self.driver.reset(world.snapshot(self.ego_id), out)
+        buf = TraceBuffer(n_steps)
+        boxes: list[tuple] = []
+        box_every = max(1, round(1.0 / (params.vehicle_log_hz * dt)))
+        contacts: list[str] = []
+        t0 = time.perf_counter()
+        for k in range(n_steps):
+            snap = world.snapshot(self.ego_id)
+            cmd = self.driver.step(snap, out)
+            inp = PlantInput.from_command(cmd, snap.grade)
+            labels = _NO_FAULT
+            if self.modify_input is not None:
+                inp, labels = self.modify_input(snap.time_s, cmd, out, snap)
+            out = self.plant.step(inp, dt)
+            pose = advance_pose(
+                pose, out.vx_mps, out.vy_mps, out.yaw_rate_radps, snap.curvature_1pm, dt
+            )
+            world.set_ego_pose(self.ego_id, pose, out.long_accel_mps2)
+            world.step()
+            hits = world.collisions(self.ego_id)
+            x, y, z, road_heading, _, _ = road.frame_at(pose.s_m, pose.lateral_m)
+            buf.append(
+                {
+                    "time_s": world.time_s,
+                    "step": k,
+                    "s_m": pose.s_m,
+                    "lateral_m": pose.lateral_m,
+                    "heading_rad": pose.heading_rad,
+                    "x_m": x,
+                    "y_m": y,
+                    "z_m": z,
+                    "lane": road.lane_of(pose.lateral_m),
+                    "grade": snap.grade,
+                    "curvature_1pm": snap.curvature_1pm,
+                    "speed_mps": out.speed_mps,
+                    "vx_mps": out.vx_mps,
+                    "vy_mps": out.vy_mps,
+                    "vz_mps": out.vz_mps,
+                    "accel_mps2": out.long_accel_mps2,
+                    "yaw_rate_radps": out.yaw_rate_radps,
+                    "accel_pedal_cmd": cmd.accel_pedal,
+                    "brake_pedal_cmd": cmd.brake_pedal,
+                    "steering_wheel_rad": cmd.steering_wheel_rad,
+                    "accel_pedal": inp.accel_pedal,
+                    "brake_pedal": inp.brake_pedal,
+                    "throttle": out.throttle,
+                    "engine_rpm": out.engine_rpm,
+                    "gear": out.gear,
+                    "engine_torque_nm": out.engine_torque_nm,
+                    "brake_torque_nm": out.brake_torque_nm,
+                    "leader_id": "" if snap.leader is None else snap.leader.vehicle_id,
+                    "leader_gap_m": _gap(snap.leader),
+                    "leader_speed_mps": _speed(snap.leader),
+                    "follower_gap_m": _gap(snap.follower),
+                    "follower_speed_mps": _speed(snap.follower),
+                    "adjacent_leader_gap_m": _gap(snap.adjacent_leader),
+                    "adjacent_follower_gap_m": _gap(snap.adjacent_follower),
+                    "sumo_speed_mps": snap.sumo_speed_mps,
+                    "sumo_lane": snap.sumo_lane_index,
+                    "collision": bool(hits),
+                    "collision_with": ";".join(sorted({h.other_id for h in hits})),
+                    **labels,
+                }
+            )
+            if record_vehicles and k % box_every == 0:
+                t = world.time_s
+                for vid, (bx, by, bz, bh, bl, bw) in world.vehicle_boxes().items():
+                    if vid == self.ego_id:
+                        continue
+                    boxes.append((t, vid, bx, by, bz, bh, bl, bw, False))
+            if record_vehicles:
+                body = world.egos[self.ego_id].body
+                heading = road_heading + pose.heading_rad
+                boxes.append(
+                    (world.time_s, self.ego_id, x, y, z, heading, body.length_m, body.width_m, True)
+                )
+            if hits:
+                contacts.extend(f"{world.time_s:.2f}:{h.other_id}:{h.source}" for h in hits)
+                if params.stop_on_collision:
+                    break
+        wall = time.perf_counter() - t0
+        vehicles = None
+        if record_vehicles:
+            vehicles = pd.DataFrame(
+                boxes,
+                columns=[
+                    "time_s",
+                    "vehicle_id",
+                    "x_m",
+                    "y_m",
+                    "z_m",
+                    "heading_rad",
+                    "length_m",
+                    "width_m",
+                    "is_ego",
+                ],
+            )
+            vehicles["height_m"] = np.where(vehicles["length_m"] > 8.0, 3.5, 1.5)
+        return EpisodeTrace(buf.to_frame(), vehicles, contacts, wall)
+
+
+_NO_FAULT = {"ua_active": False, "fault_kind": "none", "fault_magnitude": 0.0, "fault_event_id": -1}
+
+
+def make_plant(name: str) -> Plant:
+    if name == "point_mass":
+        from ua_sumo.vehicle.point_mass import PointMassPlant
+
+        return PointMassPlant()
+    if name == "vehicle":
+        from ua_sumo.vehicle import Vehicle  # the higher-fidelity plant (issue 3)
+
+        return Vehicle()
+    raise ValueError(f"unknown plant {name!r}; known: point_mass, vehicle")
+
+
+def make_driver(name: str, rng: np.random.Generator) -> Driver:
+    if name == "simple":
+        from ua_sumo.drivers.simple_follower import SimpleFollower
+
+        return SimpleFollower()
+    if name == "human":
+        from ua_sumo.drivers.human import draw_human_driver  # issue 4
+
+        return draw_human_driver(rng)
+    raise ValueError(f"unknown driver {name!r}; known: simple, human")
+
+
+def run_episode(
+    params: EpisodeParams,
+    traffic: TrafficParams,
+    sumo: SumoParams,
+    seeds: EpisodeSeeds,
+    record_vehicles: bool = False,
+    road: Road | None = None,
+) -> EpisodeTrace:
+    """Run one episode in its own SUMO; identical (params, seeds) give identical traces."""
+    road = road or load_road(params.road)
+    world = SumoWorld(
+        road,
+        net_path(params.road),
+        traffic,
+        seeds.sumo,
+        np.random.default_rng(seeds.traffic),
+        sumo,
+    )
+    with world:
+        world.start(ego_s_m=params.ego_start_s_m, duration_s=params.duration_s)
+        episode = Episode(
+            world,
+            make_plant(params.plant),
+            make_driver(params.driver, np.random.default_rng(seeds.driver)),
+        )
+        return episode.run(params, record_vehicles=record_vehicles)
+
+
+__all__ = [
+    "EGO_ID",
+    "Episode",
+    "EpisodeParams",
+    "EpisodeSeeds",
+    "EpisodeTrace",
+    "EgoBody",
+    "run_episode",
+]

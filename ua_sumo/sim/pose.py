@@ -1,0 +1,78 @@
+"""Ego pose on the road in Frenet coordinates, and the ego's footprint.
+
+The plant integrates body velocities (v_x forward, v_y left, yaw rate r); the road frame follows
+from the standard curvilinear kinematics of a body relative to a reference line of curvature
+kappa(s):
+
+    ds/dt   = (v_x cos(psi) - v_y sin(psi)) / (1 - kappa d)
+    dd/dt   =  v_x sin(psi) + v_y cos(psi)
+    dpsi/dt =  r - kappa ds/dt
+
+with d the lateral offset to the left of the centre line and psi the heading relative to the
+road. Keeping our own arc length avoids SUMO's 2-D projection, which drifts about a metre over a
+long grade (NOTES.md).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ua_sumo.signals import EgoPose
+
+
+def advance_pose(
+    pose: EgoPose,
+    vx_mps: float,
+    vy_mps: float,
+    yaw_rate_radps: float,
+    curvature_1pm: float,
+    dt_s: float,
+) -> EgoPose:
+    """Move ``pose`` over one step with the plant's end-of-step body velocities."""
+    c, s = math.cos(pose.heading_rad), math.sin(pose.heading_rad)
+    s_dot = (vx_mps * c - vy_mps * s) / (1.0 - curvature_1pm * pose.lateral_m)
+    d_dot = vx_mps * s + vy_mps * c
+    psi_dot = yaw_rate_radps - curvature_1pm * s_dot
+    return EgoPose(
+        s_m=pose.s_m + s_dot * dt_s,
+        lateral_m=pose.lateral_m + d_dot * dt_s,
+        heading_rad=pose.heading_rad + psi_dot * dt_s,
+        speed_mps=math.hypot(vx_mps, vy_mps),
+    )
+
+
+def rectangle_corners(
+    x_m: float, y_m: float, heading_rad: float, length_m: float, width_m: float
+) -> np.ndarray:
+    """The four corners (4, 2) of a box centred at (x, y) pointing along ``heading_rad``."""
+    c, s = math.cos(heading_rad), math.sin(heading_rad)
+    hl, hw = length_m / 2.0, width_m / 2.0
+    local = np.array([[hl, hw], [hl, -hw], [-hl, -hw], [-hl, hw]])
+    return np.array([x_m, y_m]) + local @ np.array([[c, s], [-s, c]])
+
+
+def boxes_overlap(a: np.ndarray, b: np.ndarray) -> bool:
+    """Whether two convex quadrilaterals (4, 2) overlap (separating-axis test)."""
+    for poly in (a, b):
+        edges = np.roll(poly, -1, axis=0) - poly
+        normals = np.stack([-edges[:, 1], edges[:, 0]], axis=1)
+        pa, pb = a @ normals.T, b @ normals.T
+        if np.any((pa.max(axis=0) < pb.min(axis=0)) | (pb.max(axis=0) < pa.min(axis=0))):
+            return False
+    return True
+
+
+def lanes_covered(
+    lateral_m: float, heading_rad: float, length_m: float, width_m: float, lane_width_m: float
+) -> tuple[int, ...]:
+    """Lanes (0 inner, 1 passing) that the ego's body overlaps, from its lateral extent."""
+    half = 0.5 * (abs(length_m * math.sin(heading_rad)) + abs(width_m * math.cos(heading_rad)))
+    lo, hi = lateral_m - half, lateral_m + half
+    # Lane 0 spans [-w, 0], lane 1 spans [0, w] (centre line between them).
+    return tuple(
+        lane
+        for lane, (a, b) in enumerate(((-lane_width_m, 0.0), (0.0, lane_width_m)))
+        if hi > a and lo < b
+    )

@@ -1,0 +1,554 @@
+"""The libsumo boundary: the one module of ua-sumo that talks to SUMO.
+
+SUMO moves the background traffic on the graded two-lane circuit; egos are SUMO vehicles whose
+motion SUMO does not compute. Each step the runner writes every ego's pose (arc length, lateral
+offset, heading, speed: ``EgoPose``) into SUMO, steps SUMO, and reads back a ``WorldSnapshot``
+per ego with SI, snake_case fields. Nothing here hard-wires a single ego id.
+
+Takeover (measured in NOTES.md): sublane model on, the ego with speed mode 0 and lane-change mode
+0, and each step ``moveToXY(keepRoute=1)`` at the front bumper followed by ``setSpeed``.
+
+Blind spot during lane changes: while the ego's body overlaps the neighbour lane but its centre
+has not crossed the lane boundary, SUMO does not register it in that lane and the neighbour-lane
+follower would drive through it. While the body straddles, the centre reported to SUMO is
+therefore moved to 2 cm past the boundary, into the lane the body reaches into, so SUMO counts
+the ego in both lanes. SUMO's copy of the ego then deviates sideways from the true pose by at
+most ``lane_width/2 - width/2`` (0.9 m for a 1.8 m wide car on 3.6 m lanes), only during that
+phase; longitudinal position, heading and speed stay exact. Physical contact is checked against
+the true pose (``footprint_collisions``), not SUMO's copy.
+
+libsumo holds one simulation per process: a second ``SumoWorld`` in the same process is refused.
+"""
+
+from __future__ import annotations
+
+import math
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from xml.sax.saxutils import quoteattr
+
+import numpy as np
+
+from ua_sumo.road import Road
+from ua_sumo.signals import EgoPose, Neighbour, WorldSnapshot
+from ua_sumo.sim.pose import boxes_overlap, lanes_covered, rectangle_corners
+from ua_sumo.sim.traffic import (
+    CAR,
+    TRUCK,
+    PlannedVehicle,
+    TrafficParams,
+    VehicleClassParams,
+    drift_speed_factors,
+    plan_vehicles,
+)
+
+_STRADDLE_OFFSET_M = 0.02
+_ROUTE_AHEAD_EDGES = 12
+_active_world: SumoWorld | None = None
+
+
+def sumo_binary(name: str = "sumo") -> str:
+    """Path of a SUMO binary shipped in the eclipse-sumo wheel."""
+    import sumo  # the eclipse-sumo package: binaries and data, no simulation state
+
+    path = Path(sumo.SUMO_HOME) / "bin" / name
+    if not path.exists():
+        raise FileNotFoundError(f"eclipse-sumo has no {name} binary at its SUMO_HOME")
+    return str(path)
+
+
+def sumo_version() -> str:
+    """Version of the SUMO binaries (the eclipse-sumo wheel)."""
+    from importlib.metadata import version
+
+    return version("eclipse-sumo")
+
+
+@dataclass(frozen=True, slots=True)
+class EgoBody:
+    """What SUMO needs to know of an ego vehicle."""
+
+    length_m: float = 4.8
+    """Overall length (Table 2.1 wheelbase 2.675 m plus overhangs) [m]."""
+    width_m: float = 1.8
+    """Overall width [m]."""
+    max_decel_mps2: float = 9.0
+    """The ego's real maximum braking: followers keep their distance based on it [m/s^2]."""
+    min_gap_m: float = 2.5
+
+
+@dataclass(frozen=True, slots=True)
+class SumoParams:
+    """How SUMO is run."""
+
+    step_s: float = 0.02
+    """Simulation step; whole milliseconds only [s]."""
+    lateral_resolution_m: float = 0.8
+    """Sublane resolution (the sublane model is needed for straddling egos) [m]."""
+    background_action_step_s: float = 0.1
+    """Decision interval of the background drivers (cuts the cost of a step by about 2.4x) [s]."""
+    look_ahead_m: float = 250.0
+    """Range of leader/follower queries [m]."""
+    warnings: bool = False
+    """Whether SUMO's warnings are printed."""
+
+    def __post_init__(self) -> None:
+        if round(self.step_s * 1000) != self.step_s * 1000 or self.step_s <= 0:
+            raise ValueError(
+                f"sumo.step_s must be a positive whole number of ms, got {self.step_s}"
+            )
+
+
+@dataclass(slots=True)
+class _Ego:
+    body: EgoBody
+    pose: EgoPose
+    accel_mps2: float = 0.0
+    route_edges: list[str] = field(default_factory=list)
+
+
+@dataclass(frozen=True, slots=True)
+class Collision:
+    """A contact between two vehicles, from SUMO or from our footprint check."""
+
+    time_s: float
+    ego_id: str
+    other_id: str
+    source: str
+    """``sumo`` (SUMO's collision list) or ``footprint`` (our true-pose overlap check)."""
+
+
+class SumoWorld:
+    """One SUMO simulation with background traffic and externally driven egos."""
+
+    def __init__(
+        self,
+        road: Road,
+        net_file: Path,
+        traffic: TrafficParams,
+        seed: int,
+        rng: np.random.Generator,
+        sumo: SumoParams | None = None,
+        workdir: Path | None = None,
+    ) -> None:
+        if not Path(net_file).is_file():
+            raise FileNotFoundError(f"SUMO network not found: {net_file}")
+        self.road = road
+        self.net_file = Path(net_file)
+        self.traffic = traffic
+        self.seed = int(seed)
+        self.rng = rng
+        self.params = sumo or SumoParams()
+        self._tmp = tempfile.TemporaryDirectory(prefix="ua_sumo_") if workdir is None else None
+        self.workdir = Path(self._tmp.name) if self._tmp else Path(workdir)
+        self.egos: dict[str, _Ego] = {}
+        self._bg_ids: list[str] = []
+        self._bg_base = np.zeros(0)
+        self._bg_factor = np.zeros(0)
+        self._next_speed_update_s = 0.0
+        self._edge_index = {e: i for i, e in enumerate(road.edge_ids)}
+        self._started = False
+        self.time_s = 0.0
+
+    # ------------------------------------------------------------------ lifecycle
+
+    def start(self, ego_s_m: float = 0.0, duration_s: float = 3600.0) -> list[PlannedVehicle]:
+        """Start SUMO with background traffic planned clear of ``ego_s_m``, with routes long
+        enough for ``duration_s`` of driving."""
+        global _active_world
+        import libsumo
+
+        if _active_world is not None:
+            raise RuntimeError("libsumo runs one simulation per process; close the other first")
+        plan = plan_vehicles(self.traffic, self.road.length_m, ego_s_m, self.rng)
+        routes = self.workdir / "traffic.rou.xml"
+        # SUMO expands a route's repeats when it loads it: repeat only as often as needed.
+        loops = math.ceil(duration_s * max(CAR.max_speed_mps, 60.0) / self.road.length_m) + 2
+        routes.write_text(self._route_xml(plan, loops))
+        p = self.params
+        cmd = [
+            sumo_binary("sumo"),
+            "-n",
+            str(self.net_file),
+            "-r",
+            str(routes),
+            "--step-length",
+            f"{p.step_s:.3f}",
+            "--seed",
+            str(self.seed),
+            "--lateral-resolution",
+            str(p.lateral_resolution_m),
+            "--default.action-step-length",
+            str(p.background_action_step_s),
+            "--collision.action",
+            "warn",
+            "--collision.check-junctions",
+            "true",
+            "--collision.mingap-factor",
+            "0",
+            "--time-to-teleport",
+            "-1",
+            "--eager-insert",
+            "true",
+            "--no-step-log",
+            "true",
+            "--duration-log.disable",
+            "true",
+            "--no-warnings",
+            "false" if p.warnings else "true",
+        ]
+        libsumo.start(cmd)
+        _active_world = self
+        self._started = True
+        self._lib = libsumo
+        libsumo.simulationStep()  # insert the background vehicles
+        self.time_s = libsumo.simulation.getTime()
+        inserted = set(libsumo.vehicle.getIDList())
+        missing = [v.vehicle_id for v in plan if v.vehicle_id not in inserted]
+        if missing:
+            raise RuntimeError(f"SUMO could not insert {len(missing)} background vehicles")
+        self._bg_ids = [v.vehicle_id for v in plan]
+        self._bg_base = np.array([v.speed_factor for v in plan])
+        self._bg_factor = self._bg_base.copy()
+        self._next_speed_update_s = self.time_s + self.traffic.speed_update_s
+        return plan
+
+    def close(self) -> None:
+        global _active_world
+        if self._started:
+            self._lib.close()
+            self._started = False
+            _active_world = None
+        if self._tmp is not None:
+            self._tmp.cleanup()
+            self._tmp = None
+
+    def __enter__(self) -> SumoWorld:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # ------------------------------------------------------------------ traffic file
+
+    def _vtype_xml(self, type_id: str, c: VehicleClassParams) -> str:
+        return (
+            f'  <vType id="{type_id}" vClass="{c.vclass}" length="{c.length_m}" '
+            f'width="{c.width_m}" accel="{c.max_accel_mps2}" decel="{c.comfort_decel_mps2}" '
+            f'emergencyDecel="{c.emergency_decel_mps2}" maxSpeed="{c.max_speed_mps}" '
+            f'minGap="{c.min_gap_m}" tau="{c.reaction_time_s}" speedFactor="1" speedDev="0" '
+            f'carFollowModel="KraussPS" lcKeepRight="{c.keep_right}"/>\n'
+        )
+
+    def _route_xml(self, plan: list[PlannedVehicle], loops: int) -> str:
+        parts = ["<routes>\n", self._vtype_xml("car", CAR), self._vtype_xml("truck", TRUCK)]
+        edges = list(self.road.edge_ids)
+        used: set[int] = set()
+        rows = []
+        for v in sorted(plan, key=lambda v: v.s_m):
+            edge, pos = self.road.edge_pos_3d(v.s_m)
+            k = self._edge_index[edge]
+            used.add(k)
+            # SUMO lane positions are 3-D lengths; netconvert trims the edge ends a little.
+            pos = min(max(pos, 0.5), self.road.edges[k].length_3d_m - 1.0)
+            rows.append(
+                f'  <vehicle id={quoteattr(v.vehicle_id)} type="{v.vclass}" route="loop{k}" '
+                # One insertion speed for all: SUMO refuses a vehicle that would force the one
+                # behind it to brake, and on a ring every vehicle has one behind it.
+                f'depart="0" departLane="{v.lane_index}" departPos="{pos:.2f}" '
+                f'departSpeed="{self.traffic.insert_speed_mps:.2f}" speedFactor="{v.speed_factor:.4f}"/>\n'
+            )
+        for k in sorted(used):
+            loop = " ".join(edges[k:] + edges[:k])
+            parts.append(f'  <route id="loop{k}" edges="{loop}" repeat="{loops}"/>\n')
+        parts.append(
+            '  <vType id="ego" vClass="passenger" speedFactor="3" speedDev="0" maxSpeed="90" '
+            'accel="5" carFollowModel="KraussPS"/>\n'
+        )
+        parts.extend(rows)
+        parts.append("</routes>\n")
+        return "".join(parts)
+
+    # ------------------------------------------------------------------ scripted vehicles
+
+    def add_vehicle(
+        self,
+        vehicle_id: str,
+        s_m: float,
+        lane_index: int,
+        speed_mps: float,
+        vclass: str = "car",
+        speed_factor: float = 1.0,
+        lane_changes: bool = True,
+    ) -> None:
+        """Insert one background vehicle now, its front at ``s_m`` (scripted scenarios)."""
+        lib = self._lib
+        if vclass not in ("car", "truck"):
+            raise ValueError(f"unknown vehicle class {vclass!r}; known: car, truck")
+        if vehicle_id in lib.vehicle.getIDList() or vehicle_id in self.egos:
+            raise ValueError(f"vehicle {vehicle_id!r} already exists")
+        edge, pos = self.road.edge_pos_3d(s_m)
+        route_id = f"route_{vehicle_id}"
+        edges = self.road.edge_ids
+        k = self._edge_index[edge]
+        lib.route.add(route_id, [edges[(k + i) % len(edges)] for i in range(4 * len(edges))])
+        lib.vehicle.add(
+            vehicle_id,
+            route_id,
+            typeID=vclass,
+            depart="now",
+            departLane=str(lane_index),
+            departPos=f"{pos:.2f}",
+            departSpeed=f"{speed_mps:.3f}",
+        )
+        lib.vehicle.setSpeedFactor(vehicle_id, speed_factor)
+        if not lane_changes:
+            lib.vehicle.setLaneChangeMode(vehicle_id, 0)
+
+    def leader_of(self, vehicle_id: str, range_m: float = 250.0) -> tuple[str, float] | None:
+        """The vehicle SUMO sees ahead of ``vehicle_id`` and the gap to it [m] (SUMO's minGap
+        added back), or None."""
+        lib = self._lib
+        if vehicle_id not in lib.vehicle.getIDList():
+            raise KeyError(f"unknown vehicle id {vehicle_id!r}")
+        found = lib.vehicle.getLeader(vehicle_id, range_m)
+        if not found or not found[0]:
+            return None
+        return found[0], found[1] + lib.vehicle.getMinGap(vehicle_id)
+
+    def speed_of(self, vehicle_id: str) -> float:
+        lib = self._lib
+        if vehicle_id not in lib.vehicle.getIDList():
+            raise KeyError(f"unknown vehicle id {vehicle_id!r}")
+        return lib.vehicle.getSpeed(vehicle_id)
+
+    # ------------------------------------------------------------------ egos
+
+    def add_ego(self, ego_id: str, pose: EgoPose, body: EgoBody | None = None) -> None:
+        """Insert an externally driven ego at ``pose``."""
+        lib = self._lib
+        body = body or EgoBody()
+        if ego_id in self.egos:
+            raise ValueError(f"ego {ego_id!r} already exists")
+        type_id = f"egotype_{ego_id}"
+        lib.vehicletype.copy("ego", type_id)
+        lib.vehicletype.setLength(type_id, body.length_m)
+        lib.vehicletype.setWidth(type_id, body.width_m)
+        lib.vehicletype.setDecel(type_id, body.max_decel_mps2)
+        lib.vehicletype.setEmergencyDecel(type_id, body.max_decel_mps2)
+        lib.vehicletype.setMinGap(type_id, body.min_gap_m)
+        ego = _Ego(body=body, pose=pose)
+        ego.route_edges = self._route_from(self.road.edge_at(pose.s_m + body.length_m / 2)[0])
+        route_id = f"route_{ego_id}"
+        lib.route.add(route_id, ego.route_edges)
+        edge, pos = self.road.edge_pos_3d(pose.s_m + body.length_m / 2)
+        lane = self.road.lane_of(pose.lateral_m)
+        lib.vehicle.add(
+            ego_id,
+            route_id,
+            typeID=type_id,
+            depart="now",
+            departLane=str(lane),
+            departPos=f"{max(pos, body.length_m):.2f}",
+            departSpeed=f"{pose.speed_mps:.3f}",
+        )
+        lib.vehicle.setSpeedMode(ego_id, 0)
+        lib.vehicle.setLaneChangeMode(ego_id, 0)
+        self.egos[ego_id] = ego
+        self._write_pose(ego_id, ego)
+        tc = lib.constants
+        lib.vehicle.subscribeContext(
+            ego_id,
+            tc.CMD_GET_VEHICLE_VARIABLE,
+            body.length_m + 20.0,
+            [tc.VAR_POSITION, tc.VAR_ANGLE, tc.VAR_LENGTH, tc.VAR_WIDTH],
+        )
+
+    def _route_from(self, edge: str) -> list[str]:
+        edges = self.road.edge_ids
+        k = self._edge_index[edge]
+        return [edges[(k + i) % len(edges)] for i in range(_ROUTE_AHEAD_EDGES)]
+
+    def set_ego_pose(self, ego_id: str, pose: EgoPose, accel_mps2: float) -> None:
+        """Write the plant's new pose into SUMO (takes effect with the next ``step``)."""
+        ego = self._ego(ego_id)
+        for name in ("s_m", "lateral_m", "heading_rad", "speed_mps"):
+            if not math.isfinite(getattr(pose, name)):
+                raise ValueError(f"ego {ego_id!r} pose.{name} is not finite")
+        if abs(pose.lateral_m) > 2.5 * self.road.lane_width_m:
+            raise ValueError(
+                f"ego {ego_id!r} left the road (lateral offset {pose.lateral_m:.1f} m)"
+            )
+        ego.pose = pose
+        ego.accel_mps2 = accel_mps2
+        self._write_pose(ego_id, ego)
+
+    def reported_lateral_m(self, ego_id: str) -> float:
+        """The lateral offset written into SUMO (differs from the true one only while the body
+        straddles the lane boundary; see the module docstring)."""
+        ego = self._ego(ego_id)
+        p, b = ego.pose, ego.body
+        covered = lanes_covered(
+            p.lateral_m, p.heading_rad, b.length_m, b.width_m, self.road.lane_width_m
+        )
+        if len(covered) == 2:
+            centre_lane = self.road.lane_of(p.lateral_m)
+            return _STRADDLE_OFFSET_M if centre_lane == 0 else -_STRADDLE_OFFSET_M
+        return p.lateral_m
+
+    def _write_pose(self, ego_id: str, ego: _Ego) -> None:
+        lib = self._lib
+        p, b = ego.pose, ego.body
+        lateral = self.reported_lateral_m(ego_id)
+        x, y, _, road_heading, _, _ = self.road.frame_at(p.s_m, lateral)
+        heading = road_heading + p.heading_rad
+        xf = x + 0.5 * b.length_m * math.cos(heading)
+        yf = y + 0.5 * b.length_m * math.sin(heading)
+        front_edge = self.road.edge_at(p.s_m + 0.5 * b.length_m)[0]
+        if front_edge not in ego.route_edges[: _ROUTE_AHEAD_EDGES // 2]:
+            ego.route_edges = self._route_from(front_edge)
+            lib.vehicle.setRoute(ego_id, ego.route_edges)
+        angle_deg = (90.0 - math.degrees(heading)) % 360.0
+        lib.vehicle.moveToXY(ego_id, "", -1, xf, yf, angle_deg, keepRoute=1)
+        lib.vehicle.setSpeed(ego_id, max(p.speed_mps, 0.0))
+
+    def _ego(self, ego_id: str) -> _Ego:
+        try:
+            return self.egos[ego_id]
+        except KeyError:
+            raise KeyError(f"unknown ego vehicle id {ego_id!r}") from None
+
+    # ------------------------------------------------------------------ stepping
+
+    def step(self) -> None:
+        """Advance SUMO by one step; drift the background desired speeds when due."""
+        lib = self._lib
+        lib.simulationStep()
+        self.time_s = lib.simulation.getTime()
+        if self.time_s + 1e-9 >= self._next_speed_update_s and self._bg_ids:
+            self._bg_factor = drift_speed_factors(
+                self._bg_factor, self._bg_base, self.traffic, self.traffic.speed_update_s, self.rng
+            )
+            for vid, f in zip(self._bg_ids, self._bg_factor, strict=True):
+                lib.vehicle.setSpeedFactor(vid, float(f))
+            self._next_speed_update_s += self.traffic.speed_update_s
+
+    # ------------------------------------------------------------------ reading
+
+    def _neighbour(self, vid: str, gap: float) -> Neighbour:
+        v = self._lib.vehicle
+        return Neighbour(
+            vehicle_id=vid,
+            gap_m=gap,
+            speed_mps=v.getSpeed(vid),
+            accel_mps2=v.getAcceleration(vid),
+            lane_index=v.getLaneIndex(vid),
+            length_m=v.getLength(vid),
+        )
+
+    def _leader_follower(self, ego_id: str, sumo_lane: int, lane: int):
+        """Leader and follower of the ego in ``lane``, given the lane SUMO has it in."""
+        v = self._lib.vehicle
+        rng = self.params.look_ahead_m
+        ego_gap = v.getMinGap(ego_id)
+        if lane == sumo_lane:
+            lead = v.getLeader(ego_id, rng)
+            fol = v.getFollower(ego_id, rng)
+            lead = [lead] if lead and lead[0] else []
+            fol = [fol] if fol and fol[0] else []
+        elif lane > sumo_lane:
+            lead, fol = v.getLeftLeaders(ego_id), v.getLeftFollowers(ego_id)
+        else:
+            lead, fol = v.getRightLeaders(ego_id), v.getRightFollowers(ego_id)
+        leader = follower = None
+        if lead:
+            vid, gap = min(lead, key=lambda t: t[1])
+            if gap < rng:
+                leader = self._neighbour(vid, gap + ego_gap)  # SUMO subtracts the ego's minGap
+        fol = [(vid, gap) for vid, gap in fol if vid]
+        if fol:
+            vid, gap = min(fol, key=lambda t: t[1])
+            if gap < rng:
+                follower = self._neighbour(vid, gap + v.getMinGap(vid))
+        return leader, follower
+
+    def snapshot(self, ego_id: str) -> WorldSnapshot:
+        """What the ego's driver can know at the start of the step."""
+        v = self._lib.vehicle
+        ego = self._ego(ego_id)
+        p = ego.pose
+        lane = self.road.lane_of(p.lateral_m)
+        other = 1 - lane
+        sumo_lane = v.getLaneIndex(ego_id)
+        leader, follower = self._leader_follower(ego_id, sumo_lane, lane)
+        adj_leader, adj_follower = self._leader_follower(ego_id, sumo_lane, other)
+        _, _, _, _, grade, curvature = self.road.frame_at(p.s_m)
+        return WorldSnapshot(
+            time_s=self.time_s,
+            ego_id=ego_id,
+            pose=p,
+            accel_mps2=ego.accel_mps2,
+            lane_index=lane,
+            grade=grade,
+            curvature_1pm=curvature,
+            speed_limit_mps=self.road.speed_limit_mps,
+            lane_width_m=self.road.lane_width_m,
+            leader=leader,
+            follower=follower,
+            adjacent_lane_index=other,
+            adjacent_leader=adj_leader,
+            adjacent_follower=adj_follower,
+            sumo_speed_mps=v.getSpeed(ego_id),
+            sumo_lane_index=sumo_lane,
+        )
+
+    def vehicle_boxes(self) -> dict[str, tuple[float, float, float, float, float, float]]:
+        """Centre (x, y, z), heading [rad, ccw from east], length and width of every vehicle."""
+        v = self._lib.vehicle
+        out = {}
+        for vid in v.getIDList():
+            x, y, z = v.getPosition3D(vid)
+            heading = math.radians(90.0 - v.getAngle(vid))
+            length = v.getLength(vid)
+            out[vid] = (
+                x - 0.5 * length * math.cos(heading),
+                y - 0.5 * length * math.sin(heading),
+                z,
+                heading,
+                length,
+                v.getWidth(vid),
+            )
+        return out
+
+    def collisions(self, ego_id: str) -> list[Collision]:
+        """Contacts of the ego this step: SUMO's list and our true-footprint check."""
+        lib = self._lib
+        found = []
+        for c in lib.simulation.getCollisions():
+            if ego_id in (c.collider, c.victim):
+                other = c.victim if c.collider == ego_id else c.collider
+                found.append(Collision(self.time_s, ego_id, other, "sumo"))
+        ego = self._ego(ego_id)
+        p, b = ego.pose, ego.body
+        x, y, _, road_heading, _, _ = self.road.frame_at(p.s_m, p.lateral_m)
+        heading = road_heading + p.heading_rad
+        mine = rectangle_corners(x, y, heading, b.length_m, b.width_m)
+        tc = lib.constants
+        # The context subscription lists the vehicles within reach of the ego.
+        for vid, var in lib.vehicle.getContextSubscriptionResults(ego_id).items():
+            if vid == ego_id:
+                continue
+            xf, yf = var[tc.VAR_POSITION]
+            h = math.radians(90.0 - var[tc.VAR_ANGLE])
+            length = var[tc.VAR_LENGTH]
+            theirs = rectangle_corners(
+                xf - 0.5 * length * math.cos(h),
+                yf - 0.5 * length * math.sin(h),
+                h,
+                length,
+                var[tc.VAR_WIDTH],
+            )
+            if boxes_overlap(mine, theirs):
+                found.append(Collision(self.time_s, ego_id, vid, "footprint"))
+        return found

@@ -1,0 +1,145 @@
+"""The episode trace: one row per 50 Hz step. This module is the one place its schema lives.
+
+Every column is listed in ``COLUMNS`` with its unit and meaning; ``TraceBuffer`` collects rows
+into preallocated arrays during the episode (appending to Python lists per column costs more
+than the whole SUMO step) and turns them into a pandas DataFrame at the end. Traces are written
+as Parquet with the schema and the episode's metadata (seeds, config) in the file's key-value
+metadata.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+
+@dataclass(frozen=True, slots=True)
+class Column:
+    name: str
+    dtype: str
+    unit: str
+    doc: str
+
+
+COLUMNS: tuple[Column, ...] = (
+    Column("time_s", "f8", "s", "simulation time at the end of the step"),
+    Column("step", "i4", "-", "step index from 0"),
+    # ego pose and motion (true values, our plant)
+    Column("s_m", "f8", "m", "arc length of the ego centre along the road centre line, no wrap"),
+    Column("lateral_m", "f8", "m", "ego centre offset left of the road centre line"),
+    Column("heading_rad", "f8", "rad", "ego heading relative to the road, ccw positive"),
+    Column("x_m", "f8", "m", "ego centre, network x"),
+    Column("y_m", "f8", "m", "ego centre, network y"),
+    Column("z_m", "f8", "m", "ego centre, road elevation"),
+    Column("lane", "i1", "-", "lane of the ego centre: 0 inner, 1 passing"),
+    Column("grade", "f8", "-", "road grade at the ego, rise over run, uphill positive"),
+    Column("curvature_1pm", "f8", "1/m", "road curvature at the ego, left positive"),
+    Column("speed_mps", "f8", "m/s", "overall ego speed"),
+    Column("vx_mps", "f8", "m/s", "ego longitudinal (body x) velocity"),
+    Column("vy_mps", "f8", "m/s", "ego lateral (body y, left) velocity"),
+    Column("vz_mps", "f8", "m/s", "ego vertical velocity, up positive"),
+    Column("accel_mps2", "f8", "m/s^2", "ego longitudinal acceleration"),
+    Column("yaw_rate_radps", "f8", "rad/s", "ego yaw rate, ccw positive"),
+    # driver command and what reached the plant
+    Column("accel_pedal_cmd", "f8", "-", "driver's accelerator pedal, fraction [0, 1]"),
+    Column("brake_pedal_cmd", "f8", "-", "driver's brake pedal, fraction [0, 1]"),
+    Column("steering_wheel_rad", "f8", "rad", "driver's steering-wheel angle, left positive"),
+    Column("accel_pedal", "f8", "-", "accelerator pedal the ECU receives (GP_real, eq. 2.16)"),
+    Column("brake_pedal", "f8", "-", "brake pedal reaching the brake system"),
+    Column("throttle", "f8", "-", "throttle opening, fraction [0, 1]"),
+    Column("engine_rpm", "f8", "rpm", "engine speed"),
+    Column("gear", "i1", "-", "gear engaged (0 neutral)"),
+    Column("engine_torque_nm", "f8", "N m", "engine output torque"),
+    Column("brake_torque_nm", "f8", "N m", "total friction-brake torque"),
+    # neighbours (NaN / empty when none within the look-ahead)
+    Column("leader_id", "str", "-", "vehicle ahead in the ego's lane"),
+    Column("leader_gap_m", "f8", "m", "bumper-to-bumper gap to the leader"),
+    Column("leader_speed_mps", "f8", "m/s", "speed of the leader"),
+    Column("follower_gap_m", "f8", "m", "gap from the follower in the ego's lane to the ego"),
+    Column("follower_speed_mps", "f8", "m/s", "speed of the follower"),
+    Column("adjacent_leader_gap_m", "f8", "m", "gap to the leader in the other lane"),
+    Column("adjacent_follower_gap_m", "f8", "m", "gap from the follower in the other lane"),
+    Column("sumo_speed_mps", "f8", "m/s", "ego speed as SUMO reports it"),
+    Column("sumo_lane", "i1", "-", "ego lane as SUMO reports it"),
+    Column("collision", "bool", "-", "ego in contact with another vehicle this step"),
+    Column("collision_with", "str", "-", "ids of the vehicles in contact, ';'-separated"),
+    # ground truth of the faults (filled by ua_sumo.faults; zero / 'none' when no fault)
+    Column("ua_active", "bool", "-", "ground truth: unintended acceleration is acting"),
+    Column("fault_kind", "str", "-", "ground truth: kind of the active fault, 'none' if none"),
+    Column("fault_magnitude", "f8", "-", "ground truth: magnitude of the active fault"),
+    Column("fault_event_id", "i4", "-", "ground truth: id of the active fault event, -1 if none"),
+)
+
+COLUMN_NAMES = tuple(c.name for c in COLUMNS)
+_BY_NAME = {c.name: c for c in COLUMNS}
+
+
+def schema_markdown() -> str:
+    """The schema as a Markdown table (for the README and data cards)."""
+    rows = ["| column | unit | meaning |", "|---|---|---|"]
+    rows += [f"| `{c.name}` | {c.unit} | {c.doc} |" for c in COLUMNS]
+    return "\n".join(rows)
+
+
+class TraceBuffer:
+    """Collects trace rows into preallocated column arrays."""
+
+    def __init__(self, n_steps: int, extra: tuple[Column, ...] = ()) -> None:
+        self.columns = COLUMNS + extra
+        self._n = 0
+        self._data: dict[str, np.ndarray] = {}
+        for c in self.columns:
+            dtype = object if c.dtype == "str" else np.dtype(c.dtype)
+            self._data[c.name] = np.zeros(n_steps, dtype=dtype)
+        self.capacity = n_steps
+
+    def append(self, row: dict[str, object]) -> None:
+        i = self._n
+        if i >= self.capacity:
+            raise IndexError("trace buffer is full")
+        for name, value in row.items():
+            self._data[name][i] = value
+        self._n += 1
+
+    def __len__(self) -> int:
+        return self._n
+
+    def to_frame(self) -> pd.DataFrame:
+        n = self._n
+        return pd.DataFrame({c.name: self._data[c.name][:n] for c in self.columns})
+
+
+def write_parquet(frame: pd.DataFrame, path: Path, metadata: dict[str, object]) -> Path:
+    """Write a trace with its metadata (JSON-encoded under the key ``ua_sumo``)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    table = pa.Table.from_pandas(frame, preserve_index=False)
+    meta = dict(table.schema.metadata or {})
+    meta[b"ua_sumo"] = json.dumps(metadata, sort_keys=True, default=str).encode()
+    units = {c.name: c.unit for c in COLUMNS if c.name in frame.columns}
+    meta[b"ua_sumo_units"] = json.dumps(units, sort_keys=True).encode()
+    table = table.replace_schema_metadata(meta)
+    path = Path(path)
+    tmp = path.with_suffix(path.suffix + ".part")
+    pq.write_table(table, tmp)
+    tmp.replace(path)  # a crash mid-write never leaves a truncated trace behind
+    return path
+
+
+def read_metadata(path: Path) -> dict[str, object]:
+    import pyarrow.parquet as pq
+
+    meta = pq.read_schema(path).metadata or {}
+    return json.loads(meta.get(b"ua_sumo", b"{}"))
+
+
+def column(name: str) -> Column:
+    try:
+        return _BY_NAME[name]
+    except KeyError:
+        raise KeyError(f"no trace column named {name!r}") from None
