@@ -223,3 +223,56 @@ def test_bad_params_and_time_going_back_are_refused():
         fault.step(0.5, DriverCommand(0.0, 0.0), None, 0.0)
     with pytest.raises(ValueError, match="grade"):
         fault.step(2.0, DriverCommand(0.0, 0.0), None, float("nan"))
+
+
+def test_grid_torque_map_interpolates_the_vehicle_engine_map():
+    from ua_sumo.faults import GridTorqueMap
+    from ua_sumo.vehicle.params import EngineParams
+
+    p = EngineParams()
+    tmap = GridTorqueMap(p.map_throttle, p.map_rpm, p.torque_map_nm)
+    table = p.torque_map_nm
+    # On grid nodes it returns the table; between nodes it is linear in each direction.
+    assert tmap.torque_nm(p.map_throttle[2], p.map_rpm[3]) == pytest.approx(table[2, 3])
+    mid_rpm = 0.5 * (p.map_rpm[3] + p.map_rpm[4])
+    assert tmap.torque_nm(p.map_throttle[2], mid_rpm) == pytest.approx(
+        0.5 * (table[2, 3] + table[2, 4])
+    )
+    assert tmap.torque_nm(1.0, p.map_rpm[-1] + 500.0) == pytest.approx(table[-1, -1])
+    with pytest.raises(ValueError, match="shape"):
+        GridTorqueMap(p.map_throttle, p.map_rpm, table[:, :-1])
+
+
+def test_label_row_follows_the_trace_schema():
+    from ua_sumo.faults import NO_FAULT_LABEL, FaultLabel
+    from ua_sumo.trace import COLUMN_NAMES
+
+    row = NO_FAULT_LABEL.as_row()
+    for name in ("ua_active", "fault_kind", "fault_magnitude", "fault_event_id"):
+        assert name in COLUMN_NAMES and name in row
+    assert (row["fault_kind"], row["fault_magnitude"], row["fault_event_id"]) == ("none", 0, -1)
+    ua = FaultLabel(True, FaultKind.UA_PEDAL, 3, ua_gp_error=0.4).as_row()
+    assert (ua["fault_kind"], ua["fault_magnitude"], ua["fault_event_id"]) == ("ua_pedal", 0.4, 3)
+    weak = FaultLabel(brake_fault_active=True, brake_effectiveness=0.5).as_row()
+    assert (weak["ua_active"], weak["fault_kind"], weak["fault_magnitude"]) == (False, "brake", 0.5)
+
+
+def test_ua_raises_the_acceleration_of_the_full_vehicle():
+    from ua_sumo.vehicle.plant import Vehicle
+
+    def run(fault):
+        plant = Vehicle()
+        out = plant.reset(20.0, 0.0)
+        fault.reset(np.random.default_rng(0))
+        accels = []
+        for k in range(round(8.0 / STEP_S)):
+            inp, _ = fault.step(k * STEP_S, DriverCommand(0.2, 0.0), out, 0.0)
+            out = plant.step(inp, STEP_S)
+            accels.append(out.long_accel_mps2)
+        return np.array(accels)
+
+    base = run(NoFault())
+    ua = run(ScheduledUaFault(FaultSchedule.from_windows([(4.0, 3.0, 0.5)])))
+    np.testing.assert_array_equal(ua[:200], base[:200])
+    # Measured about +1.0 m/s^2 (at least +0.85) 1-3 s into a 0.5 pedal error at 20 m/s.
+    assert (ua[250:350] - base[250:350]).min() > 0.6

@@ -24,6 +24,7 @@ from ua_sumo.faults.schedule import (
 from ua_sumo.faults.ua import (
     BrakeFault,
     EngineTorqueMap,
+    GridTorqueMap,
     ProgressiveTorqueMap,
     ScheduledUaFault,
     UaParams,
@@ -45,6 +46,7 @@ __all__ = [
     "FaultKind",
     "FaultLabel",
     "FaultSchedule",
+    "GridTorqueMap",
     "NoFault",
     "ProgressiveTorqueMap",
     "ScheduledUaFault",

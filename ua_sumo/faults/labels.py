@@ -8,7 +8,7 @@ point, the label of this point is one", section 2.4.2) and are scored per error 
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from enum import StrEnum
 
 
@@ -24,6 +24,8 @@ class FaultKind(StrEnum):
     """Instantaneous increase of the drive-wheel speed (eq. 2.14)."""
     COMBINED = "combined"
     """UA with a lost brake, triggered by a brake press (Fig. 2.8)."""
+    BRAKE = "brake"
+    """Weak brake alone, no UA (eq. 2.15)."""
 
 
 class CombinedPhase(StrEnum):
@@ -68,11 +70,24 @@ class FaultLabel:
         return self.ua_gp_error if self.ua_active else 0.0
 
     def as_row(self) -> dict[str, bool | int | float | str]:
-        """Flat trace columns (enums as their string values)."""
-        row = asdict(self)
-        row["ua_kind"] = str(self.ua_kind)
-        row["combined_phase"] = str(self.combined_phase)
-        return row
+        """Trace columns: the schema's ``ua_active``, ``fault_kind``, ``fault_magnitude`` and
+        ``fault_event_id``, then the details (enums as their string values).
+
+        ``fault_kind`` is the UA kind; with a weak brake and no UA it is ``brake`` and
+        ``fault_magnitude`` the brake effectiveness."""
+        brake_only = self.brake_fault_active and not self.ua_active
+        return {
+            "ua_active": self.ua_active,
+            "fault_kind": str(FaultKind.BRAKE if brake_only else self.ua_kind),
+            "fault_magnitude": self.brake_effectiveness if brake_only else self.magnitude,
+            "fault_event_id": self.ua_event_id,
+            "ua_gp_error": self.ua_gp_error,
+            "ua_engine_torque_offset_nm": self.ua_engine_torque_offset_nm,
+            "ua_drive_wheel_speed_offset_mps": self.ua_drive_wheel_speed_offset_mps,
+            "brake_fault_active": self.brake_fault_active,
+            "brake_effectiveness": self.brake_effectiveness,
+            "combined_phase": str(self.combined_phase),
+        }
 
 
 NO_FAULT_LABEL = FaultLabel()

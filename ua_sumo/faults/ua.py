@@ -62,6 +62,28 @@ class ProgressiveTorqueMap:
         return self.max_torque_nm * (1.0 - math.exp(-k * pedal)) / (1.0 - math.exp(-k))
 
 
+class GridTorqueMap:
+    """Engine torque interpolated bilinearly on a (pedal, rpm) grid, clamped at its edges:
+    the adapter for a vehicle's own map, e.g.
+    ``GridTorqueMap(p.map_throttle, p.map_rpm, p.torque_map_nm)`` from the engine parameters."""
+
+    def __init__(self, pedal_grid, rpm_grid, torque_nm) -> None:
+        self.pedal_grid = np.asarray(pedal_grid, dtype=float)
+        self.rpm_grid = np.asarray(rpm_grid, dtype=float)
+        self.table_nm = np.asarray(torque_nm, dtype=float)
+        shape = (self.pedal_grid.size, self.rpm_grid.size)
+        if self.table_nm.shape != shape:
+            raise ValueError(f"torque table has shape {self.table_nm.shape}, grids need {shape}")
+        for name, grid in (("pedal_grid", self.pedal_grid), ("rpm_grid", self.rpm_grid)):
+            if grid.size < 2 or not np.all(np.diff(grid) > 0):
+                raise ValueError(f"{name} must have at least 2 strictly increasing values")
+
+    def torque_nm(self, pedal: float, engine_rpm: float) -> float:
+        # Interpolate along rpm on every pedal row, then along pedal.
+        rows = [np.interp(engine_rpm, self.rpm_grid, row) for row in self.table_nm]
+        return float(np.interp(pedal, self.pedal_grid, rows))
+
+
 @dataclass(frozen=True, slots=True)
 class UaParams:
     """How a scheduled UA error is applied."""
