@@ -31,6 +31,23 @@ def drive_fault(
     return times, inputs, labels
 
 
+def drive_plant(plant, fault: Fault, command_at, seconds: float, speed_mps: float, seed=0):
+    """Longitudinal accelerations of ``plant`` driven through ``fault`` on a flat road."""
+    out = plant.reset(speed_mps, 0.0)
+    fault.reset(np.random.default_rng(seed))
+    accels = []
+    for k in range(round(seconds / STEP_S)):
+        inp, _ = fault.step(k * STEP_S, command_at(k * STEP_S), out, 0.0)
+        out = plant.step(inp, STEP_S)
+        accels.append(out.long_accel_mps2)
+    return np.array(accels)
+
+
 @pytest.fixture
 def drive():
     return drive_fault
+
+
+@pytest.fixture
+def drive_car():
+    return drive_plant

@@ -3,7 +3,6 @@
 import numpy as np
 import pytest
 
-from ua_sumo.constants import STEP_S
 from ua_sumo.faults import CombinedFault, CombinedFaultParams, CombinedPhase, FaultKind, NoFault
 from ua_sumo.signals import DriverCommand
 from ua_sumo.vehicle.point_mass import PointMassPlant
@@ -79,25 +78,17 @@ def test_trigger_probability_and_seed(drive):
     assert not any(lab.ua_active for lab in labels3)
 
 
-def test_the_car_accelerates_while_the_driver_brakes():
-    def run(fault):
-        plant = PointMassPlant()
-        out = plant.reset(15.0, 0.0)
-        fault.reset(np.random.default_rng(0))
-        accels = []
-        for k in range(round(4.0 / STEP_S)):
-            cmd = DriverCommand(0.0, 0.4 if k * STEP_S >= 1.0 else 0.0)
-            inp, _ = fault.step(k * STEP_S, cmd, out, 0.0)
-            out = plant.step(inp, STEP_S)
-            accels.append(out.long_accel_mps2)
-        return np.array(accels)
+def test_the_car_accelerates_while_the_driver_brakes(drive_car):
+    def brake_after_1s(t):
+        return DriverCommand(0.0, 0.4 if t >= 1.0 - 1e-9 else 0.0)
 
     params = CombinedFaultParams(trigger_probability=1.0, magnitude_min=0.4, magnitude_max=0.4)
-    base, faulty = run(NoFault()), run(CombinedFault(params))
-    # 1 s into the event: braking at 0.4 (about -3.5 m/s^2) against UA at 0.4 pedal, no brake.
+    base = drive_car(PointMassPlant(), NoFault(), brake_after_1s, 4.0, 15.0)
+    faulty = drive_car(PointMassPlant(), CombinedFault(params), brake_after_1s, 4.0, 15.0)
     np.testing.assert_array_equal(base[:50], faulty[:50])
-    assert base[100:175][-25:].max() < -3.0
-    assert faulty[100:175][-25:].min() > 1.0
+    # 1 s into the event: braking at 0.4 (about -3.5 m/s^2) against UA at 0.4 pedal, no brake.
+    assert base[150:175].max() < -3.0
+    assert faulty[150:175].min() > 1.0
 
 
 def test_bad_params_are_refused():

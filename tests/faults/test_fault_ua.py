@@ -168,23 +168,13 @@ def test_composite_members_draw_from_independent_streams():
     assert with_brake.faults[0].schedule != with_brake.faults[1].schedule
 
 
-def run_point_mass(fault, seconds=10.0, pedal=0.2):
-    plant = PointMassPlant()
-    out = plant.reset(20.0, 0.0)
-    fault.reset(np.random.default_rng(2))
-    accels = []
-    for k in range(round(seconds / STEP_S)):
-        inp, _ = fault.step(k * STEP_S, DriverCommand(pedal, 0.0), out, 0.0)
-        out = plant.step(inp, STEP_S)
-        accels.append(out.long_accel_mps2)
-    return np.array(accels)
-
-
 @pytest.mark.parametrize("mechanism, min_rise", [("ua_pedal", 1.2), ("ua_torque", 0.5)])
-def test_ua_raises_the_plant_acceleration(mechanism, min_rise):
+def test_ua_raises_the_plant_acceleration(drive_car, mechanism, min_rise):
     sched = FaultSchedule.from_windows([(4.0, 3.0, 0.5)])
-    base = run_point_mass(NoFault())
-    ua = run_point_mass(ScheduledUaFault(sched, UaParams(mechanism=mechanism)))
+    pedal = lambda t: DriverCommand(0.2, 0.0)  # noqa: E731
+    base = drive_car(PointMassPlant(), NoFault(), pedal, 10.0, 20.0, seed=2)
+    fault = ScheduledUaFault(sched, UaParams(mechanism=mechanism))
+    ua = drive_car(PointMassPlant(), fault, pedal, 10.0, 20.0, seed=2)
     # Identical before the onset, clearly higher once the engine lag (0.3 s) has passed: a
     # 0.5 pedal error at 20 m/s adds 3000 N of drive force, about 2 m/s^2 on 1450 kg, less as
     # the speed builds (the drive is power-limited); the torque map adds about 0.8 m/s^2.
@@ -257,22 +247,13 @@ def test_label_row_follows_the_trace_schema():
     assert (weak["ua_active"], weak["fault_kind"], weak["fault_magnitude"]) == (False, "brake", 0.5)
 
 
-def test_ua_raises_the_acceleration_of_the_full_vehicle():
+def test_ua_raises_the_acceleration_of_the_full_vehicle(drive_car):
     from ua_sumo.vehicle.plant import Vehicle
 
-    def run(fault):
-        plant = Vehicle()
-        out = plant.reset(20.0, 0.0)
-        fault.reset(np.random.default_rng(0))
-        accels = []
-        for k in range(round(8.0 / STEP_S)):
-            inp, _ = fault.step(k * STEP_S, DriverCommand(0.2, 0.0), out, 0.0)
-            out = plant.step(inp, STEP_S)
-            accels.append(out.long_accel_mps2)
-        return np.array(accels)
-
-    base = run(NoFault())
-    ua = run(ScheduledUaFault(FaultSchedule.from_windows([(4.0, 3.0, 0.5)])))
+    pedal = lambda t: DriverCommand(0.2, 0.0)  # noqa: E731
+    base = drive_car(Vehicle(), NoFault(), pedal, 8.0, 20.0)
+    fault = ScheduledUaFault(FaultSchedule.from_windows([(4.0, 3.0, 0.5)]))
+    ua = drive_car(Vehicle(), fault, pedal, 8.0, 20.0)
     np.testing.assert_array_equal(ua[:200], base[:200])
     # Measured about +1.0 m/s^2 (at least +0.85) 1-3 s into a 0.5 pedal error at 20 m/s.
     assert (ua[250:350] - base[250:350]).min() > 0.6
