@@ -161,6 +161,11 @@ class SumoWorld:
 
         if _active_world is not None:
             raise RuntimeError("libsumo runs one simulation per process; close the other first")
+        if not self.road.closed:
+            raise ValueError(
+                f"road {self.road.name!r} is an open road; background traffic and episodes "
+                "need a circuit (one of ua_sumo.road.CIRCUIT_NAMES)"
+            )
         plan = plan_vehicles(self.traffic, self.road.length_m, ego_s_m, self.rng)
         routes = self.workdir / "traffic.rou.xml"
         # SUMO expands a route's repeats when it loads it: repeat only as often as needed.
@@ -257,7 +262,8 @@ class SumoWorld:
                 # One insertion speed for all: SUMO refuses a vehicle that would force the one
                 # behind it to brake, and on a ring every vehicle has one behind it.
                 f'depart="0" departLane="{v.lane_index}" departPos="{pos:.2f}" '
-                f'departSpeed="{self.traffic.insert_speed_mps:.2f}" speedFactor="{v.speed_factor:.4f}"/>\n'
+                f'departSpeed="{self.traffic.insert_speed_mps:.2f}" '
+                f'speedFactor="{v.speed_factor:.4f}"/>\n'
             )
         for k in sorted(used):
             loop = " ".join(edges[k:] + edges[:k])

@@ -1,0 +1,34 @@
+# Two commands for a fresh machine (see README.md):
+#   make run    set up .venv and run the default Monte Carlo experiment
+#   make test   set up .venv and run the test suite (what CI runs)
+PYTHON ?= python3.11
+VENV := .venv
+BIN := $(VENV)/bin
+
+.PHONY: setup run test test-all bench nets-check clean
+
+$(BIN)/activate: pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install --quiet --upgrade pip
+	$(BIN)/pip install --quiet -e '.[dev]'
+	touch $(BIN)/activate
+
+setup: $(BIN)/activate
+
+run: setup
+	$(BIN)/python -m ua_sumo.experiment
+
+test: setup
+	$(BIN)/python -m pytest -m "not slow"
+
+test-all: setup
+	$(BIN)/python -m pytest
+
+bench: setup
+	$(BIN)/python benchmarks/bench_sumo.py
+
+nets-check: setup
+	$(BIN)/python sumo_nets/build.py --check
+
+clean:
+	rm -rf $(VENV) outputs .pytest_cache

@@ -1,0 +1,81 @@
+"""Steps per second of bare SUMO against the ego loop, same traffic, same simulated time.
+
+Each case runs in its own fresh process (libsumo is one simulation per process), one after the
+other, so the machine load is as alike as it gets; the figures that matter are the ratios
+against bare SUMO in the same run, not the absolute rates.
+
+    python benchmarks/bench_sumo.py [--duration 60] [--density 8] [--road oval_climb]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from concurrent.futures import ProcessPoolExecutor
+from multiprocessing import get_context
+
+CASES = {
+    "bare SUMO (traffic only)": None,
+    "ego loop: point mass + IDM stand-ins": ("point_mass", "simple"),
+    "ego loop: full vehicle + IDM driver": ("vehicle", "simple"),
+    "ego loop: full vehicle + human driver": ("vehicle", "human"),
+}
+
+
+def run_case(case: tuple[str, str] | None, road_name: str, duration_s: float,
+             density: float, seed: int) -> tuple[int, float]:
+    import numpy as np
+
+    from ua_sumo.road import load_road, net_path
+    from ua_sumo.sim.episode import Episode, EpisodeParams, make_driver, make_plant
+    from ua_sumo.sim.sumo_world import SumoParams, SumoWorld
+    from ua_sumo.sim.traffic import TrafficParams
+
+    road = load_road(road_name)
+    traffic = TrafficParams(density_veh_per_km_lane=density)
+    params = EpisodeParams(road=road_name, duration_s=duration_s, stop_on_collision=False)
+    world = SumoWorld(road, net_path(road_name), traffic, seed, np.random.default_rng(seed),
+                      SumoParams())
+    with world:
+        world.start(ego_s_m=params.ego_start_s_m, duration_s=duration_s)
+        n = round(duration_s / world.params.step_s)
+        if case is None:
+            t0 = time.perf_counter()
+            for _ in range(n):
+                world.step()
+            return n, time.perf_counter() - t0
+        plant, driver = case
+        episode = Episode(world, make_plant(plant), make_driver(driver,
+                                                                np.random.default_rng(seed)))
+        trace = episode.run(params)
+        return len(trace.trace), trace.wall_s
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--duration", type=float, default=60.0, help="simulated seconds per case")
+    ap.add_argument("--density", type=float, default=8.0, help="vehicles per km per lane")
+    ap.add_argument("--road", default="oval_climb")
+    ap.add_argument("--seed", type=int, default=1)
+    args = ap.parse_args()
+    rows = []
+    for name, case in CASES.items():
+        with ProcessPoolExecutor(1, mp_context=get_context("spawn")) as pool:
+            try:
+                n, wall = pool.submit(run_case, case, args.road, args.duration, args.density,
+                                      args.seed).result()
+            except Exception as e:  # a component not available yet
+                print(f"{name:42s} skipped: {e!r}")
+                continue
+        rows.append((name, n, wall))
+    bare = rows[0][2] / rows[0][1]
+    print(f"\nroad {args.road}, {args.density:g} veh/km/lane, {args.duration:g} s simulated, "
+          "step 0.02 s, sublane model")
+    print(f"{'case':42s} {'steps/s':>9s} {'x real time':>11s} {'cost vs bare':>13s}")
+    for name, n, wall in rows:
+        per = wall / n
+        print(f"{name:42s} {1 / per:9.0f} {0.02 / per:11.1f} {per / bare:12.2f}x")
+
+
+if __name__ == "__main__":
+    main()

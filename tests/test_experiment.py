@@ -1,0 +1,106 @@
+"""python -m ua_sumo.experiment end to end: files, reproducibility, resume, errors."""
+
+import json
+import subprocess
+import sys
+
+import pandas as pd
+import pytest
+
+from ua_sumo.experiment import ExperimentConfig, main
+from ua_sumo.trace import COLUMN_NAMES, read_metadata
+
+pytestmark = pytest.mark.sumo
+
+SMALL = ["--episodes", "2", "--duration", "4", "--workers", "2", "--no-progress",
+         "--set", "traffic.density_veh_per_km_lane=4"]
+
+
+def test_experiment_writes_traces_summary_and_provenance(tmp_path):
+    out = tmp_path / "run"
+    assert main([*SMALL, "--out", str(out), "--record", "1"]) == 0
+    summary = pd.read_csv(out / "summary.csv")
+    assert list(summary["episode"]) == [0, 1]
+    assert (summary["status"] == "ok").all()
+    assert (summary["steps"] == 200).all()
+    run = json.loads((out / "run.json").read_text())
+    assert run["sumo_version"].startswith("1.28") and len(run["episode_seeds"]) == 2
+    assert "duration_s = 4.0" in (out / "config.resolved.toml").read_text()
+    trace = pd.read_parquet(out / "episodes" / "ep0000.parquet")
+    assert tuple(trace.columns) == COLUMN_NAMES
+    assert trace["time_s"].diff().dropna().round(9).eq(0.02).all()
+    meta = read_metadata(out / "episodes" / "ep0000.parquet")
+    assert meta["seeds"] == run["episode_seeds"][0]
+    assert (out / "episodes" / "ep0001.rrd").stat().st_size > 10_000
+    assert not (out / "episodes" / "ep0000.rrd").exists()
+    # Summary distance equals what the trace says.
+    distance = trace["s_m"].iloc[-1] - trace["s_m"].iloc[0]
+    assert summary.loc[0, "distance_m"] == pytest.approx(distance)
+
+
+def test_same_seed_same_trace_other_seed_other_trace(tmp_path):
+    a, b, c = tmp_path / "a", tmp_path / "b", tmp_path / "c"
+    assert main([*SMALL, "--out", str(a), "--record"]) == 0
+    assert main([*SMALL, "--workers", "1", "--out", str(b), "--record"]) == 0
+    assert main([*SMALL, "--seed", "99", "--out", str(c), "--record"]) == 0
+    ta = pd.read_parquet(a / "episodes" / "ep0001.parquet")
+    tb = pd.read_parquet(b / "episodes" / "ep0001.parquet")
+    tc = pd.read_parquet(c / "episodes" / "ep0001.parquet")
+    pd.testing.assert_frame_equal(ta, tb)  # bit for bit, pool or not
+    assert not ta["leader_gap_m"].equals(tc["leader_gap_m"])
+
+
+def test_resume_keeps_finished_episodes(tmp_path):
+    out = tmp_path / "r"
+    assert main([*SMALL, "--out", str(out), "--record"]) == 0
+    first = (out / "episodes" / "ep0000.parquet").stat().st_mtime_ns
+    (out / "episodes" / "ep0001.parquet").unlink()
+    assert main([*SMALL, "--episodes", "3", "--out", str(out), "--record"]) == 0
+    summary = pd.read_csv(out / "summary.csv")
+    assert list(summary["status"]) == ["ok (kept)", "ok", "ok"]
+    assert (out / "episodes" / "ep0000.parquet").stat().st_mtime_ns == first
+
+
+def test_failed_episode_keeps_the_others(tmp_path, monkeypatch):
+    import ua_sumo.sim.episode as episode
+
+    real = episode.run_episode
+
+    def fail_second(params, traffic, sumo, seeds, **kw):
+        if seeds == ExperimentConfig().episode_seeds()[1]:
+            raise RuntimeError("injected failure")
+        return real(params, traffic, sumo, seeds, **kw)
+
+    monkeypatch.setattr(episode, "run_episode", fail_second)
+    out = tmp_path / "f"
+    args = ["--episodes", "3", "--duration", "2", "--workers", "1", "--no-progress", "--record"]
+    assert main([*args, "--out", str(out)]) == 1
+    summary = pd.read_csv(out / "summary.csv")
+    assert list(summary["status"]) == ["ok", "failed", "ok"]
+    assert "injected failure" in (out / "episodes" / "ep0001.error.txt").read_text()
+    assert (out / "episodes" / "ep0002.parquet").is_file()
+    # Run again without the fault: only the failed episode runs, its error file goes.
+    monkeypatch.setattr(episode, "run_episode", real)
+    assert main([*args, "--out", str(out)]) == 0
+    summary = pd.read_csv(out / "summary.csv")
+    assert list(summary["status"]) == ["ok (kept)", "ok", "ok (kept)"]
+    assert not (out / "episodes" / "ep0001.error.txt").exists()
+
+
+def test_open_road_is_refused_with_its_name(tmp_path):
+    out = tmp_path / "o"
+    assert main([*SMALL, "--out", str(out), "--record", "--road", "stop_sign"]) == 1
+    err = (out / "episodes" / "ep0000.error.txt").read_text()
+    assert "road 'stop_sign' is an open road" in err
+
+
+def test_config_errors_exit_2_and_help_lists_options(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[episode]\ndurration_s = 3\n")
+    assert main(["run", str(bad)]) == 2
+    assert "unknown key 'durration_s' in [episode]" in capsys.readouterr().err
+    assert main(["--set", "traffic.truck_share=2", "--no-progress"]) == 2
+    help_text = subprocess.run([sys.executable, "-m", "ua_sumo.experiment", "run", "--help"],
+                               capture_output=True, text=True, check=True).stdout
+    for flag in ("--episodes", "--seed", "--workers", "--duration", "--record", "--set", "--out"):
+        assert flag in help_text
