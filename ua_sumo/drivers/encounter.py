@@ -47,7 +47,7 @@ class EncounterSetup:
     ego_q: float
     competitor_q: float
     ego: EncounterCar = EncounterCar(0.0, 0, 25.0, 30.0)
-    competitor: EncounterCar = EncounterCar(-10.0, 1, 26.0, 28.0)
+    competitor: EncounterCar = EncounterCar(-22.0, 1, 27.0, 30.0)
     target_leader: EncounterCar = EncounterCar(200.0, 1, 28.0)
     origin_leader: EncounterCar = EncounterCar(50.0, 0, 20.0)
     duration_s: float = 25.0

@@ -147,6 +147,9 @@ class GameSolution:
     """S's guaranteed payoff at the solution (-inf when no strategy meets the constraints)."""
     best_stay_payoff: float
     best_change_payoff: float
+    stay_accel_mps2: float
+    """S's best acceleration if it stays (always meets the 'behind B' constraint when any
+    acceleration does)."""
     feasible: bool
     """False when no leader strategy met the constraints; the solution is then 'stay, brake
     as little as keeps behind B'."""
@@ -463,6 +466,10 @@ def solve_game(
         cl = 0
         ok = np.flatnonzero(m.leader_ok[0])
         i_s = int(ok[-1]) if ok.size else 0
+    stay_i = int(best_i[0])
+    if not math.isfinite(stay_v):
+        ok = np.flatnonzero(m.leader_ok[0])
+        stay_i = int(ok[-1]) if ok.size else 0
     has_c = m.fw_c.shape[-1] > 1
     return GameSolution(
         change=bool(cl == 1),
@@ -471,6 +478,7 @@ def solve_game(
         ego_payoff=float(value[cl, i_s]),
         best_stay_payoff=stay_v,
         best_change_payoff=change_v,
+        stay_accel_mps2=float(m.grid[stay_i]),
         feasible=feasible,
     )
 

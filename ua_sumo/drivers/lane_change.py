@@ -69,6 +69,11 @@ class LateralParams:
     """The inner lane counts as free when its leader is farther than this in time (assumed) [s]."""
     min_horizon_s: float = 0.5
     """Floor on T_cl for the game near the end of a change (avoids a zero horizon) [s]."""
+    accept_gap_m: float = 2.0
+    """Hard gap acceptance on top of the game: no move across while a car of the target lane
+    is closer than accept_gap_m + accept_gap_s * (follower speed) (assumed) [m]."""
+    accept_gap_s: float = 0.5
+    """Time part of the hard gap acceptance [s]."""
     complete_tolerance_m: float = 0.2
     """A change is complete within this lateral distance of the target centre [m]."""
     ego_length_m: float = 4.5
@@ -316,6 +321,14 @@ class LateralDriver:
             # slow until C is past (it then becomes car A), then change behind it.
             if ps < pc:
                 start = False
+        if start and not self._gaps_acceptable(snap):
+            start = False
+        accel = sol.ego_accel_mps2
+        if sol.change and not start:
+            # Holding the lane (yielding, or gaps too small): the best way to stay, which
+            # respects B; the change row's accelerations would aim at a slot behind C at T_cl
+            # and brake far harder than letting a faster C pass needs.
+            accel = sol.stay_accel_mps2
         if start:
             st.changing = True
             st.target_lane = other
@@ -331,9 +344,20 @@ class LateralDriver:
         # to (and what eq. 3.29 then compares with C's observed acceleration).
         st.prediction = None
         if start:
-            a_pred = competitor_answer(m, sol.ego_accel_mps2, True, q_hat, gp, comp_n.accel_mps2)
-            st.prediction = _Prediction(comp_n.vehicle_id, sit, sol.ego_accel_mps2, True, a_pred)
-        return sol.ego_accel_mps2
+            a_pred = competitor_answer(m, accel, True, q_hat, gp, comp_n.accel_mps2)
+            st.prediction = _Prediction(comp_n.vehicle_id, sit, accel, True, a_pred)
+        return accel
+
+    def _gaps_acceptable(self, snap: WorldSnapshot) -> bool:
+        """Hard check of the current gaps in the target lane (the game looks only at T_cl)."""
+        p = self.params
+        v = max(snap.pose.speed_mps, 0.0)
+        a, c = snap.adjacent_leader, snap.adjacent_follower
+        if a is not None and a.gap_m < p.accept_gap_m + p.accept_gap_s * v:
+            return False
+        if c is not None and c.gap_m < p.accept_gap_m + p.accept_gap_s * c.speed_mps:
+            return False
+        return True
 
     def _update_estimate(self, comp: Neighbour | None) -> None:
         st, p = self.state, self.params

@@ -1,0 +1,151 @@
+"""The lateral driver and the Appendix C encounters (scripted, no SUMO)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from ua_sumo.drivers.encounter import appendix_c_setups, run_encounter
+from ua_sumo.drivers.lane_change import LateralDriver, LateralParams, lane_centre_m
+from ua_sumo.signals import EgoPose, Neighbour, PlantOutput, WorldSnapshot
+
+LW = 3.5
+
+
+@pytest.fixture(scope="module")
+def results():
+    return {name: run_encounter(setup) for name, setup in appendix_c_setups().items()}
+
+
+def test_aggressive_ego_changes_ahead_of_timid_competitor(results):
+    r = results["aggressive_vs_timid"]
+    assert not r.collided and r.min_distance_m > 5.0
+    assert r.ego_ahead_at_change is True
+    assert r.change_completed_time_s < 5.0
+    assert r.competitor_accel_mps2[:100].min() < -2.0  # C gives way
+    # A timid C yields about as a normal one would (within 0.3 m/s^2): never thought aggressive.
+    assert r.competitor_q_hat.max() <= 0.0
+
+
+def test_timid_ego_yields_and_merges_behind(results):
+    r = results["timid_vs_aggressive"]
+    assert not r.collided and r.min_distance_m > 5.0
+    assert r.ego_ahead_at_change is False
+    i = np.flatnonzero(r.ego_lateral_m > 0)[0]
+    assert r.competitor_s_m[i] - r.ego_s_m[i] > 10.0  # well behind C when it crosses
+    assert r.ego_speed_mps[:i].min() < r.ego_speed_mps[0] - 2.0  # it slowed down first
+
+
+def test_aggressive_ego_competes_then_yields(results):
+    r = results["aggressive_vs_more_aggressive"]
+    assert not r.collided
+    assert r.changing[0]  # starts the change against an assumed normal competitor ...
+    first_stop = np.flatnonzero(~r.changing)[0]
+    assert r.competitor_accel_mps2[: first_stop + 1].max() > 0.0  # C answers by accelerating
+    assert r.competitor_q_hat[first_stop] > 1.0  # recognised as aggressive
+    assert r.ego_ahead_at_change is False  # ... and finally merges behind C
+
+
+def test_estimate_moves_towards_competitor_truth(results):
+    for name in ("timid_vs_aggressive", "aggressive_vs_more_aggressive"):
+        setup = appendix_c_setups()[name]
+        q_hat = results[name].competitor_q_hat
+        moved = q_hat[np.flatnonzero(q_hat != 0.0)]
+        assert moved.size, name
+        assert abs(moved[0] - setup.competitor_q) < abs(0.0 - setup.competitor_q), name
+
+
+def test_encounter_is_deterministic():
+    setup = appendix_c_setups()["aggressive_vs_timid"]
+    a, b = run_encounter(setup), run_encounter(setup)
+    np.testing.assert_array_equal(a.ego_lateral_m, b.ego_lateral_m)
+    np.testing.assert_array_equal(a.competitor_s_m, b.competitor_s_m)
+
+
+def _snap(lane=0, leader=None, adj_leader=None, adj_follower=None, lateral=None, speed=25.0):
+    lat = lane_centre_m(lane, LW) if lateral is None else lateral
+    return WorldSnapshot(
+        time_s=0.0,
+        ego_id="ego",
+        pose=EgoPose(0.0, lat, 0.0, speed),
+        accel_mps2=0.0,
+        lane_index=lane,
+        grade=0.0,
+        curvature_1pm=0.0,
+        speed_limit_mps=30.0,
+        lane_width_m=LW,
+        leader=leader,
+        follower=None,
+        adjacent_lane_index=1 - lane,
+        adjacent_leader=adj_leader,
+        adjacent_follower=adj_follower,
+        sumo_speed_mps=speed,
+        sumo_lane_index=lane,
+    )
+
+
+PLANT = PlantOutput(0, 0, 0, 0, 800, 25, 0, 0, 25, 0, 0, 3, 0)
+
+
+def _driver(q=0.0):
+    return LateralDriver(LateralParams(), q, np.random.default_rng(0))
+
+
+def test_free_road_keeps_lane_without_request():
+    d = _driver()
+    s = _snap()
+    d.reset(s)
+    dec = d.step(s, PLANT, 30.0)
+    assert dec.target_lane == 0 and not dec.changing
+    assert dec.accel_request_mps2 is None and dec.steering_wheel_rad == 0.0
+
+
+def test_slow_leader_and_empty_passing_lane_starts_change():
+    d = _driver()
+    s = _snap(leader=Neighbour("B", 30.0, 20.0, 0.0, 0, 4.5))
+    d.reset(s)
+    dec = d.step(s, PLANT, 30.0)
+    assert dec.changing and dec.target_lane == 1
+    assert dec.accel_request_mps2 is None  # nobody to negotiate with
+    assert dec.steering_wheel_rad > 0.0  # steers left
+
+
+def test_leader_at_desired_speed_no_change_and_disagreement_flag():
+    d = _driver()
+    s = _snap(leader=Neighbour("B", 30.0, 20.0, 0.0, 0, 4.5))
+    d.reset(s)
+    dec = d.step(s, PLANT, 21.0, reference_desired_speed_mps=30.0)
+    assert not dec.changing and dec.model_disagrees
+
+
+def test_returns_to_inner_lane_when_free():
+    d = _driver()
+    s = _snap(lane=1, adj_leader=Neighbour("X", 300.0, 25.0, 0.0, 0, 4.5))
+    d.reset(s)
+    dec = d.step(s, PLANT, 30.0)
+    assert dec.changing and dec.target_lane == 0
+
+
+def test_no_move_across_competitor_alongside():
+    d = _driver(q=3.0)
+    s = _snap(
+        leader=Neighbour("B", 30.0, 20.0, 0.0, 0, 4.5),
+        adj_follower=Neighbour("C", 1.0, 26.0, 0.0, 1, 4.5),
+    )
+    d.reset(s)
+    dec = d.step(s, PLANT, 30.0)
+    assert not dec.changing and dec.target_lane == 0
+    assert dec.accel_request_mps2 is not None and math.isfinite(dec.accel_request_mps2)
+
+
+def test_bad_input_raises():
+    d = _driver()
+    with pytest.raises(RuntimeError, match="reset"):
+        d.step(_snap(), PLANT, 30.0)
+    with pytest.raises(ValueError, match="lateral_m"):
+        d.reset(_snap(lateral=float("nan")))
+    d.reset(_snap())
+    with pytest.raises(ValueError, match="desired_speed_mps"):
+        d.step(_snap(), PLANT, float("nan"))
+    with pytest.raises(ValueError, match="aggressiveness_q"):
+        LateralDriver(LateralParams(), float("inf"), np.random.default_rng(0))

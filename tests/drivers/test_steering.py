@@ -1,0 +1,69 @@
+"""Steering PID and lane-change timing (eq. 3.11) on the kinematic bicycle."""
+
+import numpy as np
+import pytest
+
+from ua_sumo.drivers.steering import (
+    SteeringParams,
+    SteeringState,
+    kinematic_bicycle_step,
+    lane_change_time_left_s,
+    steering_step,
+)
+
+P = SteeringParams()
+LW = 3.5
+DT = 0.02
+
+
+def _run(y0, target, v=25.0, seconds=12.0, curvature=0.0):
+    st = SteeringState(reference_m=y0)
+    y, psi = y0, 0.0
+    ys, sws = [], []
+    for _ in range(int(seconds / DT)):
+        sw, st = steering_step(st, P, target, y, psi, v, curvature, LW, DT)
+        y, psi = kinematic_bicycle_step(y, psi, v, sw, P, DT, curvature)
+        ys.append(y)
+        sws.append(sw)
+    return np.array(ys), np.array(sws)
+
+
+def test_t_cl_is_3_11():
+    assert lane_change_time_left_s(LW, LW, 4.0) == pytest.approx(4.0)
+    assert lane_change_time_left_s(0.25 * LW, LW, 4.0) == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize("v", [15.0, 30.0])
+def test_lane_change_reaches_target_in_about_t_s(v):
+    ys, _ = _run(-LW / 2, LW / 2, v)
+    t = np.arange(ys.size) * DT
+    arrive = t[np.flatnonzero(np.abs(ys - LW / 2) < 0.2)[0]]
+    assert P.lane_change_duration_s - 0.5 < arrive < P.lane_change_duration_s + 2.0
+    assert ys.max() - LW / 2 < 0.35  # small overshoot
+    assert abs(ys[-1] - LW / 2) < 0.02
+
+
+def test_mirror_symmetry():
+    y_left, sw_left = _run(-LW / 2, LW / 2)
+    y_right, sw_right = _run(LW / 2, -LW / 2)
+    np.testing.assert_allclose(y_left, -y_right, atol=1e-9)
+    np.testing.assert_allclose(sw_left, -sw_right, atol=1e-9)
+
+
+def test_on_target_straight_road_no_steering():
+    ys, sws = _run(-LW / 2, -LW / 2, seconds=2.0)
+    assert np.abs(sws).max() == 0.0 and np.abs(ys + LW / 2).max() == 0.0
+
+
+def test_curve_feedforward_holds_lane():
+    # A left curve of 500 m radius: feedforward L*kappa*ratio keeps the car on its centre.
+    ys, sws = _run(-LW / 2, -LW / 2, seconds=5.0, curvature=1 / 500)
+    assert np.abs(ys + LW / 2).max() < 0.05
+    assert sws[-1] == pytest.approx(P.steering_ratio * P.wheelbase_m / 500, rel=0.05)
+
+
+def test_bad_input_raises():
+    with pytest.raises(ValueError, match="lateral_m"):
+        steering_step(SteeringState(0.0), P, 0.0, float("nan"), 0.0, 20.0, 0.0, LW, DT)
+    with pytest.raises(ValueError, match="steering_ratio"):
+        SteeringParams(steering_ratio=0.0)
