@@ -117,7 +117,8 @@ class _Prediction:
     """What the ego predicted last step for the competitor (for eq. 3.29)."""
 
     competitor_id: str
-    situation: GameSituation
+    matrices: object
+    """The game's payoff matrices of that step (reused for eq. 3.29, not rebuilt)."""
     ego_accel_mps2: float
     ego_changing: bool
     competitor_accel_mps2: float
@@ -345,7 +346,7 @@ class LateralDriver:
         st.prediction = None
         if start:
             a_pred = competitor_answer(m, accel, True, q_hat, gp, comp_n.accel_mps2)
-            st.prediction = _Prediction(comp_n.vehicle_id, sit, accel, True, a_pred)
+            st.prediction = _Prediction(comp_n.vehicle_id, m, accel, True, a_pred)
         return accel
 
     def _gaps_acceptable(self, snap: WorldSnapshot) -> bool:
@@ -377,10 +378,10 @@ class LateralDriver:
         observed = comp.accel_mps2
         diff = observed - pred.competitor_accel_mps2
         terms_obs = competitor_payoff_terms(
-            pred.situation, pred.ego_accel_mps2, pred.ego_changing, observed, p.game
+            pred.matrices, pred.ego_accel_mps2, pred.ego_changing, observed, p.game
         )
         terms_pred = competitor_payoff_terms(
-            pred.situation,
+            pred.matrices,
             pred.ego_accel_mps2,
             pred.ego_changing,
             pred.competitor_accel_mps2,
