@@ -66,7 +66,7 @@ def test_failed_episode_keeps_the_others(tmp_path, monkeypatch):
 
     real = episode.run_episode
 
-    def fail_second(params, traffic, sumo, seeds, **kw):
+    def fail_second(params, traffic, sumo, seeds, **kw):  # noqa: ANN001
         if seeds == ExperimentConfig().episode_seeds()[1]:
             raise RuntimeError("injected failure")
         return real(params, traffic, sumo, seeds, **kw)

@@ -37,6 +37,8 @@ import numpy as np
 import pandas as pd
 
 from ua_sumo.config import ConfigError, from_mapping, load_toml, to_mapping, to_toml
+from ua_sumo.faults.config import FaultConfig
+from ua_sumo.sensors.suite import SensorParams
 from ua_sumo.sim.episode import EpisodeParams, EpisodeSeeds
 from ua_sumo.sim.sumo_world import SumoParams
 from ua_sumo.sim.traffic import TrafficParams
@@ -78,6 +80,8 @@ class ExperimentConfig:
     episode: EpisodeParams = field(default_factory=EpisodeParams)
     traffic: TrafficParams = field(default_factory=TrafficParams)
     sumo: SumoParams = field(default_factory=SumoParams)
+    faults: FaultConfig = field(default_factory=FaultConfig)
+    sensors: SensorParams = field(default_factory=SensorParams)
 
     def episode_seeds(self) -> list[EpisodeSeeds]:
         root = np.random.SeedSequence(self.experiment.seed)
@@ -85,7 +89,10 @@ class ExperimentConfig:
 
     def fingerprint(self) -> str:
         """Hash of everything that changes an episode's trace (not the run bookkeeping)."""
-        relevant = {k: to_mapping(getattr(self, k)) for k in ("episode", "traffic", "sumo")}
+        relevant = {
+            k: to_mapping(getattr(self, k))
+            for k in ("episode", "traffic", "sumo", "faults", "sensors")
+        }
         relevant["seed"] = self.experiment.seed
         text = json.dumps(relevant, sort_keys=True)
         return hashlib.sha256(text.encode()).hexdigest()[:16]
@@ -140,7 +147,8 @@ def run_one(config: ExperimentConfig, index: int, out_dir: Path) -> dict:
     try:
         road = load_road(config.episode.road)
         result = run_episode(
-            config.episode, config.traffic, config.sumo, seeds, record_vehicles=record, road=road
+            config.episode, config.traffic, config.sumo, seeds, faults=config.faults,
+            sensors=config.sensors, record_vehicles=record, road=road,
         )
         meta = {
             "episode": index,

@@ -16,6 +16,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ua_sumo.sensors.channels import CHANNELS
+
 
 @dataclass(frozen=True, slots=True)
 class Column:
@@ -72,6 +74,24 @@ COLUMNS: tuple[Column, ...] = (
     Column("fault_kind", "str", "-", "ground truth: kind of the active fault, 'none' if none"),
     Column("fault_magnitude", "f8", "-", "ground truth: magnitude of the active fault"),
     Column("fault_event_id", "i4", "-", "ground truth: id of the active fault event, -1 if none"),
+    Column("ua_gp_error", "f8", "-", "ground truth: scheduled gas-pedal error GP_err (2.16)"),
+    Column("ua_engine_torque_offset_nm", "f8", "N m", "ground truth: engine-torque error (2.17)"),
+    Column("ua_drive_wheel_speed_offset_mps", "f8", "m/s", "ground truth: drive-wheel kick (2.14)"),
+    Column("brake_fault_active", "bool", "-", "ground truth: brake weakened or lost (2.15)"),
+    Column("brake_effectiveness", "f8", "-", "ground truth: factor on the brake torque"),
+    Column("combined_phase", "str", "-", "ground truth: phase of the combined fault (Fig. 2.8)"),
+    # sensors (section 2.3.4): measured values with noise, NaN where invalid
+    *(
+        col
+        for spec in CHANNELS
+        for col in (
+            Column(f"meas_{spec.name}", "f8", spec.unit, f"measured {spec.name} (noisy)"),
+            Column(f"meas_{spec.name}_valid", "bool", "-", f"{spec.name} reading is valid"),
+        )
+    ),
+    Column("meas_grade_est_rad", "f8", "rad", "road slope from GPS velocities (eq. 2.21)"),
+    Column("meas_grade_valid", "bool", "-", "the grade estimate is fresh and valid"),
+    Column("meas_gps_fresh", "bool", "-", "the GPS produced a new fix this step"),
 )
 
 COLUMN_NAMES = tuple(c.name for c in COLUMNS)

@@ -19,20 +19,23 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Literal, Protocol
 
 import numpy as np
 import pandas as pd
 
 from ua_sumo.components import Driver, Plant
+from ua_sumo.faults.base import Fault, NoFault
+from ua_sumo.faults.config import FaultConfig, build_fault
 from ua_sumo.road import Road, load_road, net_path
-from ua_sumo.signals import DriverCommand, EgoPose, PlantInput, PlantOutput, WorldSnapshot
+from ua_sumo.sensors.suite import SensorParams, SensorSuite
+from ua_sumo.signals import EgoPose, WorldSnapshot
 from ua_sumo.sim.pose import advance_pose
 from ua_sumo.sim.sumo_world import EgoBody, SumoParams, SumoWorld
 from ua_sumo.sim.traffic import TrafficParams
-from ua_sumo.trace import TraceBuffer
+from ua_sumo.trace import COLUMNS, TraceBuffer
 
 EGO_ID = "ego"
 
@@ -54,6 +57,11 @@ class EpisodeParams:
     ego_start_speed_mps: float = 25.0
     ego_start_lane: int = 0
     """0 inner lane, 1 passing lane."""
+    driver_population_seed: int = 0
+    """Seed of the driver population that ``driver_index`` picks from."""
+    driver_index: int = -1
+    """Which human drives: -1 draws a new one from the episode's driver seed; k >= 0 takes
+    driver k of the population of ``driver_population_seed`` (trials that share a driver)."""
     stop_on_collision: bool = True
     """End the episode at the first contact of the ego (the trace keeps the contact step)."""
     vehicle_log_hz: float = 10.0
@@ -104,6 +112,13 @@ def _speed(n) -> float:
     return math.nan if n is None else n.speed_mps
 
 
+class Responder(Protocol):
+    """Acts on SUMO vehicles in answer to the ego, after the driver has decided (for example
+    the lane-change competitor of section 3.3.2, which plays the same game as the ego)."""
+
+    def step(self, world: SumoWorld, snapshot: WorldSnapshot, driver: Driver) -> None: ...
+
+
 class Episode:
     """The components of one ego's loop (a fleet study runs several against one world)."""
 
@@ -112,15 +127,18 @@ class Episode:
         world: SumoWorld,
         plant: Plant,
         driver: Driver,
+        fault: Fault | None = None,
+        sensors: SensorSuite | None = None,
+        responders: Sequence[Responder] = (),
         ego_id: str = EGO_ID,
-        modify_input: Callable[[float, DriverCommand, PlantOutput, WorldSnapshot], tuple]
-        | None = None,
     ) -> None:
         self.world = world
         self.plant = plant
         self.driver = driver
+        self.fault = fault or NoFault()
+        self.sensors = sensors
+        self.responders = tuple(responders)
         self.ego_id = ego_id
-        self.modify_input = modify_input
 
     def run(self, params: EpisodeParams, record_vehicles: bool = False) -> EpisodeTrace:
         world, road, dt = self.world, self.world.road, self.world.params.step_s
@@ -143,10 +161,9 @@ class Episode:
         for k in range(n_steps):
             snap = world.snapshot(self.ego_id)
             cmd = self.driver.step(snap, out)
-            inp = PlantInput.from_command(cmd, snap.grade)
-            labels = _NO_FAULT
-            if self.modify_input is not None:
-                inp, labels = self.modify_input(snap.time_s, cmd, out, snap)
+            for responder in self.responders:
+                responder.step(world, snap, self.driver)
+            inp, label = self.fault.step(snap.time_s, cmd, out, snap.grade)
             out = self.plant.step(inp, dt)
             pose = advance_pose(
                 pose, out.vx_mps, out.vy_mps, out.yaw_rate_radps, snap.curvature_1pm, dt
@@ -154,6 +171,10 @@ class Episode:
             world.set_ego_pose(self.ego_id, pose, out.long_accel_mps2)
             world.step()
             hits = world.collisions(self.ego_id)
+            # The pedal sensors read the driver's pedals (GP_d), not what the ECU received.
+            measured = (
+                self.sensors.step(world.time_s, out, cmd).as_row() if self.sensors else _NO_SENSORS
+            )
             x, y, z, road_heading, _, _ = road.frame_at(pose.s_m, pose.lateral_m)
             buf.append(
                 {
@@ -195,7 +216,8 @@ class Episode:
                     "sumo_lane": snap.sumo_lane_index,
                     "collision": bool(hits),
                     "collision_with": ";".join(sorted({h.other_id for h in hits})),
-                    **labels,
+                    **label.as_row(),
+                    **measured,
                 }
             )
             if record_vehicles and k % box_every == 0:
@@ -235,7 +257,7 @@ class Episode:
         return EpisodeTrace(buf.to_frame(), vehicles, contacts, wall)
 
 
-_NO_FAULT = {"ua_active": False, "fault_kind": "none", "fault_magnitude": 0.0, "fault_event_id": -1}
+_NO_SENSORS = {c.name: np.nan for c in COLUMNS if c.name.startswith("meas_") and c.dtype == "f8"}
 
 
 def make_plant(name: str) -> Plant:
@@ -250,15 +272,19 @@ def make_plant(name: str) -> Plant:
     raise ValueError(f"unknown plant {name!r}; known: point_mass, vehicle")
 
 
-def make_driver(name: str, rng: np.random.Generator) -> Driver:
+def make_driver(
+    name: str, rng: np.random.Generator, population_seed: int = 0, index: int = -1
+) -> Driver:
     if name == "simple":
         from ua_sumo.drivers.simple_follower import SimpleFollower
 
         return SimpleFollower()
     if name == "human":
-        from ua_sumo.drivers.human import draw_human_driver  # issue 4
+        from ua_sumo.drivers.human import build_human_driver
+        from ua_sumo.drivers.population import draw_humans
 
-        return draw_human_driver(rng)
+        params = None if index < 0 else draw_humans(population_seed, index + 1)[index]
+        return build_human_driver(rng, params)
     raise ValueError(f"unknown driver {name!r}; known: simple, human")
 
 
@@ -267,26 +293,29 @@ def run_episode(
     traffic: TrafficParams,
     sumo: SumoParams,
     seeds: EpisodeSeeds,
+    *,
+    faults: FaultConfig | None = None,
+    sensors: SensorParams | None = None,
     record_vehicles: bool = False,
     road: Road | None = None,
 ) -> EpisodeTrace:
-    """Run one episode in its own SUMO; identical (params, seeds) give identical traces."""
+    """Run one episode in its own SUMO; identical arguments give identical traces."""
     road = road or load_road(params.road)
+    fault = build_fault(faults or FaultConfig(), horizon_s=params.duration_s)
+    fault.reset(np.random.default_rng(seeds.faults))
+    suite = SensorSuite(sensors)
+    suite.reset(np.random.default_rng(seeds.sensors))
     world = SumoWorld(
-        road,
-        net_path(params.road),
-        traffic,
-        seeds.sumo,
-        np.random.default_rng(seeds.traffic),
+        road, net_path(params.road), traffic, seeds.sumo, np.random.default_rng(seeds.traffic),
         sumo,
     )
     with world:
         world.start(ego_s_m=params.ego_start_s_m, duration_s=params.duration_s)
-        episode = Episode(
-            world,
-            make_plant(params.plant),
-            make_driver(params.driver, np.random.default_rng(seeds.driver)),
+        driver = make_driver(
+            params.driver, np.random.default_rng(seeds.driver), params.driver_population_seed,
+            params.driver_index,
         )
+        episode = Episode(world, make_plant(params.plant), driver, fault, suite)
         return episode.run(params, record_vehicles=record_vehicles)
 
 

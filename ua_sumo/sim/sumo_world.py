@@ -323,6 +323,22 @@ class SumoWorld:
             return None
         return found[0], found[1] + lib.vehicle.getMinGap(vehicle_id)
 
+    def command_speed(self, vehicle_id: str, speed_mps: float) -> None:
+        """Make a background vehicle drive at ``speed_mps`` from the next step on (SUMO still
+        keeps it safe behind its own leader); ``release`` hands it back to SUMO's driver."""
+        lib = self._lib
+        if vehicle_id not in lib.vehicle.getIDList() or vehicle_id in self.egos:
+            raise KeyError(f"unknown background vehicle id {vehicle_id!r}")
+        if not math.isfinite(speed_mps):
+            raise ValueError(f"commanded speed for {vehicle_id!r} is not finite")
+        lib.vehicle.setSpeed(vehicle_id, max(0.0, speed_mps))
+
+    def release(self, vehicle_id: str) -> None:
+        """Give a commanded background vehicle back to SUMO's car-following model."""
+        lib = self._lib
+        if vehicle_id in lib.vehicle.getIDList():
+            lib.vehicle.setSpeed(vehicle_id, -1.0)
+
     def speed_of(self, vehicle_id: str) -> float:
         lib = self._lib
         if vehicle_id not in lib.vehicle.getIDList():
