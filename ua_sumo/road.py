@@ -27,8 +27,8 @@ No SUMO import here: ``sumo_nets/build.py`` turns these designs into SUMO networ
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 from bisect import bisect_right
+from dataclasses import dataclass, field
 from functools import cache, cached_property
 from pathlib import Path
 
