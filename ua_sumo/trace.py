@@ -80,6 +80,13 @@ COLUMNS: tuple[Column, ...] = (
     Column("brake_fault_active", "bool", "-", "ground truth: brake weakened or lost (2.15)"),
     Column("brake_effectiveness", "f8", "-", "ground truth: factor on the brake torque"),
     Column("combined_phase", "str", "-", "ground truth: phase of the combined fault (Fig. 2.8)"),
+    # the driver's own state (the human driver fills these; defaults otherwise)
+    Column("driver_reaction", "str", "-", "driver's reaction to UA: normal/noticed/shock/braking"),
+    Column("driver_mode", "str", "-", "ACC-like mode of the driver: free or following"),
+    Column("driver_desired_speed_mps", "f8", "m/s", "driver's desired speed (its estimate)"),
+    Column("driver_target_lane", "i1", "-", "lane the driver is heading for"),
+    Column("driver_lane_changing", "bool", "-", "a lane change is in progress"),
+    Column("competitor_q_hat", "f8", "-", "estimated aggressiveness of the competitor (3.29)"),
     # sensors (section 2.3.4): measured values with noise, NaN where invalid
     *(
         col
@@ -113,8 +120,13 @@ class TraceBuffer:
         self._n = 0
         self._data: dict[str, np.ndarray] = {}
         for c in self.columns:
-            dtype = object if c.dtype == "str" else np.dtype(c.dtype)
-            self._data[c.name] = np.zeros(n_steps, dtype=dtype)
+            # Defaults for what a step does not fill: "" for text, NaN for floats, 0 else.
+            if c.dtype == "str":
+                self._data[c.name] = np.full(n_steps, "", dtype=object)
+            elif c.dtype == "f8":
+                self._data[c.name] = np.full(n_steps, np.nan)
+            else:
+                self._data[c.name] = np.zeros(n_steps, dtype=np.dtype(c.dtype))
         self.capacity = n_steps
 
     def append(self, row: dict[str, object]) -> None:

@@ -64,6 +64,13 @@ class SimpleFollower:
         )
         return p.max_accel_mps2 * (free - (s_star / max(gap, 0.1)) ** 2)
 
+    def trace_row(self) -> dict[str, object]:
+        return {
+            "driver_mode": "idm",
+            "driver_desired_speed_mps": self.params.desired_speed_mps,
+            "driver_target_lane": self.target_lane,
+        }
+
     def step(self, snapshot: WorldSnapshot, plant: PlantOutput) -> DriverCommand:
         p = self.params
         lead = snapshot.leader

@@ -66,6 +66,8 @@ class EpisodeParams:
     """End the episode at the first contact of the ego (the trace keeps the contact step)."""
     vehicle_log_hz: float = 10.0
     """Rate at which all vehicle boxes are kept for a Rerun recording [Hz]."""
+    keep_oversampled: bool = False
+    """Also return the oversampled noisy sensor channels (for the smoothing unit, 2.4.1)."""
 
     def __post_init__(self) -> None:
         if not self.duration_s > 0:
@@ -102,6 +104,8 @@ class EpisodeTrace:
     """Long-form vehicle boxes for Rerun (only when recording)."""
     collisions: list[str] = field(default_factory=list)
     wall_s: float = 0.0
+    oversampled: pd.DataFrame | None = None
+    """Per step, the oversampled channels as columns ``<channel>_os<k>`` (oldest k first)."""
 
 
 def _gap(n) -> float:
@@ -157,6 +161,9 @@ class Episode:
         boxes: list[tuple] = []
         box_every = max(1, round(1.0 / (params.vehicle_log_hz * dt)))
         contacts: list[str] = []
+        keep_os = params.keep_oversampled and self.sensors is not None
+        os_rows: list[np.ndarray] = []
+        driver_row = getattr(self.driver, "trace_row", _no_driver_row)
         t0 = time.perf_counter()
         for k in range(n_steps):
             snap = world.snapshot(self.ego_id)
@@ -172,9 +179,13 @@ class Episode:
             world.step()
             hits = world.collisions(self.ego_id)
             # The pedal sensors read the driver's pedals (GP_d), not what the ECU received.
-            measured = (
-                self.sensors.step(world.time_s, out, cmd).as_row() if self.sensors else _NO_SENSORS
-            )
+            if self.sensors is not None:
+                reading = self.sensors.step(world.time_s, out, cmd)
+                measured = reading.as_row()
+                if keep_os:
+                    os_rows.append(reading.oversampled.ravel())
+            else:
+                measured = _NO_SENSORS
             x, y, z, road_heading, _, _ = road.frame_at(pose.s_m, pose.lateral_m)
             buf.append(
                 {
@@ -218,6 +229,7 @@ class Episode:
                     "collision_with": ";".join(sorted({h.other_id for h in hits})),
                     **label.as_row(),
                     **measured,
+                    **driver_row(),
                 }
             )
             if record_vehicles and k % box_every == 0:
@@ -254,7 +266,19 @@ class Episode:
                 ],
             )
             vehicles["height_m"] = np.where(vehicles["length_m"] > 8.0, 3.5, 1.5)
-        return EpisodeTrace(buf.to_frame(), vehicles, contacts, wall)
+        oversampled = None
+        if keep_os:
+            sp = self.sensors.params
+            names = [
+                f"{c}_os{k}" for c in sp.oversampled_channels for k in range(sp.oversample_factor)
+            ]
+            oversampled = pd.DataFrame(np.array(os_rows), columns=names)
+            oversampled.insert(0, "time_s", buf.to_frame()["time_s"].to_numpy())
+        return EpisodeTrace(buf.to_frame(), vehicles, contacts, wall, oversampled)
+
+
+def _no_driver_row() -> dict:
+    return {}
 
 
 _NO_SENSORS = {c.name: np.nan for c in COLUMNS if c.name.startswith("meas_") and c.dtype == "f8"}
@@ -306,13 +330,19 @@ def run_episode(
     suite = SensorSuite(sensors)
     suite.reset(np.random.default_rng(seeds.sensors))
     world = SumoWorld(
-        road, net_path(params.road), traffic, seeds.sumo, np.random.default_rng(seeds.traffic),
+        road,
+        net_path(params.road),
+        traffic,
+        seeds.sumo,
+        np.random.default_rng(seeds.traffic),
         sumo,
     )
     with world:
         world.start(ego_s_m=params.ego_start_s_m, duration_s=params.duration_s)
         driver = make_driver(
-            params.driver, np.random.default_rng(seeds.driver), params.driver_population_seed,
+            params.driver,
+            np.random.default_rng(seeds.driver),
+            params.driver_population_seed,
             params.driver_index,
         )
         episode = Episode(world, make_plant(params.plant), driver, fault, suite)
