@@ -28,15 +28,17 @@ def test_plan_is_seeded():
 
 def test_too_dense_traffic_is_refused():
     with pytest.raises(ValueError, match="too dense"):
-        plan_vehicles(TrafficParams(density_veh_per_km_lane=60.0), 5000.0, 0.0,
-                      np.random.default_rng(0))
+        plan_vehicles(
+            TrafficParams(density_veh_per_km_lane=60.0), 5000.0, 0.0, np.random.default_rng(0)
+        )
     with pytest.raises(ValueError, match="truck_share"):
         TrafficParams(truck_share=1.5)
 
 
 def test_speed_drift_has_the_stated_stationary_sd_and_correlation_time():
-    params = TrafficParams(speed_drift_sd=0.05, speed_drift_time_s=30.0, max_speed_factor=9.0,
-                           min_speed_factor=-9.0)
+    params = TrafficParams(
+        speed_drift_sd=0.05, speed_drift_time_s=30.0, max_speed_factor=9.0, min_speed_factor=-9.0
+    )
     rng = np.random.default_rng(11)
     base = np.full(4000, 1.0)
     f = base.copy()

@@ -345,6 +345,15 @@ class SumoWorld:
             raise KeyError(f"unknown vehicle id {vehicle_id!r}")
         return lib.vehicle.getSpeed(vehicle_id)
 
+    def background_states(self) -> dict[str, tuple[int, float, float]]:
+        """Lane index, speed [m/s] and desired-speed factor of every background vehicle."""
+        v = self._lib.vehicle
+        return {
+            vid: (v.getLaneIndex(vid), v.getSpeed(vid), v.getSpeedFactor(vid))
+            for vid in v.getIDList()
+            if vid not in self.egos
+        }
+
     # ------------------------------------------------------------------ egos
 
     def add_ego(self, ego_id: str, pose: EgoPose, body: EgoBody | None = None) -> None:

@@ -40,7 +40,9 @@ class VehicleClassParams:
     reaction_time_s: float = 1.0
     """SUMO's tau: the desired time headway of the car-following model [s]."""
     keep_right: float = 1.0
-    """Eagerness to return to the inner lane (SUMO lcKeepRight) [-]."""
+    """Eagerness to return to the inner lane (SUMO lcKeepRight) [-]. For cars 4: with SUMO's
+    default 1 the passing lane held 44 % of the traffic at 8 veh/km/lane on flat_hill, with 4
+    about 30 %, as on a rural two-lane freeway at low density."""
     vclass: str = "passenger"
 
 
@@ -53,6 +55,7 @@ CAR = VehicleClassParams(
     max_speed_mps=55.0,
     speed_factor_mean=1.0,
     speed_factor_sd=0.10,
+    keep_right=4.0,
 )
 """A passenger car (SUMO's default passenger vType, speeds spread as on a freeway)."""
 
