@@ -129,3 +129,23 @@ def test_one_simulation_per_process(world):
             other.start()
     finally:
         other.close()
+
+
+def test_rear_end_collision_is_seen_by_footprint_and_by_sumo(world):
+    # A car stands still in the ego's lane; the ego drives into it at 15 m/s without braking.
+    world.add_vehicle("parked", s_m=260.0, lane_index=0, speed_mps=0.0, lane_changes=False)
+    world.step()  # SUMO inserts it
+    world.command_speed("parked", 0.0)
+    ep = Episode(world, PointMassPlant(), ScriptedDriver(15.0))
+    out = ep.run(EpisodeParams(road=ROAD, duration_s=20.0, ego_start_s_m=150.0,
+                               ego_start_speed_mps=15.0))
+    tr = out.trace
+    assert tr["collision"].iloc[-1] and tr["collision"].sum() == 1  # the episode stops there
+    assert tr["collision_with"].iloc[-1] == "parked"
+    sources = {c.split(":")[2] for c in out.collisions}
+    assert sources == {"footprint", "sumo"}, out.collisions
+    # Contact happens when the bumper gap closes: the ego front reaches the parked car's rear
+    # (its front at 260 m, 4.7 m long) within one step of travel.
+    front = tr["s_m"].iloc[-1] + 4.8 / 2
+    assert front == pytest.approx(260.0 - 4.7, abs=15.0 * 0.02 + 0.05)
+    assert tr["leader_gap_m"].iloc[-2] < 1.0
