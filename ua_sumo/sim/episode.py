@@ -32,6 +32,7 @@ from ua_sumo.faults.config import FaultConfig, build_fault
 from ua_sumo.road import Road, load_road, net_path
 from ua_sumo.sensors.suite import SensorParams, SensorSuite
 from ua_sumo.signals import EgoPose, WorldSnapshot
+from ua_sumo.sim.competitor import CompetitorController
 from ua_sumo.sim.pose import advance_pose
 from ua_sumo.sim.sumo_world import EgoBody, SumoParams, SumoWorld
 from ua_sumo.sim.traffic import TrafficParams
@@ -48,8 +49,8 @@ class EpisodeParams:
     """Road design (``ua_sumo.road.ROAD_NAMES``; a circuit for long episodes)."""
     duration_s: float = 30.0
     """Simulated time [s]."""
-    plant: Literal["point_mass", "vehicle"] = "point_mass"
-    """Ego plant: the stand-in point mass or the higher-fidelity vehicle."""
+    plant: Literal["point_mass", "vehicle"] = "vehicle"
+    """Ego plant: the higher-fidelity vehicle (issue 3) or the point-mass stand-in."""
     driver: Literal["simple", "human"] = "simple"
     """Ego driver: the stand-in IDM follower or the dissertation's human driver model."""
     ego_start_s_m: float = 100.0
@@ -68,6 +69,9 @@ class EpisodeParams:
     """Rate at which all vehicle boxes are kept for a Rerun recording [Hz]."""
     keep_oversampled: bool = False
     """Also return the oversampled noisy sensor channels (for the smoothing unit, 2.4.1)."""
+    competitor_answers: bool = True
+    """With the human driver, the SUMO follower in its target lane answers a lane change by
+    the game (section 3.3.2; ``ua_sumo.sim.competitor``); False leaves it to SUMO."""
 
     def __post_init__(self) -> None:
         if not self.duration_s > 0:
@@ -345,7 +349,11 @@ def run_episode(
             params.driver_population_seed,
             params.driver_index,
         )
-        episode = Episode(world, make_plant(params.plant), driver, fault, suite)
+        responders = []
+        if params.driver == "human" and params.competitor_answers:
+            # The competitors are traffic: their aggressiveness comes from the traffic seed.
+            responders.append(CompetitorController(np.random.default_rng([seeds.traffic, 1])))
+        episode = Episode(world, make_plant(params.plant), driver, fault, suite, responders)
         return episode.run(params, record_vehicles=record_vehicles)
 
 
