@@ -87,6 +87,10 @@ COLUMNS: tuple[Column, ...] = (
     Column("driver_target_lane", "i1", "-", "lane the driver is heading for"),
     Column("driver_lane_changing", "bool", "-", "a lane change is in progress"),
     Column("competitor_q_hat", "f8", "-", "estimated aggressiveness of the competitor (3.29)"),
+    # the SUMO car that answers the ego's lane change (section 3.3.2), '' when none
+    Column("competitor_id", "str", "-", "SUMO car playing the lane-change game against the ego"),
+    Column("competitor_q", "f8", "-", "its true aggressiveness q"),
+    Column("competitor_accel_cmd_mps2", "f8", "m/s^2", "acceleration it was commanded"),
     # sensors (section 2.3.4): measured values with noise, NaN where invalid
     *(
         col

@@ -167,7 +167,11 @@ class Episode:
         contacts: list[str] = []
         keep_os = params.keep_oversampled and self.sensors is not None
         os_rows: list[np.ndarray] = []
-        driver_row = getattr(self.driver, "trace_row", _no_driver_row)
+        row_sources = [
+            c.trace_row
+            for c in (self.driver, *self.responders)
+            if hasattr(c, "trace_row")
+        ]
         t0 = time.perf_counter()
         for k in range(n_steps):
             snap = world.snapshot(self.ego_id)
@@ -233,7 +237,7 @@ class Episode:
                     "collision_with": ";".join(sorted({h.other_id for h in hits})),
                     **label.as_row(),
                     **measured,
-                    **driver_row(),
+                    **{k: v for source in row_sources for k, v in source().items()},
                 }
             )
             if record_vehicles and k % box_every == 0:
@@ -279,10 +283,6 @@ class Episode:
             oversampled = pd.DataFrame(np.array(os_rows), columns=names)
             oversampled.insert(0, "time_s", buf.to_frame()["time_s"].to_numpy())
         return EpisodeTrace(buf.to_frame(), vehicles, contacts, wall, oversampled)
-
-
-def _no_driver_row() -> dict:
-    return {}
 
 
 _NO_SENSORS = {c.name: np.nan for c in COLUMNS if c.name.startswith("meas_") and c.dtype == "f8"}
