@@ -104,19 +104,6 @@ def test_grade_slows_climb_and_speeds_descent(car, drive):
     assert down.vx_mps > 21.0
 
 
-def test_rolls_back_when_released_and_holds_on_brakes(car, drive):
-    car.reset(0.0, 0.25)
-    drive(car, PlantInput(0.0, 0.4, 0.0, 0.25), 5.0)
-    held = car.state
-    # Eq. 2.9 makes a braked tyre a stiff damper below V_threshold: the car creeps at
-    # F v_th / C_sigma = tan(gamma) v_th / 16 (1.6 cm/s here) instead of standing still.
-    creep = 0.25 * car.params.tyre.low_speed_threshold_mps / car.params.tyre.long_stiffness_per_load
-    assert held.vx_mps == pytest.approx(-creep, rel=0.15)
-    out = drive(car, PlantInput(0.0, 0.0, 0.0, 0.25), 3.0)
-    assert out.vx_mps < -1.0
-    assert all(np.isfinite([out.vx_mps, out.engine_rpm]))
-
-
 def test_stable_at_standstill_and_starts_smoothly(car, drive):
     car.reset(0.0, 0.0)
     out = drive(car, PlantInput(0.0, 0.3, 0.0, 0.0), 5.0)

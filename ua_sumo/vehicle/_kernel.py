@@ -4,10 +4,26 @@ State, inputs, parameters and outputs are flat float64 arrays indexed by the con
 (``ua_sumo.vehicle.plant`` converts them to and from named dataclasses). The scheme per sub-step:
 
 * first-order lags (throttle tau_e, brake pressure tau_b, lock-up, booster) exactly;
-* wheel and engine speeds linearly implicit in their own (diagonal) Jacobian: the tyre slip
-  stiffness over the low-speed threshold (eq. 2.9) and the brake's static friction make them
-  far too stiff for an explicit step, everything else explicit (Euler; roll and pitch
-  semi-implicit Euler). The scheme is first order (tests/vehicle/test_integration.py).
+* engine speed linearly implicit in its own Jacobian; each wheel's speed and transient slip
+  kappa' (``ua_sumo.vehicle.tyre``) linearly implicit in their 2x2 Jacobian, because the tyre
+  at low speed and the lock-up clutch are far too stiff for an explicit step;
+* the friction brake as Coulomb friction solved with the wheel step: the brake torque is the
+  one that brings the wheel to rest in this sub-step when that is within the capacity (the
+  wheel then sticks), otherwise the capacity against the motion. Sticking needs no
+  regularisation, so a braked car on a grade stands still;
+* everything else explicit (Euler; roll and pitch semi-implicit Euler). The scheme is first
+  order (tests/vehicle/test_lateral_energy_integration.py).
+
+Reading of eq. 2.14 (UA as ``real V_frontwheel = V_frontwheel + 0.1 m/s``, "an instantaneous
+increase of the velocity to drive wheels"): while the fault acts, the drive tyres see their rim
+``U_WHEEL_OFFSET`` faster than the wheels actually turn. The extra slip follows
+dv / max(|V_x|, V_threshold) (eq. 2.9 applied to the offset) through the tyre's zero-slip
+relaxation length and adds its traction force to the body; the fault, not the driveline,
+supplies the reaction torque, so the wheels' own dynamics are unchanged and the car accelerates
+by about 2 C_kappa dv / (m |V_x|) (tests/vehicle/test_low_speed_faults_abs.py). Applying it
+as a jump of the wheel speed instead has no effect: a torque-driven wheel returns within
+milliseconds to the speed its torque balance dictates. The fault's work on the body is
+booked separately (``X_E_FAULT``).
 """
 
 from __future__ import annotations
@@ -31,7 +47,11 @@ X_DIST, X_TIME = 24, 25
 # energy accumulators [J]
 X_E_ENGINE, X_E_CONVERTER, X_E_LINE, X_E_DRIVE = 26, 27, 28, 29
 X_E_BRAKE, X_E_ROLL, X_E_SLIP, X_E_DRAG, X_E_GRADE = 30, 31, 32, 33, 34
-N_STATE = 35
+X_KAP0 = 35  # transient longitudinal slip kappa' of FL, FR, RL, RR at 35..38 [-]
+X_DEL0 = 39  # slip added by the drive-wheel speed fault (eq. 2.14), FL, FR at 39..40 [-]
+X_ABS0 = 41  # ABS pressure factor per wheel at 41..44 [0, 1]
+X_E_FAULT = 45  # work of the wheel-speed fault on the body [J]
+N_STATE = 46
 
 # ---- inputs
 U_ACCEL, U_BRAKE, U_STEER, U_GRADE = 0, 1, 2, 3
@@ -49,7 +69,9 @@ PARAM_NAMES = (
     "lock_max", "lock_slip", "tau_lock", "lock_gear", "lock_v", "lock_thr",
     "final_drive", "eta", "hyst", "shift_t", "shift_dip", "n_gears",
     "tau_b", "pedal_fmax", "pedal_ratio", "boost", "diaphragm", "a_mc", "p_max",
-    "kb_f", "kb_r", "refill", "vac_use", "lock_w",
+    "kb_f", "kb_r", "refill", "vac_use",
+    "abs_on", "abs_dump", "abs_apply", "abs_tdump", "abs_tapply", "abs_vmin", "peak_slip",
+    "c_carc", "d_carc", "c_slip",
     "g",
 )  # fmt: skip
 P = {name: i for i, name in enumerate(PARAM_NAMES)}
@@ -62,7 +84,9 @@ P = {name: i for i, name in enumerate(PARAM_NAMES)}
  P_LOCKMAX, P_LOCKSLIP, P_TAULOCK, P_LOCKGEAR, P_LOCKV, P_LOCKTHR,
  P_FD, P_ETA, P_HYST, P_SHIFTT, P_SHIFTDIP, P_NG,
  P_TAUB, P_FPMAX, P_PRATIO, P_BOOST, P_DIAPH, P_AMC, P_PMAX,
- P_KBF, P_KBR, P_REFILL, P_VACUSE, P_LOCKW,
+ P_KBF, P_KBR, P_REFILL, P_VACUSE,
+ P_ABSON, P_ABSDUMP, P_ABSAPPLY, P_ABSTDUMP, P_ABSTAPPLY, P_ABSVMIN, P_PEAKSLIP,
+ P_CCARC, P_DCARC, P_CSLIP,
  P_G) = range(len(PARAM_NAMES))  # fmt: skip
 N_PARAM = len(PARAM_NAMES)
 
@@ -125,16 +149,18 @@ def advance(x, u, p, tp, map_thr, map_rpm, map_tq, tc_sr, tc_cap, tc_tr, ratios,
     """Advance ``x`` in place by ``n_sub`` sub-steps of ``h`` seconds under the inputs ``u``."""
     g = p[P_G]
     radius = p[P_RAD]
-    # Once per 50 Hz step: booster vacuum used by pushing the pedal further, and the UA
-    # wheel-speed fault (eq. 2.14) as a jump of the front (drive) wheel speeds.
+    # Once per 50 Hz step: booster vacuum used by pushing the pedal further.
     brake = min(max(u[U_BRAKE], 0.0), 1.0)
     dped = brake - x[X_BRAKE_PREV]
     if dped > 0.0:
         x[X_VAC] *= 1.0 - p[P_VACUSE] * dped
     x[X_BRAKE_PREV] = brake
-    if u[U_WHEEL_OFFSET] != 0.0:
-        x[X_W0] += u[U_WHEEL_OFFSET] / radius
-        x[X_W0 + 1] += u[U_WHEEL_OFFSET] / radius
+    dv_fault = u[U_WHEEL_OFFSET]
+    abs_on = p[P_ABSON] > 0.5
+    abs_keep = math.exp(-h / p[P_ABSTDUMP])
+    abs_rise = h / p[P_ABSTAPPLY]
+    kap_dump = -p[P_ABSDUMP] * p[P_PEAKSLIP]
+    kap_apply = -p[P_ABSAPPLY] * p[P_PEAKSLIP]
     accel = min(max(u[U_ACCEL], 0.0), 1.0)
     thr_cmd = min(accel, max(u[U_THR_LIMIT], 0.0))
     delta = u[U_STEER] / p[P_STEER]
@@ -273,19 +299,74 @@ def advance(x, u, p, tp, map_thr, map_rpm, map_tq, tc_sr, tc_cap, tc_tr, ratios,
                 td = 0.0
                 dtdi = 0.0
             w = x[X_W0 + i]
-            den = max(abs(vlong), p[P_VTH])
-            sigma = (w * radius - vlong) / den
+            kap = x[X_KAP0 + i]
+            fzi = fz[i]
+            vabs = abs(vlong)
+            den = max(vabs, p[P_VTH])
+            vs = w * radius - vlong  # slip velocity, the numerator of eq. 2.9
             alpha = -math.atan(vlat / den)
-            fx, fy, mz, dfx = tyre_forces(fz[i], sigma, alpha, tp)
-            tb_th = math.tanh(w / p[P_LOCKW])
-            tb = bcap * tb_th
-            dtb = bcap / p[P_LOCKW] * (1.0 - tb_th * tb_th)
+            # ABS: per-wheel pressure factor from the kinematic slip of eq. 2.9 (dump beyond
+            # the peak, hold near it, re-apply below it).
+            a_abs = x[X_ABS0 + i]
+            if abs_on and press > 0.0 and vabs > p[P_ABSVMIN]:
+                kin = vs / den
+                if kin < kap_dump:
+                    a_abs *= abs_keep
+                elif kin > kap_apply:
+                    a_abs = min(a_abs + abs_rise, 1.0)
+            else:
+                a_abs = min(a_abs + abs_rise, 1.0)
+            x[X_ABS0 + i] = a_abs
+            bcap *= a_abs
+            fx, fy, mz, dfx = tyre_forces(fzi, kap, alpha, tp)
+            # Transient slip: relaxation length from the local slope of the force curve over
+            # the carcass stiffness; carcass damping below V_threshold (faded in by a cosine).
+            c0 = p[P_CSLIP] * fzi
+            slope = max(dfx, 0.0)
+            sig_r = max(max(slope, 0.02 * c0) / p[P_CCARC], 1e-3)
+            udot = vs - vabs * kap  # carcass deflection rate sigma dkappa'/dt [m/s]
+            dmp = 0.0
+            if vabs < p[P_VTH] and c0 > 0.0:
+                wlow = 0.5 * (1.0 + math.cos(math.pi * vabs / p[P_VTH]))
+                dmp = wlow * p[P_DCARC] * slope / c0
+            fw = fx + dmp * udot  # force of the road on this tyre, felt by the wheel
+            fbody = fw
+            if front and (dv_fault != 0.0 or x[X_DEL0 + i] != 0.0):
+                # Eq. 2.14: the tyre sees the rim dv_fault faster than the wheel turns; the
+                # extra slip dl follows dv_fault / max(|V_x|, V_threshold) (eq. 2.9) with the
+                # zero-slip relaxation length; the fault supplies the reaction torque.
+                dl = x[X_DEL0 + i]
+                fx2, fy, mz, _ = tyre_forces(fzi, kap + dl, alpha, tp)
+                fbody = fx2 + dmp * udot
+                sig0 = max(c0 / p[P_CCARC], 1e-3)
+                dl = (dl + h * dv_fault / sig0) / (1.0 + h * den / sig0)
+                if dv_fault == 0.0 and abs(dl) < 1e-9:
+                    dl = 0.0
+                x[X_DEL0 + i] = dl
+                x[X_E_FAULT] += (fbody - fw) * vlong * h
+            fx = fbody
             rr_th = math.tanh(w / 0.5)
-            trr = p[P_FRR] * fz[i] * radius * rr_th
-            dtrr = p[P_FRR] * fz[i] * radius * 2.0 * (1.0 - rr_th * rr_th)
-            fw = (td - tb - trr - fx * radius) / iw
-            dfw = (dtdi - dtb - dtrr - dfx * radius * radius / den) / iw
-            x[X_W0 + i] = w + h * fw / (1.0 - h * min(dfw, 0.0))
+            trr = p[P_FRR] * fzi * radius * rr_th
+            dtrr = p[P_FRR] * fzi * radius * 2.0 * (1.0 - rr_th * rr_th)
+            # Wheel speed and kappa' linearly implicit in their 2x2 Jacobian; the brake is
+            # Coulomb friction solved with the step: the torque that stops the wheel within
+            # this sub-step if the capacity suffices (then it sticks at 0), else the capacity.
+            f_w = (td - trr - radius * fw) / iw
+            f_k = udot / sig_r
+            j11 = (min(dtdi, 0.0) - dtrr - radius * radius * dmp) / iw
+            j12 = -radius * max(slope - dmp * vabs, 0.0) / iw
+            a11 = 1.0 - h * j11
+            a12 = -h * j12
+            a21 = -h * radius / sig_r
+            a22 = 1.0 + h * vabs / sig_r
+            det = a11 * a22 - a12 * a21
+            d_w = h * (a22 * f_w - a12 * f_k) / det
+            d_k = h * (a11 * f_k - a21 * f_w) / det
+            g_w = h * a22 / (iw * det)
+            g_k = -h * a21 / (iw * det)
+            tb = min(max((w + d_w) / g_w, -bcap), bcap)
+            x[X_W0 + i] = w + d_w - tb * g_w
+            x[X_KAP0 + i] = kap + d_k - tb * g_k
             # body-frame wheel forces (2.4, 2.5)
             if front:
                 fxb = fx * cd - fy * sd
@@ -305,14 +386,14 @@ def advance(x, u, p, tp, map_thr, map_rpm, map_tq, tc_sr, tc_cap, tc_tr, ratios,
             x[X_E_DRIVE] += td * w * h
             x[X_E_BRAKE] += tb * w * h
             x[X_E_ROLL] += trr * w * h
-            x[X_E_SLIP] += (fx * (w * radius - vlong) - fy * vlat - mz * r) * h
+            x[X_E_SLIP] += (fw * vs - fy * vlat - mz * r) * h
             aux[A_FX0 + i] = fx
             aux[A_FY0 + i] = fy
             aux[A_FZ0 + i] = fz[i]
             aux[A_MZ0 + i] = mz
             aux[A_TW0 + i] = td - tb
             aux[A_TB0 + i] = tb
-            aux[A_SIG0 + i] = sigma
+            aux[A_SIG0 + i] = kap
             aux[A_ALP0 + i] = alpha
         # ---- body: (2.1)-(2.3) with drag (2.22) and grade; roll (2.6) and pitch (2.7)
         fslope = m * g * sing

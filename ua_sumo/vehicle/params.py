@@ -197,9 +197,22 @@ class BrakeParams:
     """Time constant of the check valve refilling the booster from the manifold [s]."""
     vacuum_use_per_stroke: float = 0.25
     """Fraction of the stored vacuum used by one full pedal application [-]."""
-    lock_speed_radps: float = 0.01
-    """Wheel speed at which the brake torque reaches 76 % of its capacity (tanh law: static
-    friction without a discontinuity) [rad/s]."""
+    abs_enabled: bool = True
+    """Anti-lock braking (a midsize sedan of the dissertation's era has it as standard). The
+    brake itself is Coulomb friction with sticking: a wheel at rest stays at rest while the
+    torque needed to hold it is within the brake capacity."""
+    abs_dump_slip_factor: float = 1.15
+    """ABS releases a wheel's pressure when its slip exceeds this multiple of the tyre's peak
+    slip [-]."""
+    abs_apply_slip_factor: float = 0.85
+    """ABS re-applies pressure when the slip falls below this multiple of the peak slip; in
+    between it holds the pressure [-]."""
+    abs_dump_time_s: float = 0.02
+    """Time constant of the pressure release [s]."""
+    abs_apply_time_s: float = 0.15
+    """Time to re-apply the full pressure from zero (linear rise) [s]."""
+    abs_min_speed_mps: float = 2.0
+    """ABS works above this wheel speed over ground; below it the brakes act unmodulated [m/s]."""
 
     @property
     def front_gain_nm_per_pa(self) -> float:

@@ -53,6 +53,10 @@ class VehicleState:
     distance_m: float
     """Distance travelled along the body x axis since reset [m]."""
     time_s: float
+    tyre_slip: tuple[float, float, float, float]
+    """Transient longitudinal slip kappa' of each tyre, FL FR RL RR [-]."""
+    abs_pressure_factor: tuple[float, float, float, float]
+    """Share of the line pressure that the ABS lets through to each wheel [0, 1]."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -74,6 +78,8 @@ class EnergyLedger:
     drag_loss: float
     grade_work: float
     """Work against the grade force = gain of potential energy."""
+    fault_work: float = 0.0
+    """Work of the drive-wheel speed fault (eq. 2.14) on the body."""
 
 
 def _pack(vp: VehicleParams) -> np.ndarray:
@@ -109,7 +115,11 @@ def _pack(vp: VehicleParams) -> np.ndarray:
         "a_mc": br.master_cylinder_area_m2, "p_max": br.max_pressure_pa,
         "kb_f": br.front_gain_nm_per_pa, "kb_r": br.rear_gain_nm_per_pa,
         "refill": br.booster_refill_s, "vac_use": br.vacuum_use_per_stroke,
-        "lock_w": br.lock_speed_radps,
+        "abs_on": br.abs_enabled, "abs_dump": br.abs_dump_slip_factor,
+        "abs_apply": br.abs_apply_slip_factor, "abs_tdump": br.abs_dump_time_s,
+        "abs_tapply": br.abs_apply_time_s, "abs_vmin": br.abs_min_speed_mps,
+        "peak_slip": t.peak_slip_ratio, "c_carc": t.long_carcass_stiffness_n_per_m,
+        "d_carc": t.long_carcass_damping_ns_per_m, "c_slip": t.long_stiffness_per_load,
         "g": GRAVITY_MPS2,
     }  # fmt: skip
     return np.array([float(values[name]) for name in k.PARAM_NAMES])
@@ -171,6 +181,7 @@ class Vehicle:
         x[k.X_W0 : k.X_W0 + 4] = speed_mps / vp.tyre.radius_m
         x[k.X_SHIFT_T] = -1.0
         x[k.X_VAC] = vp.engine.max_manifold_vacuum_pa * 0.85
+        x[k.X_ABS0 : k.X_ABS0 + 4] = 1.0
         self.set_lever(lever)
         gear = 0
         if lever == "D":
@@ -224,13 +235,16 @@ class Vehicle:
             x[k.X_WE], x[k.X_THR], x[k.X_PRESS], x[k.X_VAC], x[k.X_ROLL], x[k.X_ROLL_RATE],
             x[k.X_PITCH], x[k.X_PITCH_RATE], int(x[k.X_GEAR]), int(x[k.X_GEAR_TARGET]),
             x[k.X_SHIFT_T], x[k.X_LOCK], bool(x[k.X_FUEL_CUT] > 0.5), x[k.X_AX], x[k.X_AY],
-            x[k.X_DIST], x[k.X_TIME],
+            x[k.X_DIST], x[k.X_TIME], tuple(x[k.X_KAP0 : k.X_KAP0 + 4].tolist()),
+            tuple(x[k.X_ABS0 : k.X_ABS0 + 4].tolist()),
         )  # fmt: skip
 
     @property
     def energy(self) -> EnergyLedger:
         x = self._x
-        return EnergyLedger(*(float(v) for v in x[k.X_E_ENGINE : k.X_E_GRADE + 1]))
+        return EnergyLedger(
+            *(float(v) for v in x[k.X_E_ENGINE : k.X_E_GRADE + 1]), fault_work=float(x[k.X_E_FAULT])
+        )
 
     @property
     def kinetic_energy_j(self) -> float:
@@ -250,7 +264,8 @@ class Vehicle:
 
     @property
     def slip(self) -> tuple[np.ndarray, np.ndarray]:
-        """Slip ratios (2.9) and slip angles (A.1) of the last sub-step, FL FR RL RR."""
+        """Transient slip ratios kappa' (eq. 2.9 in steady state) and slip angles (A.1) of the
+        last sub-step, FL FR RL RR."""
         a = self._aux
         return a[k.A_SIG0 : k.A_SIG0 + 4].copy(), a[k.A_ALP0 : k.A_ALP0 + 4].copy()
 
@@ -280,5 +295,6 @@ class Vehicle:
             tyre_fx_n=a[k.A_FX0 : k.A_FX0 + 4].copy(),
             tyre_fy_n=a[k.A_FY0 : k.A_FY0 + 4].copy(),
             tyre_fz_n=a[k.A_FZ0 : k.A_FZ0 + 4].copy(),
-            brake_torque_nm=float(a[k.A_TB0 : k.A_TB0 + 4].sum()),
+            # magnitude: a holding brake resists roll-back with a negative wheel torque
+            brake_torque_nm=float(np.abs(a[k.A_TB0 : k.A_TB0 + 4]).sum()),
         )

@@ -7,6 +7,15 @@ proportional to F_z (longitudinal) or follows Pacejka's sin(2 atan(F_z / F_z,pea
 by the slip where its pure-slip curve peaks), so each force reduces exactly to A.10/A.11 in
 pure slip and the resultant never exceeds the friction ellipse.
 
+Transient longitudinal slip (``_kernel``): the force is evaluated at a slip state kappa' that
+follows the eq. 2.9 slip through a relaxation length sigma (Pacejka 2012, ch. 7):
+sigma dkappa'/dt + |V_x| kappa' = omega r - V_x, sigma = (dF_x/dkappa) / c_x. Above
+V_threshold its steady state is exactly eq. 2.9; at standstill sigma kappa' is the carcass
+deflection, so a braked tyre is a spring (with damping d_x below V_threshold) that holds a car
+on a grade instead of the slow creep that the V_threshold branch of eq. 2.9 (a pure damper)
+gives. Because sigma shrinks with the slope of the force curve, a sliding tyre keeps no more
+deflection than its peak force allows.
+
 Sign convention ISO (x forward, y left): a positive slip angle produces a force to the left and
 a negative (restoring) aligning moment.
 """
@@ -55,11 +64,12 @@ class TyreParams:
     """Maximum of the cornering stiffness B_y C_y D_y over load [N/rad]."""
     cornering_stiffness_peak_load_n: float = 8000.0
     """Load at which the cornering stiffness is largest [N]."""
-    c_x: float = 1.65
+    c_x: float = 1.5
     """Shape factor C_x of eq. A.10 [-]."""
-    e_x: float = 0.95
-    """Curvature factor E_x of eq. A.10; 0.95 keeps the locked-wheel force at 98 % of the peak
-    (a gentle fall-off: no ABS is modelled) [-]."""
+    e_x: float = -0.5
+    """Curvature factor E_x of eq. A.10. With C_x = 1.5 and slip stiffness 16 F_z the force
+    peaks at 14 % slip and a locked wheel keeps 77 % of the peak, typical of a passenger tyre on
+    dry asphalt (sliding over peak friction 0.75-0.8), which is why ABS shortens a stop [-]."""
     c_y: float = 1.3
     """Shape factor C_y of eq. A.11 [-]."""
     e_y: float = -0.5
@@ -75,12 +85,25 @@ class TyreParams:
     rolling_resistance: float = 0.012
     """Rolling-resistance coefficient f_r (passenger tyre on asphalt, 0.010-0.015) [-]."""
     low_speed_threshold_mps: float = 1.0
-    """V_threshold of eq. 2.9 (not given in the dissertation; chosen) [m/s]."""
+    """V_threshold of eq. 2.9 (not given in the dissertation; chosen): the slip-angle
+    denominator below it, and the speed below which the carcass damping fades in [m/s]."""
+    long_carcass_stiffness_n_per_m: float = 4.0e5
+    """Longitudinal stiffness c_x of the carcass between rim and contact patch, a typical
+    passenger-car value (several hundred kN/m, Pacejka, Tire and Vehicle Dynamics, 3rd ed.,
+    2012, ch. 7); relaxation length sigma = (dF_x/dkappa) / c_x, 0.16 m at 4 kN [N/m]."""
+    long_carcass_damping_ns_per_m: float = 1.2e4
+    """Longitudinal carcass damping d_x, acting below V_threshold only; with c_x it damps the
+    car's fore-aft bounce on braked tyres (5 Hz) at about half critical [N s/m]."""
 
     @property
     def peak_u_x(self) -> float:
         """B_x times the slip ratio at the peak of the longitudinal curve [-]."""
         return _peak_u(self.c_x, self.e_x)
+
+    @property
+    def peak_slip_ratio(self) -> float:
+        """Slip ratio where the longitudinal force peaks at the nominal load [-]."""
+        return self.peak_u_x * self.c_x * self.mu_nominal / self.long_stiffness_per_load
 
     @property
     def peak_u_y(self) -> float:
