@@ -5,7 +5,14 @@ import math
 import numpy as np
 import pytest
 
-from ua_sumo.drivers.human import HumanDriver, HumanParams, UaReactionParams
+from ua_sumo.drivers.human import (
+    HumanDriver,
+    HumanParams,
+    Style,
+    UaReactionParams,
+    build_human_driver,
+    pedal_changes_per_minute,
+)
 from ua_sumo.drivers.lead_traces import epa_cycle
 from ua_sumo.drivers.population import draw_humans
 from ua_sumo.signals import EgoPose, Neighbour, PlantInput, WorldSnapshot
@@ -16,7 +23,7 @@ LIMIT = 27.0
 LENGTH = 4.5
 
 
-def snapshot(t, x, v, a, lead=None):
+def snapshot(t, x, v, a, lead=None, grade=0.0):
     leader = None
     if lead is not None:
         lead_x, lead_v = lead
@@ -27,7 +34,7 @@ def snapshot(t, x, v, a, lead=None):
         pose=EgoPose(x, -1.75, 0.0, v),
         accel_mps2=a,
         lane_index=0,
-        grade=0.0,
+        grade=grade,
         curvature_1pm=0.0,
         speed_limit_mps=LIMIT,
         lane_width_m=3.5,
@@ -41,8 +48,11 @@ def snapshot(t, x, v, a, lead=None):
     )
 
 
-def run(params, seed, duration_s, lead=None, v0=20.0, ua=None, brake_effectiveness=1.0):
-    """Closed loop; ``lead(t) -> (x, v)``; ``ua(t) -> engine torque offset`` [N m]."""
+def run(
+    params, seed, duration_s, lead=None, v0=20.0, ua=None, brake_effectiveness=1.0, pedal_ua=None
+):
+    """Closed loop; ``lead(t) -> (x, v)``; ``ua(t) -> engine torque offset`` [N m];
+    ``pedal_ua(t) -> accelerator error GP_err`` (eq. 2.16) [0, 1]."""
     driver = HumanDriver(params, np.random.default_rng(seed))
     plant = PointMassPlant()
     out = plant.reset(v0, 0.0)
@@ -55,8 +65,9 @@ def run(params, seed, duration_s, lead=None, v0=20.0, ua=None, brake_effectivene
             snapshot(t, x, out.speed_mps, out.long_accel_mps2, lead(t) if lead else None), out
         )
         torque = ua(t) if ua else 0.0
+        gp_err = pedal_ua(t) if pedal_ua else 0.0
         inp = PlantInput(
-            cmd.accel_pedal,
+            min(cmd.accel_pedal + gp_err, 1.0),
             cmd.brake_pedal,
             cmd.steering_wheel_rad,
             0.0,
@@ -102,6 +113,14 @@ def test_free_driving_reaches_desired_speed_with_one_pedal():
     assert set(reaction) == {"normal"}
 
 
+def test_following_a_real_cycle_has_no_collision_and_no_false_ua_notice():
+    for params in draw_humans(11, 4):
+        t, x, v, acc, brk, gap, reaction = cols(run(params, 2, 400.0, hwfet_lead(), v0=10.0))
+        assert gap.min() > 2.0
+        assert not np.any((acc > 0) & (brk > 0))
+        assert set(reaction) == {"normal"}
+
+
 def test_reacts_to_ua_notice_shock_then_brake():
     ua = UaReactionParams(reaction_delay_s=0.8, shock_s=1.0, brake_hard=True)
     p = HumanParams(ua=ua)
@@ -119,6 +138,86 @@ def test_reacts_to_ua_notice_shock_then_brake():
     # The foot reaches the brake after the pedal switch and presses it hard.
     assert brk[t > braking + p.pedals.pedal_switch_s + 0.5].max() >= 0.85
     assert not np.any((acc > 0) & (brk > 0))
+
+
+def test_keeps_braking_harder_when_the_brake_is_ineffective():
+    ua = UaReactionParams(brake_hard=False, soft_brake=0.4)
+    p = HumanParams(ua=ua)
+    rows = run(
+        p, 4, 40.0, v0=25.0, ua=lambda t: 250.0 if t >= 20.0 else 0.0, brake_effectiveness=0.1
+    )
+    t, x, v, acc, brk, gap, reaction = cols(rows)
+    assert "braking" in reaction
+    assert brk.max() == pytest.approx(1.0, abs=0.01)
+    # With effective brakes the same soft driver stays at its moderate level.
+    rows = run(p, 4, 40.0, v0=25.0, ua=lambda t: 250.0 if t >= 20.0 else 0.0)
+    t, x, v, acc, brk, gap, reaction = cols(rows)
+    assert "braking" in reaction
+    # Only the reaction's own braking counts (after it, the driver brakes normally again).
+    in_reaction = np.array(reaction) == "braking"
+    assert brk[in_reaction].max() == pytest.approx(0.4, abs=0.02)
+
+
+def test_styles_differ_in_pedal_changes_per_minute():
+    """Fig. 2.11: driver two changes the accelerator far more often than driver one."""
+    people = draw_humans(5, 30)
+    smooth = next(h for h in people if h.style is Style.SMOOTH)
+    frequent = next(h for h in people if h.style is Style.FREQUENT)
+
+    def changes(params):
+        _, _, _, acc, _, _, _ = cols(run(params, 6, 200.0, hwfet_lead(), v0=10.0))
+        return pedal_changes_per_minute(acc)
+
+    n_smooth, n_frequent = changes(smooth), changes(frequent)
+    assert n_frequent > 2.0 * n_smooth
+    assert n_frequent > 20.0
+
+
+def test_pedal_changes_counts_reversals_with_hysteresis():
+    t = np.arange(0.0, 60.0, DT)
+    # A 0.5 Hz sine of amplitude 0.1: two reversals per period, 60 per minute.
+    assert pedal_changes_per_minute(0.3 + 0.1 * np.sin(np.pi * t)) == pytest.approx(60, abs=1.5)
+    # Wiggles below the swing do not count.
+    assert pedal_changes_per_minute(0.3 + 0.005 * np.sin(np.pi * t)) == 0.0
+    with pytest.raises(ValueError, match="finite"):
+        pedal_changes_per_minute(np.array([0.1, math.nan]))
+
+
+def test_ua_of_a_third_to_half_pedal_is_noticed_within_a_second_or_so():
+    """Drawn drivers cruising at their desired speed notice a pedal error GP_err of 0.3-0.5.
+
+    (0.2 at 30 m/s gives this plant about 0.5 m/s^2, near the notice threshold: some drivers
+    then notice late or not at all, as the speed creeps up.)"""
+    onset = 15.0
+    delays = []
+    for params in draw_humans(31, 6):
+        v0 = params.desired_speed_factor * LIMIT
+        for gp_err in (0.3, 0.4, 0.5):
+            rows = run(params, 2, 20.0, v0=v0, pedal_ua=lambda t, u=gp_err: u * (t >= onset))
+            t, *_, reaction = cols(rows)
+            assert set(reaction[: int(onset / DT) - 1]) == {"normal"}
+            delays.append(t[reaction.index("noticed")] - onset)
+    delays = np.array(delays)
+    assert 0.5 <= np.median(delays) <= 1.5
+    assert delays.min() > 0.2 and delays.max() < 3.0
+
+
+def test_grade_is_expected_not_noticed():
+    """Rolling down a 7 % grade with the foot off is what the driver expects from the slope."""
+    params = HumanParams(desired_speed_factor=1.2)
+    driver = HumanDriver(params, np.random.default_rng(0))
+    plant = PointMassPlant()
+    out = plant.reset(25.0, -0.07)
+    x = 0.0
+    driver.reset(snapshot(0.0, x, 25.0, 0.0, grade=-0.07), out)
+    for k in range(1, 1500):
+        g = -0.07 if k < 750 else 0.07
+        cmd = driver.step(snapshot(k * DT, x, out.speed_mps, out.long_accel_mps2, grade=g), out)
+        v = out.speed_mps
+        out = plant.step(PlantInput(cmd.accel_pedal, cmd.brake_pedal, 0.0, g), DT)
+        x += 0.5 * (v + out.speed_mps) * DT
+        assert driver.state.reaction.value == "normal"
+    assert out.speed_mps > 5.0
 
 
 def test_same_seed_same_drive_other_seed_other_drive():
@@ -140,3 +239,28 @@ def test_step_before_reset_and_nan_input_fail_clearly():
     driver.reset(snapshot(0.0, 0.0, 10.0, 0.0), out)
     with pytest.raises(ValueError, match="not finite"):
         driver.step(snapshot(0.02, math.nan, 10.0, 0.0), out)
+
+
+def test_trace_row_keys_and_factory():
+    driver = build_human_driver(np.random.default_rng(3))
+    assert driver.lateral is not None and driver.lateral.q == driver.params.aggressiveness_q
+    out = PointMassPlant().reset(20.0, 0.0)
+    driver.reset(snapshot(0.0, 0.0, 20.0, 0.0), out)
+    driver.step(snapshot(0.02, 0.4, 20.0, 0.0), out)
+    row = driver.trace_row()
+    assert set(row) == {
+        "driver_reaction",
+        "driver_mode",
+        "driver_desired_speed_mps",
+        "driver_target_lane",
+        "driver_lane_changing",
+        "competitor_q_hat",
+    }
+    assert row["driver_reaction"] == "normal" and row["driver_mode"] == "free"
+    assert row["driver_desired_speed_mps"] == pytest.approx(LIMIT)  # queue starts at the limit
+    assert row["driver_target_lane"] == 0 and row["driver_lane_changing"] is False
+    assert math.isnan(row["competitor_q_hat"])
+    # The same generator state draws the same driver.
+    again = build_human_driver(np.random.default_rng(3))
+    assert again.params == driver.params
+    assert build_human_driver(np.random.default_rng(4)).params != driver.params

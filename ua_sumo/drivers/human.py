@@ -11,15 +11,27 @@ not try to win back a large lag or lose a large lead.
 Lateral: from a lateral driver (``ua_sumo.drivers.lane_change.LateralDriver``) when one is
 given; without one the human keeps its lane with a PD law on the lateral offset.
 
-Reactions to UA (Fig. 2.7-2.8): the human compares the acceleration it feels with the one it
-expects from its own pedals (``expected_accel_mps2``: its internal model of the car, lagged by
-the car's response time, plus the slope it sees). A slow baseline absorbs a steady mismatch; a
-surplus above ``notice_threshold_mps2`` held for ``notice_persistence_s`` is noticed. After
-``reaction_delay_s`` the driver is shocked: no pedal for ``shock_s``. Then it brakes, hard or
-not; if the car still does not slow down after ``ineffective_after_s`` (brakes weak or lost),
-it presses the brake fully and keeps braking. When the surplus has been gone for
-``release_after_s`` (or the car has stopped) it drives normally again. The driver never sees a
-fault label.
+Reactions to UA (Fig. 2.7-2.8): the human notices UA only from what it feels, never from a
+fault label. Its internal model of the car is an *upper bound* on the acceleration its own pedals
+can give (``expected_accel_mps2``): the coast-down of the car, the slope it sees (grade), and the
+most the accelerator it has pressed over the last moments can give (a peak hold covers the
+engine lag, a kick-down and a gear shift). The brake only ever lowers the acceleration, so it
+does not enter the bound. The surplus of felt over expected acceleration, held above
+``notice_threshold_mps2`` for ``notice_persistence_s``, is noticed. A UA therefore shows up at
+once when it is large, and at the latest when the driver lifts off because the car runs ahead
+of where the driver wants it and the car keeps accelerating. After ``reaction_delay_s`` the
+driver is shocked: no pedal for ``shock_s``. Then it brakes, hard or not; if, once the brake is
+held for ``ineffective_after_s``, the car still does not slow (acceleration above
+``slowing_mps2``: brakes weak or lost), it presses the brake fully. When the surplus has been
+gone for ``release_after_s`` (or the car has stopped) it drives normally again.
+
+Styles (Fig. 2.11, section 2.4.1): driver one changes the accelerator smoothly, driver two
+frequently; ``pedal_changes_per_minute`` counts the reversals of the accelerator.
+
+Desired speed: the human drives at its own desired speed (``desired_speed_factor`` times the
+limit); beside it runs the estimator of section 3.3.3 (eq. 3.30-3.31, Fig. 3.16) on the car's
+speed, whose value the lateral driver compares with the true one (``model_disagrees`` drives
+the multiple-enqueue rule) and the trace reports.
 """
 
 from __future__ import annotations
@@ -33,6 +45,12 @@ import numpy as np
 
 from ua_sumo.constants import GRAVITY_MPS2, STEP_S
 from ua_sumo.drivers.acc import AccParams, AccState, Mode, acc_step
+from ua_sumo.drivers.desired_speed import (
+    DesiredSpeedParams,
+    DesiredSpeedState,
+    initial_desired_speed,
+    update_desired_speed,
+)
 from ua_sumo.drivers.gipps import GippsParams, target_accel_mps2
 from ua_sumo.drivers.pedals import (
     PedalDemand,
@@ -69,8 +87,9 @@ class Reaction(enum.Enum):
 class UaReactionParams:
     """How a driver notices and answers unintended acceleration (Fig. 2.7-2.8)."""
 
-    notice_threshold_mps2: float = 1.2
-    """Surplus of felt over expected acceleration that the driver notices [m/s^2]."""
+    notice_threshold_mps2: float = 0.6
+    """Surplus of felt over expected acceleration that the driver notices [m/s^2] (about
+    0.06 g, the order of the human threshold for a change of longitudinal acceleration)."""
     notice_persistence_s: float = 0.3
     """How long the surplus must last to be noticed [s]."""
     reaction_delay_s: float = 0.8
@@ -84,25 +103,55 @@ class UaReactionParams:
     soft_brake: float = 0.4
     """Brake pedal of a moderate reaction [0, 1]."""
     ineffective_after_s: float = 0.8
-    """Braking time after which a car that is not slowing makes the driver brake fully [s]."""
+    """Time the brake is held at its level after which a car that is not slowing makes the
+    driver brake fully [s]."""
     slowing_mps2: float = -1.0
     """Acceleration below which the driver feels the car slowing [m/s^2]."""
     release_after_s: float = 1.5
     """Time without surplus after which the driver drives normally again [s]."""
-    baseline_time_s: float = 3.0
-    """Time constant of the baseline that absorbs a steady mismatch of the internal model [s]."""
-    response_time_s: float = 0.3
-    """Lag of the car's response in the driver's internal model [s]."""
-    accel_per_pedal_mps2: float = 4.1
-    """Internal model: acceleration at full accelerator at low speed [m/s^2]."""
+    peak_hold_s: float = 0.6
+    """Internal model: time constant over which the acceleration the pressed accelerator can
+    give is still expected (engine lag, kick-down, gear shift) [s]."""
+    accel_per_pedal_mps2: float = 4.5
+    """Internal model: most acceleration over coasting at full accelerator at low speed
+    [m/s^2]."""
     power_per_mass_wpkg: float = 83.0
     """Internal model: full-accelerator power per mass, which caps it at speed [W/kg]."""
+    pedal_exponent: float = 0.7
+    """Internal model: the expected acceleration grows as the accelerator to this power; below
+    one, a light pedal may already give much (kick-down of an automatic) [-]."""
     resistance_mps2: float = 0.12
-    """Internal model: rolling resistance as a deceleration [m/s^2]."""
+    """Internal model: rolling resistance as a deceleration [m/s^2] (a lower bound)."""
     drag_per_speed2_1pm: float = 2.8e-4
-    """Internal model: aerodynamic deceleration per speed squared [1/m]."""
-    decel_per_brake_mps2: float = 8.8
-    """Internal model: deceleration at full brake [m/s^2] (about 0.9 g)."""
+    """Internal model: aerodynamic deceleration per speed squared [1/m] (a lower bound)."""
+
+    def __post_init__(self) -> None:
+        for name in (
+            "notice_threshold_mps2",
+            "peak_hold_s",
+            "accel_per_pedal_mps2",
+            "power_per_mass_wpkg",
+            "pedal_exponent",
+        ):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"UaReactionParams.{name} must be finite and > 0, got {v}")
+        for name in ("hard_brake", "soft_brake"):
+            v = getattr(self, name)
+            if not 0.0 < v <= 1.0:
+                raise ValueError(f"UaReactionParams.{name} must be in (0, 1], got {v}")
+
+    def pedal_accel_mps2(self, accel_pedal: float, speed_mps: float) -> float:
+        """Most acceleration over coasting that ``accel_pedal`` can give at ``speed_mps``."""
+        full = min(self.accel_per_pedal_mps2, self.power_per_mass_wpkg / max(speed_mps, 1.0))
+        return full * max(accel_pedal, 0.0) ** self.pedal_exponent
+
+    def coast_accel_mps2(self, speed_mps: float, grade: float) -> float:
+        """Acceleration of the coasting car on ``grade`` (rise over run), an upper bound."""
+        v = max(speed_mps, 0.0)
+        resistance = self.resistance_mps2 if v > 0.1 else 0.0
+        slope = GRAVITY_MPS2 * grade / math.sqrt(1.0 + grade * grade)
+        return -resistance - self.drag_per_speed2_1pm * v * v - slope
 
 
 @dataclass(frozen=True, slots=True)
@@ -158,7 +207,12 @@ class LateralDriverLike(Protocol):
     def reset(self, snapshot: WorldSnapshot) -> None: ...
 
     def step(
-        self, snapshot: WorldSnapshot, plant: PlantOutput, desired_speed_mps: float
+        self,
+        snapshot: WorldSnapshot,
+        plant: PlantOutput,
+        desired_speed_mps: float,
+        *,
+        reference_desired_speed_mps: float | None = None,
     ) -> LateralDecisionLike: ...
 
 
@@ -172,21 +226,28 @@ class HumanState:
     reference_speed_mps: float
     acc: AccState
     pedals: PedalState
+    desired: DesiredSpeedState
+    """Estimator of the desired speed (section 3.3.3)."""
     reaction: Reaction = Reaction.NORMAL
     phase_time_s: float = 0.0
     """Time spent in the current reaction phase [s]."""
+    pedal_peak_mps2: float = 0.0
+    """Peak hold of the acceleration over coasting the pressed accelerator can give [m/s^2]."""
     expected_accel_mps2: float = 0.0
-    """Internal-model acceleration, lagged by the car's response [m/s^2]."""
-    baseline_mps2: float = 0.0
-    """Slow mean of felt minus expected acceleration [m/s^2]."""
+    """Internal model: the most acceleration the driver expects from its pedals [m/s^2]."""
     surplus_time_s: float = 0.0
     """How long the surplus has been above the notice threshold [s]."""
     calm_time_s: float = 0.0
     """How long the surplus has been below half the threshold while reacting [s]."""
     brake_level: float = 0.0
     """Brake pedal the driver holds in the braking phase [0, 1]."""
+    brake_held_s: float = 0.0
+    """Time the brake pedal has been at (90 % of) its level in the braking phase [s]."""
     surplus_mps2: float = 0.0
-    """Felt minus expected acceleration, less the baseline (for logs) [m/s^2]."""
+    """Felt minus expected acceleration (for logs) [m/s^2]."""
+
+
+_MODE_NAMES = {Mode.FREE: "free", Mode.FOLLOWING: "following"}
 
 
 class HumanDriver:
@@ -197,15 +258,25 @@ class HumanDriver:
         params: HumanParams,
         rng: np.random.Generator,
         lateral: LateralDriverLike | None = None,
+        desired_speed: DesiredSpeedParams | None = None,
     ) -> None:
         self.params = params
         self.rng = rng
         self.lateral = lateral
+        self.desired_speed_params = desired_speed or DesiredSpeedParams()
         self.state: HumanState | None = None
         self.last_decision: LateralDecisionLike | None = None
 
     def desired_speed_mps(self, snapshot: WorldSnapshot) -> float:
+        """The driver's own (true) desired speed [m/s]."""
         return self.params.desired_speed_factor * snapshot.speed_limit_mps
+
+    @property
+    def estimated_desired_speed_mps(self) -> float:
+        """The estimator's value of the desired speed (eq. 3.31) [m/s]."""
+        if self.state is None:
+            raise RuntimeError("HumanDriver.reset must be called first")
+        return self.state.desired.estimate_mps
 
     def reset(self, snapshot: WorldSnapshot, plant: PlantOutput) -> None:
         pose = snapshot.pose
@@ -215,7 +286,11 @@ class HumanDriver:
             reference_speed_mps=pose.speed_mps,
             acc=AccState(),
             pedals=initial_state(plant.accel_pedal),
+            desired=initial_desired_speed(
+                snapshot.speed_limit_mps, self.desired_speed_params, snapshot.time_s
+            ),
         )
+        self.last_decision = None
         if self.lateral is not None:
             self.lateral.reset(snapshot)
 
@@ -228,11 +303,15 @@ class HumanDriver:
         x, v = snapshot.pose.s_m, snapshot.pose.speed_mps
         if not (math.isfinite(x) and math.isfinite(v) and math.isfinite(plant.long_accel_mps2)):
             raise ValueError(f"snapshot/plant not finite: s={x}, v={v}, a={plant.long_accel_mps2}")
+        if not math.isfinite(snapshot.grade):
+            raise ValueError(f"snapshot grade not finite: {snapshot.grade}")
         desired = self.desired_speed_mps(snapshot)
 
         decision = None
         if self.lateral is not None:
-            decision = self.lateral.step(snapshot, plant, desired)
+            decision = self.lateral.step(
+                snapshot, plant, desired, reference_desired_speed_mps=s.desired.estimate_mps
+            )
         self.last_decision = decision
         leader = _leader(snapshot, decision)
 
@@ -240,10 +319,40 @@ class HumanDriver:
         s = self._perceive(s, dt, snapshot, plant)
         jitter = float(self.rng.normal(0.0, p.pedal_noise_std))
         pedals = self._pedals(s, dt, x, v, leader, jitter)
-        s = replace(s, time_s=snapshot.time_s, pedals=pedals)
+        following = s.acc.mode is Mode.FOLLOWING
+        disagrees = decision is not None and decision.model_disagrees
+        est = update_desired_speed(
+            s.desired, self.desired_speed_params, snapshot.time_s, v, following, disagrees
+        )
+        s = replace(s, time_s=snapshot.time_s, pedals=pedals, desired=est)
         self.state = s
         steer = decision.steering_wheel_rad if decision is not None else self._keep_lane(snapshot)
         return DriverCommand(pedals.accel_pedal, pedals.brake_pedal, steer)
+
+    def trace_row(self) -> dict:
+        """The driver's state for the episode trace (``ua_sumo.trace`` driver columns)."""
+        s = self.state
+        if s is None:
+            raise RuntimeError("HumanDriver.reset must be called first")
+        d = self.last_decision
+        mode = _MODE_NAMES[s.acc.mode]
+        if d is not None and d.accel_request_mps2 is not None:
+            mode = "negotiating"
+        elif d is not None and d.changing:
+            mode = "changing"
+        q_hat = math.nan
+        lateral = self.lateral
+        active = d is not None and (d.changing or d.accel_request_mps2 is not None)
+        if active and getattr(lateral, "has_competitor", False):
+            q_hat = lateral.competitor_q_hat  # type: ignore[union-attr]
+        return {
+            "driver_reaction": s.reaction.value,
+            "driver_mode": mode,
+            "driver_desired_speed_mps": s.desired.estimate_mps,
+            "driver_target_lane": -1 if d is None else d.target_lane,
+            "driver_lane_changing": False if d is None else bool(d.changing),
+            "competitor_q_hat": q_hat,
+        }
 
     # ------------------------------------------------------------------ longitudinal
 
@@ -265,6 +374,7 @@ class HumanDriver:
         acc_state, acc_out = acc_step(s.acc, p.acc, dt, vr, desired, gap, lead_v)
         accel = min(acc_out.accel_mps2, target_accel_mps2(vr, desired, p.gipps, gap, lead_v))
         if decision is not None and decision.accel_request_mps2 is not None:
+            # While the game negotiates, its choice is the driver's longitudinal target.
             accel = decision.accel_request_mps2
         new_v = max(vr + accel * dt, 0.0)
         ref = s.reference_m + 0.5 * (vr + new_v) * dt
@@ -303,31 +413,24 @@ class HumanDriver:
     ) -> HumanState:
         ua = self.params.ua
         v = max(snapshot.pose.speed_mps, 0.0)
-        full = min(ua.accel_per_pedal_mps2, ua.power_per_mass_wpkg / max(v, 1.0))
-        model = (
-            full * s.pedals.accel_pedal
-            - (ua.resistance_mps2 if v > 0.1 else 0.0)
-            - ua.drag_per_speed2_1pm * v * v
-            - ua.decel_per_brake_mps2 * s.pedals.brake_pedal
-            - GRAVITY_MPS2 * math.sin(math.atan(snapshot.grade))
-        )
-        expected = s.expected_accel_mps2 + (model - s.expected_accel_mps2) * (
-            -math.expm1(-dt / ua.response_time_s)
-        )
-        residual = plant.long_accel_mps2 - expected
-        baseline = s.baseline_mps2
-        if s.reaction is Reaction.NORMAL:
-            baseline += (residual - baseline) * (-math.expm1(-dt / ua.baseline_time_s))
-        surplus = residual - baseline
+        # Upper bound of what the driver's own pedals can give: the accelerator pressed over
+        # the last moments (peak hold), plus coasting on the slope it sees. Braking only lowers
+        # the acceleration, so an unexplained surplus is never hidden by the brake model.
+        now = ua.pedal_accel_mps2(s.pedals.accel_pedal, v)
+        peak = max(now, s.pedal_peak_mps2 * math.exp(-dt / ua.peak_hold_s))
+        expected = ua.coast_accel_mps2(v, snapshot.grade) + peak
+        surplus = plant.long_accel_mps2 - expected
         above = surplus > ua.notice_threshold_mps2
+        at_level = s.reaction is Reaction.BRAKING and s.pedals.brake_pedal >= 0.9 * s.brake_level
         s = replace(
             s,
+            pedal_peak_mps2=peak,
             expected_accel_mps2=expected,
-            baseline_mps2=baseline,
             surplus_mps2=surplus,
             surplus_time_s=s.surplus_time_s + dt if above else 0.0,
             calm_time_s=0.0 if surplus > 0.5 * ua.notice_threshold_mps2 else s.calm_time_s + dt,
             phase_time_s=s.phase_time_s + dt,
+            brake_held_s=s.brake_held_s + dt if at_level else 0.0,
         )
         if s.reaction is Reaction.NORMAL:
             if s.surplus_time_s >= ua.notice_persistence_s:
@@ -340,14 +443,13 @@ class HumanDriver:
         if s.reaction is Reaction.SHOCK:
             if s.phase_time_s >= ua.shock_s:
                 level = ua.hard_brake if ua.brake_hard else ua.soft_brake
-                return replace(s, reaction=Reaction.BRAKING, phase_time_s=0.0, brake_level=level)
+                return replace(
+                    s, reaction=Reaction.BRAKING, phase_time_s=0.0, brake_level=level, calm_time_s=0
+                )
             return s
-        # Braking: harder when the car does not slow; back to normal once calm or stopped.
-        if (
-            s.pedals.brake_pedal > 0.0
-            and s.phase_time_s >= ua.ineffective_after_s
-            and plant.long_accel_mps2 > ua.slowing_mps2
-        ):
+        # Braking: the check runs only once the brake has been held at its level long enough
+        # for the car to answer; a working brake then slows it well below ``slowing_mps2``.
+        if s.brake_held_s >= ua.ineffective_after_s and plant.long_accel_mps2 > ua.slowing_mps2:
             s = replace(s, brake_level=1.0)
         braked_s = s.phase_time_s - self.params.pedals.pedal_switch_s
         if (s.calm_time_s >= ua.release_after_s and braked_s > ua.release_after_s) or (
@@ -363,6 +465,7 @@ class HumanDriver:
                 acc=AccState(),
                 pedals=replace(s.pedals, throttle_cmd=0.0, throttle_held=0.0),
                 surplus_time_s=0.0,
+                brake_held_s=0.0,
             )
         return s
 
@@ -388,3 +491,42 @@ def _leader(snapshot: WorldSnapshot, decision: LateralDecisionLike | None) -> Ne
 def following_mode(driver: HumanDriver) -> bool:
     """Whether the driver's ACC-like model is in car-following mode (for the estimator)."""
     return driver.state is not None and driver.state.acc.mode is Mode.FOLLOWING
+
+
+def pedal_changes_per_minute(
+    accel_pedal: np.ndarray, dt_s: float = STEP_S, min_swing: float = 0.02
+) -> float:
+    """Reversals of the accelerator per minute (Fig. 2.11's "changed throttle positions").
+
+    A reversal is counted when the pedal has moved by at least ``min_swing`` (fraction of
+    travel) against its previous direction since the last turning point (hysteresis, so sensor-
+    sized wiggles do not count).
+    """
+    x = np.asarray(accel_pedal, dtype=float)
+    if x.ndim != 1 or x.size < 2 or not np.all(np.isfinite(x)):
+        raise ValueError("accel_pedal must be a finite 1-D series of at least two samples")
+    if not (dt_s > 0 and min_swing > 0):
+        raise ValueError(f"dt_s and min_swing must be > 0, got {dt_s}, {min_swing}")
+    count, direction, extreme = 0, 0, float(x[0])
+    for value in x[1:].tolist():
+        if direction == 0:
+            if abs(value - extreme) >= min_swing:
+                direction, extreme = (1 if value > extreme else -1), value
+        elif direction * (value - extreme) > 0:
+            extreme = value
+        elif direction * (extreme - value) >= min_swing:
+            count += 1
+            direction, extreme = -direction, value
+    return count * 60.0 / ((x.size - 1) * dt_s)
+
+
+def build_human_driver(rng: np.random.Generator, params: HumanParams | None = None) -> HumanDriver:
+    """The human of an episode: ``params`` or one drawn from the population with ``rng``, with
+    a lateral driver (lane changes, section 3.3.2) of the driver's own aggressiveness q."""
+    from ua_sumo.drivers.lane_change import LateralDriver, LateralParams
+    from ua_sumo.drivers.population import draw_human
+
+    if params is None:
+        params = draw_human(rng)
+    lateral = LateralDriver(LateralParams(), params.aggressiveness_q, rng)
+    return HumanDriver(params, rng, lateral)

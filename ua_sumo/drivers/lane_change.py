@@ -201,6 +201,11 @@ class LateralDriver:
             raise RuntimeError("LateralDriver.reset must be called before use")
         return self.state.competitor_estimate.q_hat
 
+    @property
+    def has_competitor(self) -> bool:
+        """Whether a competitor C is known from the current negotiation."""
+        return self.state is not None and self.state.competitor_id is not None
+
     def step(
         self,
         snapshot: WorldSnapshot,

@@ -58,8 +58,9 @@ class PopulationParams:
     """Throttle noise per revision of smooth drivers [0, 1]."""
     frequent_noise_std: float = 0.04
     """Throttle noise per revision of drivers with frequent pedal changes [0, 1]."""
-    notice_threshold_mps2: Spread = Spread(1.2, 0.3, 0.6, 2.0)
-    """Acceleration surplus a driver notices [m/s^2]."""
+    notice_threshold_mps2: Spread = Spread(0.6, 0.15, 0.35, 1.0)
+    """Acceleration surplus a driver notices [m/s^2] (0.035-0.1 g around the order of the
+    human threshold for a change of longitudinal acceleration, assumed)."""
     reaction_delay_s: Spread = Spread(0.9, 0.3, 0.4, 2.0)
     """From noticing UA to acting [s]."""
     shock_s: Spread = Spread(1.0, 0.4, 0.3, 2.5)
