@@ -305,7 +305,8 @@ class VehicleParams:
     gearbox: GearboxParams = field(default_factory=GearboxParams)
     brakes: BrakeParams = field(default_factory=BrakeParams)
     substep_s: float = 1.0e-3
-    """Integrator sub-step (20 per 50 Hz step; see tests/vehicle/test_integration.py) [s]."""
+    """Integrator sub-step, 20 per 50 Hz step (convergence test in
+    tests/vehicle/test_lateral_energy_integration.py) [s]."""
 
     def __post_init__(self) -> None:
         for name in ("mass_kg", "yaw_inertia_kgm2", "wheel_inertia_front_kgm2"):

@@ -4,6 +4,11 @@
 50 Hz step in fixed sub-steps (compiled kernel in ``_kernel``) and returns a ``PlantOutput``
 with the 11 sensor channels of section 2.3.4; ``Vehicle.state`` and ``Vehicle.energy`` give
 the full state and the energy ledger as named, frozen values.
+
+Brakes are Coulomb friction that sticks (a braked car on a grade stands still on its tyres'
+carcass springs), with ABS on by default (``BrakeParams.abs_enabled``).
+``PlantInput.drive_wheel_speed_offset_mps`` (eq. 2.14) acts as extra drive-tyre slip for as
+long as it is set; see ``_kernel`` for that reading.
 """
 
 from __future__ import annotations
