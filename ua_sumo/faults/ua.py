@@ -10,8 +10,9 @@ How one UA error of magnitude ``m`` reaches the plant, by mechanism:
   T ("The map between GP_error and T_error is nonlinear"); the pedal the ECU sees stays GP_d.
 * ``UA_WHEEL_SPEED`` (eq. 2.14): real V_frontwheel = V_frontwheel + m, m = 0.1 m/s in the
   dissertation, given to the plant as ``drive_wheel_speed_offset_mps`` on every step of the
-  event (the plant adds it to the drive-wheel speed each step it is non-zero; at 50 Hz 0.1 m/s
-  per step is a strong push, so one-step events give the dissertation's single kick).
+  event. The full vehicle reads it as the drive tyres' rims turning that much faster than the
+  wheels while it is set (extra slip and traction for as long as the event lasts: about
+  +0.4 m/s^2 at 20 m/s for 0.1 m/s); a one-step event gives only a small kick.
 """
 
 from __future__ import annotations
