@@ -67,3 +67,14 @@ def test_torque_offset_accelerates_and_nan_is_rejected():
     assert ua.long_accel_mps2 > base.long_accel_mps2 + 0.3
     with pytest.raises(ValueError, match="accel_pedal"):
         a.step(PlantInput(float("nan"), 0.0, 0.0, 0.0), DT)
+
+
+def test_wheel_speed_offset_pushes_by_slip_stiffness():
+    p = PointMassParams()
+    a, b = PointMassPlant(p), PointMassPlant(p)
+    a.reset(20.0, 0.0)
+    b.reset(20.0, 0.0)
+    base = a.step(PlantInput(0.2, 0.0, 0.0, 0.0), DT)
+    kick = b.step(PlantInput(0.2, 0.0, 0.0, 0.0, drive_wheel_speed_offset_mps=0.1), DT)
+    extra = p.drive_slip_stiffness_n * 0.1 / 20.0 / p.mass_kg
+    assert kick.long_accel_mps2 - base.long_accel_mps2 == pytest.approx(extra, rel=1e-6)

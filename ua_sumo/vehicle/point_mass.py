@@ -43,6 +43,8 @@ class PointMassParams:
     """Engine torque lag tau_e [s]."""
     brake_lag_s: float = 0.1
     """Brake torque lag tau_b [s]."""
+    drive_slip_stiffness_n: float = 1.4e5
+    """Longitudinal slip stiffness of the two front tyres, dFx/dslip (about 16 F_z each) [N]."""
     steering_ratio: float = 16.0
     """Steering-wheel angle over road-wheel angle [-]."""
     wheel_radius_m: float = 0.31
@@ -98,10 +100,9 @@ class PointMassPlant:
         self._drive_n += (drive_target - self._drive_n) * (1 - math.exp(-dt_s / p.engine_lag_s))
         self._brake_n += (brake_target - self._brake_n) * (1 - math.exp(-dt_s / p.brake_lag_s))
         net = self._drive_n - self._resistance_n(v, inp.grade)
-        if inp.drive_wheel_speed_offset_mps:
-            # A drive-wheel speed kick (eq. 2.14) reaches the body through the tyre; the point
-            # mass has no tyre, so it takes the kick as a speed increment.
-            v += inp.drive_wheel_speed_offset_mps
+        # A drive-wheel speed offset (eq. 2.14) acts through the tyres as extra slip dv / v;
+        # the point mass has no tyre, so it takes the linear slip stiffness of the front pair.
+        net += p.drive_slip_stiffness_n * inp.drive_wheel_speed_offset_mps / max(abs(v), 1.0)
         brake = self._brake_n
         if v <= 0.0 and abs(net) <= brake:  # brakes hold the car at rest
             new_v = 0.0
