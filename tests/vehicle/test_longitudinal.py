@@ -159,3 +159,20 @@ def test_bad_input_is_rejected():
         car.step(PlantInput(0.0, 0.0, 0.0, 0.0), 0.0205)
     with pytest.raises(ValueError, match="lever"):
         car.set_lever("P")
+
+
+def test_reset_starts_in_equilibrium_at_the_holding_pedal():
+    from ua_sumo.signals import PlantInput as _In
+    from ua_sumo.vehicle import Vehicle as _Vehicle
+
+    car = _Vehicle()
+    out = car.reset(25.0, 0.0)
+    assert 0.02 < out.accel_pedal < 0.2  # light throttle holds 90 km/h on the flat
+    accels = [
+        car.step(_In(out.accel_pedal, 0.0, 0.0, 0.0), 0.02).long_accel_mps2 for _ in range(100)
+    ]
+    assert max(abs(a) for a in accels) < 0.01
+    # Downhill at 6 % even a closed throttle accelerates: the car starts off the pedal.
+    assert car.reset(25.0, -0.06).accel_pedal == 0.0
+    # Without steady, the pedal and throttle start at zero.
+    assert car.reset(25.0, 0.0, steady=False).accel_pedal == 0.0

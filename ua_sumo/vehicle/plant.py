@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ua_sumo.constants import AIR_DENSITY_KGPM3, GRAVITY_MPS2
+from ua_sumo.constants import AIR_DENSITY_KGPM3, GRAVITY_MPS2, STEP_S
 from ua_sumo.signals import PlantInput, PlantOutput
 from ua_sumo.vehicle import _kernel as k
 from ua_sumo.vehicle.params import RPM_TO_RADPS, VehicleParams, midsize_sedan
@@ -173,8 +173,15 @@ class Vehicle:
         self.reset(0.0, 0.0)
 
     # ------------------------------------------------------------------ Plant interface
-    def reset(self, speed_mps: float, grade: float, lever: str = "D") -> PlantOutput:
-        """Start rolling straight at ``speed_mps`` on ``grade`` with the lever in ``lever``."""
+    def reset(
+        self, speed_mps: float, grade: float, lever: str = "D", steady: bool = True
+    ) -> PlantOutput:
+        """Start rolling straight at ``speed_mps`` on ``grade`` with the lever in ``lever``.
+
+        With ``steady`` (in D above 1 m/s) the car starts in equilibrium: the accelerator pedal
+        that holds the speed is found and the engine, converter and tyre states are settled at
+        it, so an episode does not open with a throttle-lag transient; the returned output
+        carries that pedal, for a driver to start from."""
         if not (math.isfinite(speed_mps) and math.isfinite(grade)):
             raise ValueError(f"reset: speed_mps={speed_mps} and grade={grade} must be finite")
         if speed_mps < 0.0:
@@ -199,7 +206,44 @@ class Vehicle:
         self._grade = float(grade)
         self._last = PlantInput(0.0, 0.0, 0.0, float(grade))
         self._aux[:] = 0.0
+        if steady and lever == "D" and speed_mps > 1.0:
+            self._settle(speed_mps, float(grade))
         return self._output(self._last)
+
+    def _settle(self, speed_mps: float, grade: float, settle_s: float = 2.0) -> None:
+        """Bisect the pedal at which the car no longer accelerates once the lags have settled
+        (``settle_s``), then keep that state with the velocities scaled onto ``speed_mps``.
+        Downhill, where even a closed throttle accelerates, the pedal is 0 (braking is the
+        driver's business)."""
+        base = self._x.copy()
+        steps = round(settle_s / STEP_S)
+
+        def accel(pedal: float) -> float:
+            self._x[:] = base
+            inp = PlantInput(pedal, 0.0, 0.0, grade)
+            for _ in range(steps):
+                self.step(inp, STEP_S)
+            return float(self._x[k.X_AX])
+
+        if accel(0.0) >= 0.0:
+            pedal = 0.0
+        elif accel(1.0) <= 0.0:
+            pedal = 1.0
+        else:
+            lo, hi = 0.0, 1.0
+            for _ in range(14):  # pedal to about 1e-4
+                mid = 0.5 * (lo + hi)
+                lo, hi = (lo, mid) if accel(mid) > 0.0 else (mid, hi)
+            pedal = 0.5 * (lo + hi)
+        accel(pedal)
+        x = self._x
+        scale = speed_mps / float(x[k.X_VX])
+        for i in (k.X_VX, k.X_WE, *range(k.X_W0, k.X_W0 + 4)):
+            x[i] *= scale
+        x[k.X_DIST] = x[k.X_TIME] = 0.0
+        x[k.X_E_ENGINE : k.X_E_GRADE + 1] = 0.0
+        x[k.X_E_FAULT] = 0.0
+        self._last = PlantInput(pedal, 0.0, 0.0, grade)
 
     def step(self, inp: PlantInput, dt_s: float) -> PlantOutput:
         """Advance by ``dt_s`` (a whole number of sub-steps) under ``inp``."""
