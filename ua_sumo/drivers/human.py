@@ -117,7 +117,7 @@ class UaReactionParams:
     [m/s^2]."""
     power_per_mass_wpkg: float = 83.0
     """Internal model: full-accelerator power per mass, which caps it at speed [W/kg]."""
-    pedal_exponent: float = 0.7
+    pedal_exponent: float = 0.6
     """Internal model: the expected acceleration grows as the accelerator to this power; below
     one, a light pedal may already give much (kick-down of an automatic) [-]."""
     resistance_mps2: float = 0.12
@@ -417,7 +417,9 @@ class HumanDriver:
         # the last moments (peak hold), plus coasting on the slope it sees. Braking only lowers
         # the acceleration, so an unexplained surplus is never hidden by the brake model.
         now = ua.pedal_accel_mps2(s.pedals.accel_pedal, v)
-        peak = max(now, s.pedal_peak_mps2 * math.exp(-dt / ua.peak_hold_s))
+        # Pressing is expected at once; lifting off only after the car's lag (a kick-down or
+        # the converter in a low gear keeps pulling for about a second).
+        peak = max(now, now + (s.pedal_peak_mps2 - now) * math.exp(-dt / ua.peak_hold_s))
         expected = ua.coast_accel_mps2(v, snapshot.grade) + peak
         surplus = plant.long_accel_mps2 - expected
         above = surplus > ua.notice_threshold_mps2
