@@ -32,11 +32,13 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from multiprocessing import get_context
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 import pandas as pd
 
 from ua_sumo.config import ConfigError, from_mapping, load_toml, to_mapping, to_toml
+from ua_sumo.datasets.car_following import CarFollowingParams
 from ua_sumo.faults.config import FaultConfig
 from ua_sumo.sensors.suite import SensorParams
 from ua_sumo.sim.episode import EpisodeParams, EpisodeSeeds
@@ -62,8 +64,34 @@ class RunParams:
     """Indices of the episodes recorded to Rerun ``.rrd`` files."""
     spawn_viewer: bool = False
     """Open the Rerun viewer on each recording (only where a display exists)."""
+    kind: Literal["sumo", "car_following"] = "sumo"
+    """``sumo``: episodes in SUMO traffic (``ua_sumo.sim.episode``); ``car_following``: the
+    longitudinal set of section 2.2 without SUMO (``[car_following]``; ``record`` is ignored)."""
+    trials_per_driver: int = 0
+    """Trials that share one simulated driver: episode i is driven by driver i // n of the
+    population (``episode.driver_population_seed``) and the trace gains ``trial_id``,
+    ``driver_id`` and ``road`` (0: every episode as ``[episode]`` says, no split columns)."""
+    roads: tuple[str, ...] = ()
+    """Roads in rotation: episode i drives ``roads[i % len(roads)]`` (empty: ``episode.road``)."""
+    driver_style: Literal["any", "smooth", "frequent"] = "any"
+    """With ``trials_per_driver``: driver k is the k-th population driver of this pedal style
+    (Fig. 2.11; ``frequent`` for the false-alarm set of Fig. 2.20)."""
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "roads", tuple(self.roads))
+        if self.trials_per_driver < 0:
+            raise ValueError(
+                f"experiment.trials_per_driver must be >= 0, got {self.trials_per_driver}"
+            )
+        if self.driver_style != "any" and self.trials_per_driver == 0:
+            raise ValueError("experiment.driver_style needs experiment.trials_per_driver >= 1")
+        for road in self.roads:
+            from ua_sumo.road import ROAD_NAMES
+
+            if road not in ROAD_NAMES:
+                raise ValueError(
+                    f"unknown road {road!r} in experiment.roads; known: {', '.join(ROAD_NAMES)}"
+                )
         if self.episodes < 1:
             raise ValueError(f"experiment.episodes must be >= 1, got {self.episodes}")
         if self.workers < 0:
@@ -82,6 +110,7 @@ class ExperimentConfig:
     sumo: SumoParams = field(default_factory=SumoParams)
     faults: FaultConfig = field(default_factory=FaultConfig)
     sensors: SensorParams = field(default_factory=SensorParams)
+    car_following: CarFollowingParams = field(default_factory=CarFollowingParams)
 
     def episode_seeds(self) -> list[EpisodeSeeds]:
         root = np.random.SeedSequence(self.experiment.seed)
@@ -89,11 +118,20 @@ class ExperimentConfig:
 
     def fingerprint(self) -> str:
         """Hash of everything that changes an episode's trace (not the run bookkeeping)."""
-        relevant = {
-            k: to_mapping(getattr(self, k))
-            for k in ("episode", "traffic", "sumo", "faults", "sensors")
-        }
+        sections = ("episode", "traffic", "sumo", "faults", "sensors")
+        if self.experiment.kind == "car_following":
+            sections = ("car_following", "faults", "sensors")
+        relevant = {k: to_mapping(getattr(self, k)) for k in sections}
         relevant["seed"] = self.experiment.seed
+        run = self.experiment
+        if run.kind != "sumo" or run.trials_per_driver or run.roads or run.driver_style != "any":
+            # Only where set, so the fingerprints of plain runs stay what they were.
+            relevant["mapping"] = [
+                run.kind,
+                run.trials_per_driver,
+                list(run.roads),
+                run.driver_style,
+            ]
         text = json.dumps(relevant, sort_keys=True)
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
@@ -134,6 +172,40 @@ def _episode_paths(out_dir: Path, index: int) -> tuple[Path, Path, Path]:
     return ep / f"ep{index:04d}.parquet", ep / f"ep{index:04d}.rrd", ep / f"ep{index:04d}.error.txt"
 
 
+def _oversampled_path(trace_path: Path) -> Path:
+    return trace_path.with_name(trace_path.stem + ".oversampled.parquet")
+
+
+def style_driver_index(population_seed: int, style: str, k: int) -> int:
+    """Population index of the ``k``-th driver of pedal ``style`` ("smooth" or "frequent")."""
+    from ua_sumo.drivers.population import draw_humans
+
+    n = 4 * (k + 1) + 16
+    for _ in range(20):
+        found = [i for i, h in enumerate(draw_humans(population_seed, n)) if h.style.value == style]
+        if len(found) > k:
+            return found[k]
+        n *= 2
+    raise ValueError(f"population {population_seed} has fewer than {k + 1} {style} drivers")
+
+
+def episode_for(config: ExperimentConfig, index: int) -> tuple[EpisodeParams, dict]:
+    """Episode ``index``'s parameters (road rotation, shared drivers) and its split columns
+    (``trial_id``, ``driver_id``, ``road``; empty without ``experiment.trials_per_driver``)."""
+    run, ep = config.experiment, config.episode
+    road = run.roads[index % len(run.roads)] if run.roads else ep.road
+    if not run.trials_per_driver:
+        return dataclasses.replace(ep, road=road), {}
+    driver = index // run.trials_per_driver
+    pop_index = (
+        driver
+        if run.driver_style == "any"
+        else style_driver_index(ep.driver_population_seed, run.driver_style, driver)
+    )
+    params = dataclasses.replace(ep, road=road, driver_index=pop_index)
+    return params, {"trial_id": index, "driver_id": driver, "road": road}
+
+
 def run_one(config: ExperimentConfig, index: int, out_dir: Path) -> dict:
     """Run episode ``index`` of ``config`` and write its files; returns its summary row."""
     from ua_sumo.road import load_road
@@ -145,10 +217,21 @@ def run_one(config: ExperimentConfig, index: int, out_dir: Path) -> dict:
     record = index in config.experiment.record
     t0 = time.perf_counter()
     try:
-        road = load_road(config.episode.road)
+        if config.experiment.kind == "car_following":
+            row = _run_car(config, index, seeds, trace_path, t0)
+            err_path.unlink(missing_ok=True)
+            return row
+        params, split = episode_for(config, index)
+        road = load_road(params.road)
         result = run_episode(
-            config.episode, config.traffic, config.sumo, seeds, faults=config.faults,
-            sensors=config.sensors, record_vehicles=record, road=road,
+            params,
+            config.traffic,
+            config.sumo,
+            seeds,
+            faults=config.faults,
+            sensors=config.sensors,
+            record_vehicles=record,
+            road=road,
         )
         meta = {
             "episode": index,
@@ -156,8 +239,19 @@ def run_one(config: ExperimentConfig, index: int, out_dir: Path) -> dict:
             "fingerprint": config.fingerprint(),
             "config": to_mapping(config),
             "collisions": result.collisions,
+            "driver_population_index": params.driver_index,
+            **split,
         }
-        write_parquet(result.trace, trace_path, meta)
+        trace = result.trace
+        if split:
+            trace = trace.assign(
+                trial_id=np.int32(split["trial_id"]),
+                driver_id=np.int32(split["driver_id"]),
+                road=split["road"],
+            )
+        write_parquet(trace, trace_path, meta)
+        if params.keep_oversampled and result.oversampled is not None:
+            write_parquet(result.oversampled, _oversampled_path(trace_path), meta)
         if record:
             from ua_sumo.viz import record_episode
 
@@ -181,6 +275,57 @@ def run_one(config: ExperimentConfig, index: int, out_dir: Path) -> dict:
             "error": err_path.name,
             "wall_s": time.perf_counter() - t0,
         }
+
+
+def _run_car(
+    config: ExperimentConfig, index: int, seeds: EpisodeSeeds, trace_path: Path, t0: float
+) -> dict:
+    """One car of the car-following set (``experiment.kind = "car_following"``)."""
+    from ua_sumo.datasets.car_following import run_car
+    from ua_sumo.trace import write_parquet
+
+    result = run_car(
+        config.car_following,
+        config.faults,
+        config.sensors,
+        index,
+        lead_rng=np.random.default_rng(seeds.traffic),
+        fault_rng=np.random.default_rng(seeds.faults),
+        sensor_rng=np.random.default_rng(seeds.sensors),
+    )
+    meta = {
+        "episode": index,
+        "seeds": dataclasses.asdict(seeds),
+        "fingerprint": config.fingerprint(),
+        "config": to_mapping(config),
+        "lead_source": result.lead.source,
+        "lead_offset_s": result.lead.offset_s,
+        "lead_trace_source": result.lead.trace.source,
+        "collision_steps": result.collisions,
+    }
+    write_parquet(result.points, trace_path, meta)
+    write_parquet(result.oversampled, _oversampled_path(trace_path), meta)
+    return summarise_points(index, seeds, result.points, time.perf_counter() - t0)
+
+
+def summarise_points(index: int, seeds: EpisodeSeeds, points: pd.DataFrame, wall_s: float) -> dict:
+    """Summary row of one car of the car-following set."""
+    sim_s = float(points["time_s"].iloc[-1]) if len(points) else 0.0
+    return {
+        "episode": index,
+        "status": "ok",
+        "steps": len(points),
+        "sim_time_s": sim_s,
+        "distance_m": float(points["position_m"].iloc[-1]) if len(points) else 0.0,
+        "mean_speed_mps": float(points["speed_mps"].mean()) if len(points) else float("nan"),
+        "max_speed_mps": float(points["speed_mps"].max()) if len(points) else float("nan"),
+        "lane_changes": 0,
+        "collisions": int(points["collision"].any()),
+        "ua_steps": int(points["ua_active"].sum()),
+        "wall_s": wall_s,
+        "loop_real_time_factor": (sim_s / wall_s) if wall_s > 0 else float("nan"),
+        "seed_sumo": seeds.sumo,
+    }
 
 
 def summarise(
@@ -216,7 +361,11 @@ def _already_done(config: ExperimentConfig, out_dir: Path, index: int) -> dict |
     trace_path, rrd_path, _ = _episode_paths(out_dir, index)
     if not trace_path.is_file():
         return None
-    if index in config.experiment.record and not rrd_path.is_file():
+    car_following = config.experiment.kind == "car_following"
+    if not car_following and index in config.experiment.record and not rrd_path.is_file():
+        return None
+    wants_os = car_following or config.episode.keep_oversampled
+    if wants_os and not _oversampled_path(trace_path).is_file():
         return None
     try:
         meta = read_metadata(trace_path)
@@ -226,9 +375,12 @@ def _already_done(config: ExperimentConfig, out_dir: Path, index: int) -> dict |
         return None
     trace = pd.read_parquet(trace_path)
     seeds = EpisodeSeeds(**meta["seeds"])
-    row = summarise(
-        index, seeds, trace, list(meta.get("collisions", [])), float("nan"), float("nan")
-    )
+    if car_following:
+        row = summarise_points(index, seeds, trace, float("nan"))
+    else:
+        row = summarise(
+            index, seeds, trace, list(meta.get("collisions", [])), float("nan"), float("nan")
+        )
     row["status"] = "ok (kept)"
     return row
 
@@ -321,6 +473,10 @@ def run_experiment(config: ExperimentConfig, out_dir: Path, progress: bool = Tru
     summary = pd.DataFrame(rows).sort_values("episode").reset_index(drop=True)
     summary.to_csv(out_dir / "summary.csv", index=False)
     run_info["wall_s"] = time.perf_counter() - t0
+    if summary["status"].str.startswith("ok").any():
+        from ua_sumo.datasets.card import write_datacard
+
+        write_datacard(out_dir)  # from the files themselves, after every run
     run_info["workers"] = workers
     (out_dir / "run.json").write_text(json.dumps(run_info, indent=2) + "\n")
     return summary

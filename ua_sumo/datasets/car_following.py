@@ -1,0 +1,442 @@
+"""The longitudinal car-following data set of section 2.2 and 2.5.1, without SUMO.
+
+One car of the set: a lead car drives a real (or seeded synthetic) speed trace; the follower is
+the automatic driver of section 2.2.5 (Fig. 2.5) on the full ``Vehicle``: a virtual modified
+Gipps car (eq. 1.1) follows the lead, and the pedal driver tracks the Gipps trajectory with the
+PID throttle of eq. 2.12-2.13, brakes by eq. 2.10-2.11 against the real lead within the safe
+distance (rule a-f), one foot, 0.6 s pedal switch. Faults (``ua_sumo.faults``) act between the
+driver and the plant; the sensors of section 2.3.4 measure the plant at 50 Hz.
+
+The loop runs at 50 Hz; the data set keeps ``points`` time points, one every
+``sample_interval_s``. Reading of the dissertation (it gives no sampling interval): the 330 time
+points of each of the 90 cars are 1-s samples over 330 s, the 1 Hz rate of the Mobile Century
+speeds the Simulink lead cars replayed (section 2.2.4). A time point holds the plant's and the
+sensors' values at its instant and the labels of the interval since the previous point
+(``ua_active``: UA acted in some step of it). The noisy channels of the 50 steps of each
+interval are kept beside the points, oversampled 50 times (section 2.4.1).
+
+Lead cars: the dissertation used 90 Mobile Century cars (I-880), which cannot be shipped. Car
+``i`` takes the source ``lead_traces[i % len(lead_traces)]``: a 330-s window at a seeded random
+offset of the EPA HWFET or UDDS cycle (real public traces), or a seeded synthetic freeway trace.
+
+The combined-fault variant (Fig. 2.8) scripts the driver's reaction as the dissertation does:
+while the fault is in its hesitation phase, the automatic driver presses neither pedal.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+import pandas as pd
+
+from ua_sumo.components import Plant
+from ua_sumo.constants import STEP_S
+from ua_sumo.drivers.gipps import GippsParams, GippsTrack, advance_track, equilibrium_gap_m
+from ua_sumo.drivers.lead_traces import EPA_CYCLES, LeadTrace, epa_cycle, synthetic_freeway_trace
+from ua_sumo.drivers.pedals import (
+    PedalDemand,
+    PedalParams,
+    PedalState,
+    combine,
+    following_demand,
+    initial_state,
+    move_foot,
+    pedal_step,
+    safe_distance_m,
+)
+from ua_sumo.faults.config import FaultConfig, build_fault
+from ua_sumo.faults.labels import CombinedPhase
+from ua_sumo.sensors.suite import SensorParams, SensorSuite
+from ua_sumo.signals import DriverCommand
+from ua_sumo.trace import Column
+
+LEAD_SOURCES = (*EPA_CYCLES, "synthetic")
+"""Lead-trace sources a car can take."""
+
+
+def automatic_driver() -> tuple[GippsParams, PedalParams]:
+    """The automatic follower's parameters for the full vehicle.
+
+    The dissertation gives no K1-K3 of eq. 2.12. The platform's pedal defaults, on the full
+    ``Vehicle``, swing the throttle between 0 and 1 behind the stop-and-go UDDS lead (measured:
+    0.25 mean throttle change per second, tracking error 1.0 m/s); half the gains damp it (0.13
+    per second, 0.8 m/s). The standstill gaps are raised from 2 m: with the 0.6-s pedal switch
+    of rule d, a creeping automatic car needs about 4-5 m to stop behind a stopped lead (with
+    2 m it touched the lead at 3 of 5 UDDS stops)."""
+    base = PedalParams()
+    pedals = PedalParams(
+        k1_per_m=0.5 * base.k1_per_m,
+        k2_per_m=0.5 * base.k2_per_m,
+        k3_s_per_m=0.5 * base.k3_s_per_m,
+        standstill_gap_m=5.0,
+    )
+    return GippsParams(standstill_margin_m=4.0), pedals
+
+
+@dataclass(frozen=True, slots=True)
+class CarFollowingParams:
+    """The ``[car_following]`` table: one car of the longitudinal set (section 2.2, 2.5.1)."""
+
+    points: int = 330
+    """Time points per car (section 2.5.1: 330) [-]."""
+    sample_interval_s: float = 1.0
+    """Time between two points; a whole number of 50 Hz steps (1 s: the reading above) [s]."""
+    lead_traces: tuple[str, ...] = ("hwfet", "udds", "synthetic")
+    """Lead sources in rotation over the cars: ``hwfet``, ``udds`` (EPA cycles, real) and
+    ``synthetic`` (seeded freeway trace)."""
+    plant: Literal["vehicle", "point_mass"] = "vehicle"
+    """Follower plant: the full vehicle (default) or the stand-in point mass."""
+    desired_speed_mps: float = 31.3
+    """Desired speed V of the Gipps free-road branch (70 mph, above every lead trace) [m/s]."""
+    lead_length_m: float = 4.5
+    """Length of the lead car [m]."""
+    standstill_brake: float = 0.3
+    """Brake pedal held while stopped behind a stopped lead (the creep of the automatic
+    gearbox would otherwise close the gap while the foot switches pedals) [0, 1]."""
+    standstill_speed_mps: float = 0.5
+    """Below this speed of both cars the driver holds ``standstill_brake`` [m/s]."""
+    start_gap_margin_m: float = 3.0
+    """Start gap beyond the larger of the Gipps equilibrium gap and the safe distance [m]."""
+    gipps: GippsParams = field(default_factory=lambda: automatic_driver()[0])
+    """The virtual Gipps car (eq. 1.1); defaults from ``automatic_driver``."""
+    pedals: PedalParams = field(default_factory=lambda: automatic_driver()[1])
+    """The pedal driver (rules a-f of section 2.2.5); defaults from ``automatic_driver``."""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "lead_traces", tuple(self.lead_traces))
+        if self.points < 1:
+            raise ValueError(f"car_following.points must be >= 1, got {self.points}")
+        if not (math.isfinite(self.sample_interval_s) and self.sample_interval_s > 0):
+            raise ValueError(
+                f"car_following.sample_interval_s must be > 0, got {self.sample_interval_s}"
+            )
+        steps = self.sample_interval_s / STEP_S
+        if abs(steps - round(steps)) > 1e-9:
+            raise ValueError(
+                f"car_following.sample_interval_s = {self.sample_interval_s} s is not a whole "
+                f"number of {STEP_S}-s steps"
+            )
+        if not self.lead_traces:
+            raise ValueError("car_following.lead_traces must name at least one source")
+        for name in self.lead_traces:
+            if name not in LEAD_SOURCES:
+                raise ValueError(
+                    f"unknown lead trace {name!r} in car_following.lead_traces; "
+                    f"known: {', '.join(LEAD_SOURCES)}"
+                )
+        for name in ("desired_speed_mps", "lead_length_m"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"car_following.{name} must be > 0, got {value}")
+        if not (math.isfinite(self.standstill_brake) and 0.0 <= self.standstill_brake < 1.0):
+            raise ValueError("car_following.standstill_brake must be in [0, 1)")
+        if not (math.isfinite(self.start_gap_margin_m) and self.start_gap_margin_m >= 0):
+            raise ValueError("car_following.start_gap_margin_m must be >= 0")
+
+    @property
+    def steps_per_point(self) -> int:
+        """50 Hz steps between two points [-]."""
+        return round(self.sample_interval_s / STEP_S)
+
+    @property
+    def duration_s(self) -> float:
+        """Simulated time of one car [s]."""
+        return self.points * self.sample_interval_s
+
+
+# ----------------------------------------------------------------------------- lead car
+
+
+@dataclass(frozen=True, slots=True)
+class LeadSegment:
+    """The stretch of a lead trace one car follows."""
+
+    source: str
+    """``hwfet``, ``udds`` or ``synthetic``."""
+    offset_s: float
+    """Start of the window in the source trace [s]."""
+    trace: LeadTrace
+
+    def speed_mps(self, time_s: np.ndarray) -> np.ndarray:
+        return np.asarray(self.trace.speed_at(self.offset_s + time_s), float)
+
+    def position_m(self, time_s: np.ndarray) -> np.ndarray:
+        """Distance the lead has covered since the window start [m]."""
+        t = self.offset_s + np.asarray(time_s, float)
+        return np.asarray(self.trace.position_at(t), float) - float(
+            self.trace.position_at(self.offset_s)
+        )
+
+
+def lead_segment(source: str, duration_s: float, rng: np.random.Generator) -> LeadSegment:
+    """A window of ``duration_s`` from ``source``: a seeded offset into an EPA cycle, or a new
+    seeded synthetic freeway trace."""
+    if source == "synthetic":
+        return LeadSegment(source, 0.0, synthetic_freeway_trace(rng, duration_s + 1.0))
+    if source not in EPA_CYCLES:
+        raise ValueError(f"unknown lead source {source!r}; known: {', '.join(LEAD_SOURCES)}")
+    cycle = epa_cycle(source)
+    room = cycle.duration_s - duration_s
+    if room < 0:
+        raise ValueError(
+            f"the {source} cycle lasts {cycle.duration_s:.0f} s, shorter than {duration_s:.0f} s"
+        )
+    # Whole seconds: the EPA schedules are 1 Hz samples.
+    return LeadSegment(source, float(rng.integers(0, math.floor(room) + 1)), cycle)
+
+
+# ----------------------------------------------------------------------------- driver
+
+
+@dataclass(frozen=True, slots=True)
+class FollowerState:
+    """Explicit state of the automatic driver."""
+
+    track: GippsTrack
+    """The virtual Gipps car X_Gipps (front bumper, same frame as the follower)."""
+    pedals: PedalState
+
+
+def follower_step(
+    s: FollowerState,
+    p: CarFollowingParams,
+    dt_s: float,
+    position_m: float,
+    speed_mps: float,
+    lead_position_m: float,
+    lead_speed_mps: float,
+    hesitate: bool = False,
+) -> FollowerState:
+    """One 50 Hz step of the automatic driver of Fig. 2.5 (positions are front bumpers).
+
+    ``hesitate``: the scripted hesitation of Fig. 2.8, neither pedal pressed."""
+    track = advance_track(
+        s.track,
+        dt_s,
+        p.desired_speed_mps,
+        p.gipps,
+        lead_position_m,
+        lead_speed_mps,
+        p.lead_length_m,
+    )
+    if hesitate:
+        return FollowerState(track, move_foot(s.pedals, p.pedals, dt_s, 0.0, 0.0))
+    gap = lead_position_m - p.lead_length_m - position_m
+    demand = following_demand(speed_mps, lead_speed_mps, gap, p.pedals)
+    if speed_mps < p.standstill_speed_mps and lead_speed_mps < p.standstill_speed_mps:
+        hold = PedalDemand(theta=-math.log1p(-p.standstill_brake), lift=True)
+        demand = combine(demand, hold)
+    error = track.position_m - position_m  # eq. 2.13
+    pedals = pedal_step(s.pedals, p.pedals, dt_s, error, track.speed_mps - speed_mps, demand)
+    return FollowerState(track, pedals)
+
+
+# ----------------------------------------------------------------------------- one car
+
+CAR_FOLLOWING_COLUMNS: tuple[Column, ...] = (
+    Column("time_s", "f8", "s", "time of the point from the start of the car's run"),
+    Column("point", "i4", "-", "index of the time point, 0 .. points-1"),
+    Column("trial_id", "i4", "-", "split unit: the car (one trial per car)"),
+    Column("driver_id", "i4", "-", "split unit: the driver (one automatic driver per car)"),
+    Column("lead_source", "str", "-", "lead trace: hwfet, udds (EPA, real) or synthetic"),
+    Column("lead_offset_s", "f8", "s", "start of the window in the lead trace"),
+    Column("lead_position_m", "f8", "m", "lead front bumper from the follower's start"),
+    Column("lead_speed_mps", "f8", "m/s", "lead speed"),
+    Column("position_m", "f8", "m", "follower front bumper from its start"),
+    Column("gap_m", "f8", "m", "bumper-to-bumper gap to the lead"),
+    Column("gipps_position_m", "f8", "m", "virtual Gipps car X_Gipps (eq. 2.13)"),
+    Column("gipps_speed_mps", "f8", "m/s", "speed of the virtual Gipps car"),
+    Column("speed_mps", "f8", "m/s", "follower overall speed (true)"),
+    Column("accel_mps2", "f8", "m/s^2", "follower longitudinal acceleration (true)"),
+    Column("grade", "f8", "-", "road grade, rise over run (flat road)"),
+    Column("accel_pedal_cmd", "f8", "-", "driver's accelerator pedal GP_d, fraction [0, 1]"),
+    Column("brake_pedal_cmd", "f8", "-", "driver's brake pedal BP_d, fraction [0, 1]"),
+    Column("accel_pedal", "f8", "-", "accelerator pedal the ECU receives (GP_real, eq. 2.16)"),
+    Column("brake_pedal", "f8", "-", "brake pedal reaching the brake system"),
+    Column("throttle", "f8", "-", "throttle opening, fraction [0, 1]"),
+    Column("engine_rpm", "f8", "rpm", "engine speed"),
+    Column("gear", "i1", "-", "gear engaged (0 neutral)"),
+    Column("engine_torque_nm", "f8", "N m", "engine output torque"),
+    Column("brake_torque_nm", "f8", "N m", "total friction-brake torque"),
+    Column("collision", "bool", "-", "gap <= 0 at some step of the interval"),
+    Column("ua_active_fraction", "f8", "-", "ground truth: share of the interval's steps with UA"),
+)
+"""Columns of a car-following point that the episode trace schema does not have (or has with
+another meaning); the label and ``meas_*`` columns are those of ``ua_sumo.trace``."""
+
+_LABEL_ANY = ("ua_active", "brake_fault_active")
+"""Interval labels: true when true at any step of the interval."""
+
+
+@dataclass(slots=True)
+class CarResult:
+    """One car: its time points, the oversampled noisy channels, and what happened."""
+
+    points: pd.DataFrame
+    oversampled: pd.DataFrame
+    lead: LeadSegment
+    collisions: int
+    """Steps with a gap <= 0."""
+
+
+def _make_plant(name: str) -> Plant:
+    if name == "vehicle":
+        from ua_sumo.vehicle import Vehicle
+
+        return Vehicle()
+    if name == "point_mass":
+        from ua_sumo.vehicle.point_mass import PointMassPlant
+
+        return PointMassPlant()
+    raise ValueError(f"unknown plant {name!r}; known: vehicle, point_mass")
+
+
+def run_car(
+    params: CarFollowingParams,
+    faults: FaultConfig,
+    sensors: SensorParams,
+    index: int,
+    lead_rng: np.random.Generator,
+    fault_rng: np.random.Generator,
+    sensor_rng: np.random.Generator,
+) -> CarResult:
+    """Simulate car ``index`` of the set; the same arguments give the same result."""
+    p = params
+    dt, n_per = STEP_S, p.steps_per_point
+    n_steps = p.points * n_per
+    source = p.lead_traces[index % len(p.lead_traces)]
+    lead = lead_segment(source, p.duration_s, lead_rng)
+    t_start = np.arange(n_steps) * dt  # start time of each step
+    gap0 = p.start_gap_margin_m + max(
+        equilibrium_gap_m(float(lead.speed_mps(np.array(0.0))), p.gipps),
+        safe_distance_m(
+            float(lead.speed_mps(np.array(0.0))), p.pedals.car_length_m, p.pedals.standstill_gap_m
+        ),
+    )
+    # The lead is known ahead (a replayed trace): positions at every step end.
+    lead_x = gap0 + p.lead_length_m + lead.position_m(t_start + dt)
+    lead_v = lead.speed_mps(t_start + dt)
+    lead_x_prev = gap0 + p.lead_length_m + lead.position_m(t_start)
+    lead_v_prev = lead.speed_mps(t_start)
+
+    fault = build_fault(faults, horizon_s=p.duration_s)
+    fault.reset(fault_rng)
+    suite = SensorSuite(sensors)
+    suite.reset(sensor_rng)
+    plant = _make_plant(p.plant)
+    v0 = float(lead_v_prev[0])
+    out = plant.reset(v0, 0.0)
+    x, v = 0.0, v0
+    state = FollowerState(GippsTrack(0.0, v0), initial_state(0.0))
+    os_names = tuple(sensors.oversampled_channels)
+
+    rows: list[dict] = []
+    os_block = np.empty((p.points, len(os_names), n_per))
+    ua_steps = np.zeros(n_per, dtype=bool)
+    brake_steps = np.zeros(n_per, dtype=bool)
+    event_ids = np.full(n_per, -1, dtype=np.int64)
+    hit_steps = np.zeros(n_per, dtype=bool)
+    active_label: dict | None = None
+    collisions = 0
+    hesitate = False
+    for k in range(n_steps):
+        j = k % n_per
+        if j == 0:
+            ua_steps[:] = False
+            brake_steps[:] = False
+            event_ids[:] = -1
+            hit_steps[:] = False
+            active_label = None
+        state = follower_step(
+            state, p, dt, x, v, float(lead_x_prev[k]), float(lead_v_prev[k]), hesitate
+        )
+        cmd = DriverCommand(state.pedals.accel_pedal, state.pedals.brake_pedal, 0.0)
+        inp, label = fault.step(float(t_start[k]), cmd, out, 0.0)
+        out = plant.step(inp, dt)
+        x += 0.5 * (v + out.vx_mps) * dt
+        v = out.vx_mps
+        hesitate = label.combined_phase is CombinedPhase.HESITATION
+        reading = suite.step(float(t_start[k] + dt), out, cmd)
+        gap = float(lead_x[k]) - p.lead_length_m - x
+        hit_steps[j] = gap <= 0.0
+        collisions += int(gap <= 0.0)
+        ua_steps[j] = label.ua_active
+        brake_steps[j] = label.brake_fault_active
+        event_ids[j] = label.ua_event_id
+        row_label = label.as_row()
+        if label.ua_active and active_label is None:
+            active_label = row_label
+        for c, name in enumerate(os_names):
+            os_block[k // n_per, c, j] = getattr(reading, name)
+        if j < n_per - 1:
+            continue
+        # The point: values at its instant, labels of its interval.
+        labels = dict(row_label)
+        if active_label is not None:
+            labels.update(
+                {
+                    key: active_label[key]
+                    for key in (
+                        "fault_kind",
+                        "fault_magnitude",
+                        "ua_gp_error",
+                        "ua_engine_torque_offset_nm",
+                        "ua_drive_wheel_speed_offset_mps",
+                    )
+                }
+            )
+            active_ids = event_ids[ua_steps]
+            labels["fault_event_id"] = int(active_ids[0])
+        labels["ua_active"] = bool(ua_steps.any())
+        labels["brake_fault_active"] = bool(brake_steps.any())
+        rows.append(
+            {
+                "time_s": round(float(t_start[k] + dt), 9),
+                "point": k // n_per,
+                "trial_id": index,
+                "driver_id": index,
+                "lead_source": source,
+                "lead_offset_s": lead.offset_s,
+                "lead_position_m": float(lead_x[k]),
+                "lead_speed_mps": float(lead_v[k]),
+                "position_m": x,
+                "gap_m": gap,
+                "gipps_position_m": state.track.position_m,
+                "gipps_speed_mps": state.track.speed_mps,
+                "speed_mps": out.speed_mps,
+                "accel_mps2": out.long_accel_mps2,
+                "grade": 0.0,
+                "accel_pedal_cmd": cmd.accel_pedal,
+                "brake_pedal_cmd": cmd.brake_pedal,
+                "accel_pedal": inp.accel_pedal,
+                "brake_pedal": inp.brake_pedal,
+                "throttle": out.throttle,
+                "engine_rpm": out.engine_rpm,
+                "gear": out.gear,
+                "engine_torque_nm": out.engine_torque_nm,
+                "brake_torque_nm": out.brake_torque_nm,
+                "collision": bool(hit_steps.any()),
+                "ua_active_fraction": float(ua_steps.mean()),
+                **labels,
+                **reading.as_row(),
+            }
+        )
+    frame = pd.DataFrame(rows)
+    frame = frame.astype(
+        {
+            "point": "int32",
+            "trial_id": "int32",
+            "driver_id": "int32",
+            "gear": "int8",
+            "fault_event_id": "int32",
+        }
+    )
+    os_frame = pd.DataFrame(
+        os_block.reshape(p.points, -1),
+        columns=[f"{c}_os{k}" for c in os_names for k in range(n_per)],
+    )
+    os_frame.insert(0, "time_s", frame["time_s"].to_numpy())
+    return CarResult(frame, os_frame, lead, collisions)

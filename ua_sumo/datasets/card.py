@@ -1,0 +1,199 @@
+"""Data cards: ``DATACARD.md`` and ``datacard.json``, computed from a data set's own files.
+
+Everything on the card is read back from ``episodes/epNNNN.parquet`` (and the
+``.oversampled.parquet`` beside them): trials, drivers, roads, time points and their interval,
+UA events and points, fault kinds, collisions, columns with units. Nothing on it comes from the
+configuration except the name and seed that the files' metadata also carry, so a card always
+agrees with the files it sits beside. It holds no wall-clock time: the same data give the
+same card, byte for byte.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ua_sumo.trace import COLUMNS, Column
+
+SPLIT_COLUMNS: tuple[Column, ...] = (
+    Column("trial_id", "i4", "-", "split unit: the trial (episode index)"),
+    Column("driver_id", "i4", "-", "split unit: the simulated driver (population index)"),
+    Column("road", "str", "-", "road design the trial drove on"),
+)
+"""Columns the experiment adds to an episode trace of a data set."""
+
+
+def _registry() -> dict[str, Column]:
+    from ua_sumo.datasets.car_following import CAR_FOLLOWING_COLUMNS
+
+    reg = {c.name: c for c in COLUMNS}
+    reg.update({c.name: c for c in SPLIT_COLUMNS})
+    reg.update({c.name: c for c in CAR_FOLLOWING_COLUMNS})
+    return reg
+
+
+def _oversampled_unit(name: str, reg: dict[str, Column]) -> tuple[str, str]:
+    base, _, k = name.rpartition("_os")
+    unit = reg[f"meas_{base}"].unit if f"meas_{base}" in reg else "?"
+    return unit, f"oversampled noisy {base}, sample {k} of the interval (oldest first)"
+
+
+def _runs(flags: np.ndarray) -> list[tuple[int, int]]:
+    """(start, length) of every run of true values."""
+    padded = np.concatenate([[False], flags.astype(bool), [False]])
+    edges = np.flatnonzero(np.diff(padded.astype(np.int8)))
+    return [(int(a), int(b - a)) for a, b in zip(edges[::2], edges[1::2], strict=True)]
+
+
+def compute_card(out_dir: Path) -> dict:
+    """The card of the data set in ``out_dir`` as plain data."""
+    out_dir = Path(out_dir)
+    files = sorted((out_dir / "episodes").glob("ep[0-9][0-9][0-9][0-9].parquet"))
+    if not files:
+        raise FileNotFoundError(f"no episode files in {out_dir / 'episodes'}")
+    run = json.loads((out_dir / "run.json").read_text()) if (out_dir / "run.json").is_file() else {}
+    reg = _registry()
+    points, intervals, durations, kinds = [], [], [], {}
+    drivers, roads, leads = set(), {}, {}
+    ua_events = ua_points = brake_points = collision_trials = 0
+    columns: list[str] | None = None
+    dtypes: dict[str, str] = {}
+    oversampled = []
+    for path in files:
+        frame = pd.read_parquet(path)
+        if columns is None:
+            columns = list(frame.columns)
+            dtypes = {c: str(frame[c].dtype) for c in columns}
+        n = len(frame)
+        points.append(n)
+        t = frame["time_s"].to_numpy()
+        if n > 1:
+            intervals.append(float(np.median(np.diff(t))))
+        if "driver_id" in frame:
+            drivers.update(int(d) for d in frame["driver_id"].unique())
+        if "road" in frame and n:
+            roads[str(frame["road"].iloc[0])] = roads.get(str(frame["road"].iloc[0]), 0) + 1
+        if "lead_source" in frame and n:
+            src = str(frame["lead_source"].iloc[0])
+            leads[src] = leads.get(src, 0) + 1
+        ua = frame["ua_active"].to_numpy(bool)
+        ua_points += int(ua.sum())
+        brake_points += int(frame["brake_fault_active"].to_numpy(bool).sum())
+        ids = frame.loc[ua, "fault_event_id"]
+        ua_events += int(ids.nunique())
+        for _, group in frame.loc[ua].groupby("fault_event_id"):
+            kind = str(group["fault_kind"].iloc[0])
+            kinds[kind] = kinds.get(kind, 0) + 1
+        dt = intervals[-1] if intervals else 0.0
+        durations += [length * dt for _, length in _runs(ua)]
+        if bool(frame["collision"].any()):
+            collision_trials += 1
+        os_path = path.with_name(path.stem + ".oversampled.parquet")
+        if os_path.is_file():
+            oversampled.append(os_path)
+    assert columns is not None
+    os_columns: list[str] = []
+    if oversampled:
+        os_columns = list(pd.read_parquet(oversampled[0]).columns)
+    interval = float(np.median(intervals)) if intervals else float("nan")
+    col_rows = []
+    for c in columns:
+        spec = reg.get(c)
+        col_rows.append(
+            {
+                "name": c,
+                "dtype": dtypes[c],
+                "unit": spec.unit if spec else "?",
+                "meaning": spec.doc if spec else "",
+            }
+        )
+    os_rows = []
+    for c in os_columns:
+        if c == "time_s":
+            os_rows.append({"name": c, "unit": "s", "meaning": "time of the point / step"})
+        else:
+            unit, meaning = _oversampled_unit(c, reg)
+            os_rows.append({"name": c, "unit": unit, "meaning": meaning})
+    split = [c for c in ("trial_id", "driver_id", "road") if c in columns]
+    return {
+        "name": run.get("experiment", out_dir.name),
+        "seed": run.get("seed"),
+        "fingerprint": run.get("fingerprint"),
+        "trials": len(files),
+        "drivers": len(drivers) if drivers else None,
+        "roads": dict(sorted(roads.items())),
+        "lead_sources": dict(sorted(leads.items())),
+        "time_points": int(sum(points)),
+        "time_points_per_trial": {"min": int(min(points)), "max": int(max(points))},
+        "sampling_interval_s": round(interval, 9),
+        "ua_events": ua_events,
+        "ua_points": ua_points,
+        "ua_event_kinds": dict(sorted(kinds.items())),
+        "ua_run_duration_s": {
+            "min": round(min(durations), 9) if durations else None,
+            "max": round(max(durations), 9) if durations else None,
+            "mean": round(float(np.mean(durations)), 9) if durations else None,
+        },
+        "brake_fault_points": brake_points,
+        "trials_with_collision": collision_trials,
+        "split_units": split,
+        "files": {"traces": len(files), "oversampled": len(oversampled)},
+        "columns": col_rows,
+        "oversampled_columns": os_rows,
+    }
+
+
+def card_markdown(card: dict) -> str:
+    """The card as Markdown."""
+    lines = [
+        f"# Data card: {card['name']}",
+        "",
+        "Computed from the files in `episodes/` by `ua_sumo.datasets.card` after the run.",
+        "",
+        "| quantity | value |",
+        "|---|---|",
+        f"| experiment seed | {card['seed']} |",
+        f"| trials (files) | {card['trials']} |",
+        f"| drivers | {card['drivers'] if card['drivers'] is not None else '-'} |",
+        f"| time points | {card['time_points']} "
+        f"({card['time_points_per_trial']['min']}-{card['time_points_per_trial']['max']} "
+        "per trial) |",
+        f"| sampling interval | {card['sampling_interval_s']} s |",
+        f"| UA events | {card['ua_events']} |",
+        f"| UA time points | {card['ua_points']} |",
+        f"| UA run durations | {card['ua_run_duration_s']} s |",
+        f"| UA event kinds | {card['ua_event_kinds']} |",
+        f"| brake-fault time points | {card['brake_fault_points']} |",
+        f"| trials with a collision | {card['trials_with_collision']} |",
+        f"| split units | {', '.join(card['split_units']) or '-'} |",
+    ]
+    if card["roads"]:
+        lines.append(f"| trials per road | {card['roads']} |")
+    if card["lead_sources"]:
+        lines.append(f"| cars per lead source | {card['lead_sources']} |")
+    lines.append(f"| oversampled files | {card['files']['oversampled']} |")
+    lines += ["", "## Columns", "", "| column | dtype | unit | meaning |", "|---|---|---|---|"]
+    lines += [f"| `{c['name']}` | {c['dtype']} | {c['unit']} | {c['meaning']} |"
+              for c in card["columns"]]  # fmt: skip
+    if card["oversampled_columns"]:
+        os_cols = card["oversampled_columns"]
+        lines += [
+            "",
+            "## Oversampled channels (`epNNNN.oversampled.parquet`, one row per time point)",
+            "",
+            f"{len(os_cols) - 1} columns `<channel>_os<k>` beside `time_s`, e.g. "
+            f"`{os_cols[1]['name']}` [{os_cols[1]['unit']}]: {os_cols[1]['meaning']}.",
+        ]
+    return "\n".join(lines) + "\n"
+
+
+def write_datacard(out_dir: Path) -> dict:
+    """Compute the card of ``out_dir`` and write ``DATACARD.md`` and ``datacard.json`` there."""
+    out_dir = Path(out_dir)
+    card = compute_card(out_dir)
+    (out_dir / "datacard.json").write_text(json.dumps(card, indent=2) + "\n")
+    (out_dir / "DATACARD.md").write_text(card_markdown(card))
+    return card
