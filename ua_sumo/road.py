@@ -318,8 +318,18 @@ class Road:
 
     @cached_property
     def _columns(self) -> tuple[list[float], ...]:
-        return tuple(a.tolist() for a in (self.s_m, self.x_m, self.y_m, self.z_m,
-                                          self.heading_rad, self.grade, self.curvature_1pm))
+        return tuple(
+            a.tolist()
+            for a in (
+                self.s_m,
+                self.x_m,
+                self.y_m,
+                self.z_m,
+                self.heading_rad,
+                self.grade,
+                self.curvature_1pm,
+            )
+        )
 
     def frame_at(self, s_m: float, lateral_m: float = 0.0) -> tuple[float, ...]:
         """Scalar fast path for the 50 Hz loop: ``(x, y, z, heading_rad, grade,
@@ -328,16 +338,11 @@ class Road:
         Same values as ``to_xyz`` and ``at`` (one bisection instead of six numpy calls).
         """
         if not (math.isfinite(s_m) and math.isfinite(lateral_m)):
-            raise ValueError(f"road {self.name!r}: s and lateral must be finite, got "
-                             f"{s_m!r}, {lateral_m!r}")
+            raise ValueError(
+                f"road {self.name!r}: s and lateral must be finite, got {s_m!r}, {lateral_m!r}"
+            )
         cs, cx, cy, cz, ch, cg, ck = self._columns
-        length = cs[-1]
-        if self.closed:
-            s = s_m % length
-        elif -1e-9 <= s_m <= length + 1e-9:
-            s = min(max(s_m, 0.0), length)
-        else:
-            raise ValueError(f"road {self.name!r}: s outside the open road [0, {length:.1f}] m")
+        s = self._wrap_scalar(s_m)
         i = min(max(bisect_right(cs, s) - 1, 0), len(cs) - 2)
         f = (s - cs[i]) / (cs[i + 1] - cs[i])
         h = ch[i] + f * (ch[i + 1] - ch[i])
@@ -449,9 +454,22 @@ class Road:
 
     def edge_at(self, s_m: float) -> tuple[str, float]:
         """(edge id, horizontal offset from the edge start [m]) at arc length s."""
-        s = float(self.wrap(s_m))
+        s = self._wrap_scalar(float(s_m))
         k = min(max(bisect_right(self._edge_starts, s) - 1, 0), len(self.edges) - 1)
         return self.edges[k].edge_id, s - self.edges[k].start_s_m
+
+    def _wrap_scalar(self, s: float) -> float:
+        """``wrap`` for one float, without numpy (the 50 Hz loop calls it)."""
+        if not math.isfinite(s):
+            raise ValueError(f"road {self.name!r}: s must be finite, got {s!r}")
+        length = self._columns[0][-1]
+        if self.closed:
+            return s % length
+        if s < -1e-9 or s > length + 1e-9:
+            raise ValueError(
+                f"road {self.name!r}: s outside the open road [0, {length:.1f}] m: {s!r}"
+            )
+        return min(max(s, 0.0), length)
 
     @cached_property
     def _edge_starts(self) -> list[float]:

@@ -49,7 +49,7 @@ def test_box_overlap_separating_axis():
     assert boxes_overlap(a, b) and boxes_overlap(b, a)
     b = rectangle_corners(2.4 + half_diag + 0.1, 0.0, math.pi / 4, 1.0, 1.0)
     assert not boxes_overlap(a, b)
-    np.testing.assert_allclose(a.mean(axis=0), [0.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(np.mean(a, axis=0), [0.0, 0.0], atol=1e-12)
 
 
 def test_lanes_covered_from_the_body_extent():

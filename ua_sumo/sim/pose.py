@@ -17,8 +17,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from ua_sumo.signals import EgoPose
 
 
@@ -45,22 +43,27 @@ def advance_pose(
 
 def rectangle_corners(
     x_m: float, y_m: float, heading_rad: float, length_m: float, width_m: float
-) -> np.ndarray:
-    """The four corners (4, 2) of a box centred at (x, y) pointing along ``heading_rad``."""
+) -> tuple[tuple[float, float], ...]:
+    """The four corners of a box centred at (x, y) pointing along ``heading_rad``, in order."""
     c, s = math.cos(heading_rad), math.sin(heading_rad)
     hl, hw = length_m / 2.0, width_m / 2.0
-    local = np.array([[hl, hw], [hl, -hw], [-hl, -hw], [-hl, hw]])
-    return np.array([x_m, y_m]) + local @ np.array([[c, s], [-s, c]])
+    return tuple(
+        (x_m + a * c - b * s, y_m + a * s + b * c)
+        for a, b in ((hl, hw), (hl, -hw), (-hl, -hw), (-hl, hw))
+    )
 
 
-def boxes_overlap(a: np.ndarray, b: np.ndarray) -> bool:
-    """Whether two convex quadrilaterals (4, 2) overlap (separating-axis test)."""
+def boxes_overlap(a: tuple[tuple[float, float], ...], b: tuple[tuple[float, float], ...]) -> bool:
+    """Whether two convex quadrilaterals overlap (separating-axis test, plain floats: it runs
+    for every nearby vehicle at 50 Hz)."""
     for poly in (a, b):
-        edges = np.roll(poly, -1, axis=0) - poly
-        normals = np.stack([-edges[:, 1], edges[:, 0]], axis=1)
-        pa, pb = a @ normals.T, b @ normals.T
-        if np.any((pa.max(axis=0) < pb.min(axis=0)) | (pb.max(axis=0) < pa.min(axis=0))):
-            return False
+        for i in range(4):
+            (x0, y0), (x1, y1) = poly[i], poly[(i + 1) % 4]
+            nx, ny = y0 - y1, x1 - x0
+            pa = [nx * x + ny * y for x, y in a]
+            pb = [nx * x + ny * y for x, y in b]
+            if max(pa) < min(pb) or max(pb) < min(pa):
+                return False
     return True
 
 
