@@ -176,6 +176,15 @@ def _oversampled_path(trace_path: Path) -> Path:
     return trace_path.with_name(trace_path.stem + ".oversampled.parquet")
 
 
+def _trace_config(config: ExperimentConfig) -> dict:
+    """The configuration stored in a trace: without the worker count and viewer flag, which
+    change no result, so the files of a pool run and a serial run are identical."""
+    data = to_mapping(config)
+    for key in ("workers", "spawn_viewer"):
+        data["experiment"].pop(key)
+    return data
+
+
 def style_driver_index(population_seed: int, style: str, k: int) -> int:
     """Population index of the ``k``-th driver of pedal ``style`` ("smooth" or "frequent")."""
     from ua_sumo.drivers.population import draw_humans
@@ -237,7 +246,7 @@ def run_one(config: ExperimentConfig, index: int, out_dir: Path) -> dict:
             "episode": index,
             "seeds": dataclasses.asdict(seeds),
             "fingerprint": config.fingerprint(),
-            "config": to_mapping(config),
+            "config": _trace_config(config),
             "collisions": result.collisions,
             "driver_population_index": params.driver_index,
             **split,
@@ -297,7 +306,7 @@ def _run_car(
         "episode": index,
         "seeds": dataclasses.asdict(seeds),
         "fingerprint": config.fingerprint(),
-        "config": to_mapping(config),
+        "config": _trace_config(config),
         "lead_source": result.lead.source,
         "lead_offset_s": result.lead.offset_s,
         "lead_trace_source": result.lead.trace.source,

@@ -51,7 +51,7 @@ from ua_sumo.faults.config import FaultConfig, build_fault
 from ua_sumo.faults.labels import CombinedPhase
 from ua_sumo.sensors.suite import SensorParams, SensorSuite
 from ua_sumo.signals import DriverCommand
-from ua_sumo.trace import Column
+from ua_sumo.trace import Column, column
 
 LEAD_SOURCES = (*EPA_CYCLES, "synthetic")
 """Lead-trace sources a car can take."""
@@ -252,15 +252,15 @@ CAR_FOLLOWING_COLUMNS: tuple[Column, ...] = (
     Column("speed_mps", "f8", "m/s", "follower overall speed (true)"),
     Column("accel_mps2", "f8", "m/s^2", "follower longitudinal acceleration (true)"),
     Column("grade", "f8", "-", "road grade, rise over run (flat road)"),
-    Column("accel_pedal_cmd", "f8", "-", "driver's accelerator pedal GP_d, fraction [0, 1]"),
-    Column("brake_pedal_cmd", "f8", "-", "driver's brake pedal BP_d, fraction [0, 1]"),
-    Column("accel_pedal", "f8", "-", "accelerator pedal the ECU receives (GP_real, eq. 2.16)"),
-    Column("brake_pedal", "f8", "-", "brake pedal reaching the brake system"),
-    Column("throttle", "f8", "-", "throttle opening, fraction [0, 1]"),
-    Column("engine_rpm", "f8", "rpm", "engine speed"),
-    Column("gear", "i1", "-", "gear engaged (0 neutral)"),
-    Column("engine_torque_nm", "f8", "N m", "engine output torque"),
-    Column("brake_torque_nm", "f8", "N m", "total friction-brake torque"),
+    column("accel_pedal_cmd"),
+    column("brake_pedal_cmd"),
+    column("accel_pedal"),
+    column("brake_pedal"),
+    column("throttle"),
+    column("engine_rpm"),
+    column("gear"),
+    column("engine_torque_nm"),
+    column("brake_torque_nm"),
     Column("collision", "bool", "-", "gap <= 0 at some step of the interval"),
     Column("ua_active_fraction", "f8", "-", "ground truth: share of the interval's steps with UA"),
 )
