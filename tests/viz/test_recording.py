@@ -236,22 +236,167 @@ def test_grade_colours_are_grey_when_flat_red_uphill_blue_downhill():
     np.testing.assert_array_equal(rec_mod.grade_colours(half)[5, :3], [175, 115, 105])
 
 
-def test_ego_transform_follows_the_table(recorded):
-    path, _, _, vehicles = recorded
+def quat_rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Rotate vectors v (N, 3) by quaternions q (N, 4) as (x, y, z, w)."""
+    u, w = q[:, :3], q[:, 3:4]
+    return v + 2.0 * np.cross(u, np.cross(u, v) + w * v)
+
+
+def ring_grade(road: RingRoad, s: np.ndarray) -> np.ndarray:
+    """dz/ds of the ring's height profile (s is also the horizontal run along the centre)."""
+    return (
+        road.amplitude_m * 2.0 * math.pi / road.length_m * np.cos(2 * math.pi * s / road.length_m)
+    )
+
+
+def test_ego_box_rests_on_the_road_pitched_by_the_grade(recorded):
+    path, road, _, vehicles = recorded
     entity = rec_mod.ego_entity("ego")
     ego = vehicles.loc[vehicles["is_ego"]]
     times, translation = column(path, entity, "Transform3D:translation")
     assert len(times) == STEPS
-    np.testing.assert_allclose(
-        np.array(translation)[:, 0], ego[["x_m", "y_m", "z_m"]].to_numpy(), rtol=0, atol=1e-4
-    )
+    centre = np.array(translation)[:, 0]
     _, quat = column(path, entity, "Transform3D:quaternion")
     q = np.array(quat)[:, 0]
-    np.testing.assert_allclose(q[:, :2], 0.0, atol=1e-12)  # a pure yaw
-    yaw = 2.0 * np.arctan2(q[:, 2], q[:, 3])
-    np.testing.assert_allclose(np.cos(yaw - ego["heading_rad"].to_numpy()), 1.0, atol=1e-6)
+    heading = ego["heading_rad"].to_numpy()
+    # The ego drives along the ring (counter-clockwise), 1.8 m right of the centre line: the
+    # arc length of its footprint is its angle times R, the grade that of the height profile.
+    s = np.unwrap(np.arctan2(ego["y_m"], ego["x_m"])) * road.radius_m
+    slope = ring_grade(road, s) * road.radius_m / (road.radius_m + 1.8)
+    pitch = np.arctan(slope)
+    assert np.abs(pitch).max() > 0.035  # 2.3 deg: steep enough to tell a pitch from none
+    nose = quat_rotate(q, np.tile([1.0, 0.0, 0.0], (len(q), 1)))
+    np.testing.assert_allclose(np.arcsin(nose[:, 2]), pitch, atol=2e-3)
+    np.testing.assert_allclose(
+        np.arctan2(nose[:, 1], nose[:, 0]), np.angle(np.exp(1j * heading)), atol=1e-5
+    )
+    # The bottom face's centre is on the road at the footprint centre.
+    up = quat_rotate(q, np.tile([0.0, 0.0, 1.0], (len(q), 1)))
+    bottom = centre - 0.75 * up
+    np.testing.assert_allclose(bottom[:, :2], ego[["x_m", "y_m"]].to_numpy(), atol=1e-4)
+    np.testing.assert_allclose(bottom[:, 2], road.z_at(s), atol=5e-3)
     half = static_value(path, entity, "Boxes3D:half_sizes")
     np.testing.assert_allclose(half[0], [2.3, 0.9, 0.75], rtol=1e-6)
+    assert static_value(path, entity, "Boxes3D:labels") == ["ego"]
+
+
+def test_pitch_is_the_slope_along_the_heading():
+    grade = np.array([0.07, 0.07, 0.07, -0.05, 0.0])
+    road_heading = np.zeros(5)
+    heading = np.array([0.0, math.pi, 0.5 * math.pi, 0.0, 1.0])
+    p = rec_mod.pitch_on_road(grade, road_heading, heading)
+    # Uphill along the road, downhill against it, flat across it, and the flat road.
+    np.testing.assert_allclose(
+        p, [math.atan(0.07), -math.atan(0.07), 0.0, -math.atan(0.05), 0.0], atol=1e-12
+    )
+    q = rec_mod.box_quaternions(np.array([0.3, -2.0]), np.array([0.1, -0.2]))
+    np.testing.assert_allclose(np.linalg.norm(q, axis=1), 1.0, atol=1e-12)
+    nose = quat_rotate(q, np.tile([1.0, 0.0, 0.0], (2, 1)))
+    expected = [
+        [math.cos(0.1) * math.cos(0.3), math.cos(0.1) * math.sin(0.3), math.sin(0.1)],
+        [math.cos(0.2) * math.cos(-2.0), math.cos(0.2) * math.sin(-2.0), -math.sin(0.2)],
+    ]
+    np.testing.assert_allclose(nose, expected, atol=1e-12)
+    # The body's left axis stays horizontal: pitch has no roll in it.
+    left = quat_rotate(q, np.tile([0.0, 1.0, 0.0], (2, 1)))
+    np.testing.assert_allclose(left[:, 2], 0.0, atol=1e-12)
+
+
+def test_box_off_the_road_keeps_its_table_height_and_no_pitch():
+    road = RingRoad()
+    surface = rec_mod.RoadSurface(road)
+    p_on = road.to_xyz(np.array([100.0]), -1.8)[0]
+    p_far = np.array([0.0, 0.0, 5.0])  # the ring's centre, 150 m from the road
+    v = pd.DataFrame(
+        {
+            "x_m": [p_on[0], p_far[0]],
+            "y_m": [p_on[1], p_far[1]],
+            "z_m": [p_on[2] + 0.4, p_far[2]],
+            "heading_rad": [100.0 / road.radius_m + math.pi / 2, 0.0],
+            "height_m": [1.5, 3.5],
+        }
+    )
+    centres, q = rec_mod.place_boxes(surface, v)
+    # On the road the table's height is only a hint: the box rests on the surface.
+    assert centres[0, 2] == pytest.approx(
+        p_on[2] + 0.75 * math.cos(math.atan(ring_grade(road, 100.0) * 150 / 151.8)), abs=5e-3
+    )
+    np.testing.assert_allclose(centres[1], [0.0, 0.0, 5.0 + 1.75], atol=1e-12)
+    np.testing.assert_allclose(q[1], [0.0, 0.0, 0.0, 1.0], atol=1e-12)
+
+
+def test_chase_camera_follows_the_ego_from_behind_and_above(recorded):
+    path, _, _, vehicles = recorded
+    ego_t, ego_centre = column(path, rec_mod.ego_entity("ego"), "Transform3D:translation")
+    times, translation = column(path, rec_mod.CHASE_CAMERA, "Transform3D:translation")
+    np.testing.assert_array_equal(times, ego_t)
+    eye = np.array(translation)[:, 0]
+    target = np.array(ego_centre)[:, 0]
+    _, quat = column(path, rec_mod.CHASE_CAMERA, "Transform3D:quaternion")
+    q = np.array(quat)[:, 0]
+    heading = vehicles.loc[vehicles["is_ego"], "heading_rad"].to_numpy()
+    fwd = np.stack([np.cos(heading), np.sin(heading), np.zeros_like(heading)], axis=1)
+    rel = eye - target
+    # The heading turns 0.17 rad/s on this ring: the 1 s average lags by at most a little.
+    np.testing.assert_allclose(rel[:, 2], rec_mod.EYE_UP_M, atol=1e-3)
+    np.testing.assert_allclose(np.hypot(rel[:, 0], rel[:, 1]), rec_mod.EYE_BACK_M, rtol=1e-6)
+    assert np.all(np.einsum("ij,ij->i", rel, fwd) < -0.99 * rec_mod.EYE_BACK_M)
+    # Camera frame RDF: +z (forward) points at the look point ahead, +x (right) is horizontal
+    # and on the driver's right, +y points down-ish.
+    look = target + rec_mod.EYE_AHEAD_M * np.stack(
+        [np.cos(np.unwrap(heading)), np.sin(np.unwrap(heading)), np.zeros_like(heading)], 1
+    )
+    cam_f = quat_rotate(q, np.tile([0.0, 0.0, 1.0], (len(q), 1)))
+    to_look = (look - eye) / np.linalg.norm(look - eye, axis=1, keepdims=True)
+    assert np.all(np.einsum("ij,ij->i", cam_f, to_look) > np.cos(np.radians(2.0)))
+    cam_r = quat_rotate(q, np.tile([1.0, 0.0, 0.0], (len(q), 1)))
+    np.testing.assert_allclose(cam_r[:, 2], 0.0, atol=1e-6)  # stored as float32
+    right = np.stack([np.sin(heading), -np.cos(heading), np.zeros_like(heading)], axis=1)
+    assert np.all(np.einsum("ij,ij->i", cam_r, right) > 0.99)
+    cam_d = quat_rotate(q, np.tile([0.0, 1.0, 0.0], (len(q), 1)))
+    assert np.all(cam_d[:, 2] < -0.9)
+    # The pinhole's vertical field of view, from its focal length and image height.
+    k = np.array(static_value(path, rec_mod.CHASE_CAMERA, "Pinhole:image_from_camera")[0])
+    _, height = static_value(path, rec_mod.CHASE_CAMERA, "Pinhole:resolution")[0]
+    assert 2.0 * math.atan(0.5 * height / k[4]) == pytest.approx(rec_mod.EYE_FOV_Y_RAD, rel=1e-5)
+
+
+def blueprint_eye(path: Path) -> dict:
+    reader = RrdReader(path)
+    (store,) = reader.blueprints()
+    for ch in reader.stream(store=store).to_chunks():
+        if str(ch.entity_path).endswith("/EyeControls3D"):
+            data = ch.to_record_batch().to_pydict()
+            return {
+                k.split(":")[1]: v[-1] for k, v in data.items() if k.startswith("EyeControls3D:")
+            }
+    raise AssertionError("no EyeControls3D in the blueprint")
+
+
+def test_blueprint_tracks_the_chase_camera_from_its_first_pose(recorded):
+    path = recorded[0]
+    eye = blueprint_eye(path)
+    assert eye["tracking_entity"] == [rec_mod.CHASE_CAMERA]
+    _, translation = column(path, rec_mod.CHASE_CAMERA, "Transform3D:translation")
+    np.testing.assert_allclose(eye["position"][0], translation[0][0], atol=1e-4)
+    _, ego_centre = column(path, rec_mod.ego_entity("ego"), "Transform3D:translation")
+    to_look = np.array(eye["look_target"][0]) - np.array(ego_centre[0][0])
+    assert np.linalg.norm(to_look) == pytest.approx(rec_mod.EYE_AHEAD_M, rel=1e-4)
+    np.testing.assert_allclose(eye["eye_up"][0], [0.0, 0.0, 1.0])
+
+
+def test_smoothed_heading_keeps_ramps_and_crosses_pi():
+    t = np.arange(200) * DT_S
+    ramp = 0.2 * t
+    np.testing.assert_allclose(
+        rec_mod.smoothed_heading(t, ramp, 1.0)[25:-25], ramp[25:-25], atol=1e-12
+    )
+    wrapped = np.angle(np.exp(1j * (math.pi - 0.5 + 0.3 * t)))  # jumps from +pi to -pi
+    out = rec_mod.smoothed_heading(t, wrapped, 1.0)
+    assert np.abs(np.diff(out)).max() < 0.01
+    step = np.where(t < 2.0, 0.0, 0.1)  # a lane change's heading blip is spread over 1 s
+    out = rec_mod.smoothed_heading(t, step, 1.0)
+    assert np.abs(np.diff(out)).max() == pytest.approx(0.1 / 51, rel=1e-9)
 
 
 def test_ego_colour_marks_ua_and_collision(recorded):
@@ -267,12 +412,34 @@ def test_events_log_ua_collision_and_lane_change(recorded):
     path, _, _, _ = recorded
     times, texts = column(path, "/events", "TextLog:text")
     assert [t[0] if isinstance(t, list) else t for t in texts] == [
+        "episode test-episode starts",
         "UA active",
         "UA ended",
         "lane change 0 -> 1",
         "collision",
+        "episode ends at 3.98 s, 1 collision(s)",
     ]
-    np.testing.assert_array_equal(times, [1.0e9, 2.0e9, 3.0e9, 3.8e9])
+    np.testing.assert_array_equal(times, [0, 1.0e9, 2.0e9, 3.0e9, 3.8e9, 3.98e9])
+    _, levels = column(path, "/events", "TextLog:level")
+    assert [lv[0] for lv in levels] == ["INFO", "WARN", "INFO", "INFO", "ERROR", "INFO"]
+
+
+def test_events_of_brake_faults_and_driver_modes():
+    trace = pd.DataFrame(
+        {
+            "time_s": np.arange(6) * 0.5,
+            "brake_fault_active": [False, True, True, False, False, False],
+            "driver_mode": ["idm", "idm", "acc", "acc", "idm", "idm"],
+        }
+    )
+    assert rec_mod.trace_events(trace) == [
+        (0, "INFO", "episode starts"),
+        (1, "WARN", "brake fault active"),
+        (2, "DEBUG", "driver mode idm -> acc"),
+        (3, "INFO", "brake fault ended"),
+        (4, "DEBUG", "driver mode acc -> idm"),
+        (5, "INFO", "episode ends at 2.50 s, 0 collision(s)"),
+    ]
 
 
 def test_neighbour_boxes_match_the_table(recorded):
@@ -284,18 +451,36 @@ def test_neighbour_boxes_match_the_table(recorded):
     assert [len(c) for c in centres] == per_time.tolist()
     assert sum(len(c) for c in centres) == len(nb)
     assert len(centres[0]) == NEIGHBOURS and len(centres[-1]) == NEIGHBOURS - 1
-    np.testing.assert_allclose(
-        np.concatenate([np.array(c) for c in centres]),
-        nb.sort_values(["time_s", "vehicle_id"])[["x_m", "y_m", "z_m"]].to_numpy(),
-        atol=1e-4,
-    )
+    # Resting on the road: above the footprint centre by about half the height (1.6 m boxes).
+    got = np.concatenate([np.array(c) for c in centres])
+    table = nb.sort_values(["time_s", "vehicle_id"])[["x_m", "y_m", "z_m"]].to_numpy()
+    np.testing.assert_allclose(got[:, :2], table[:, :2], atol=0.1)
+    np.testing.assert_allclose(got[:, 2] - table[:, 2], 0.8, atol=0.01)
+    # Trucks (the 12 m box) and cars in two colours, both unlike any colour of the ego.
+    _, colours = column(path, "/world/neighbours", "Boxes3D:colors")
+
+    def packed(rgba):
+        r, g, b, a = rgba
+        return (r << 24) | (g << 16) | (b << 8) | a
+
+    is_truck = nb.sort_values(["time_s", "vehicle_id"])["length_m"].to_numpy() > 7.0
+    got_colours = np.concatenate([np.array(c, dtype=np.int64) for c in colours])
+    expected = np.where(is_truck, packed(rec_mod.TRUCK_COLOUR), packed(rec_mod.NEIGHBOUR_COLOUR))
+    np.testing.assert_array_equal(got_colours, expected)
+    ego_colours = {rec_mod.EGO_COLOUR, rec_mod.EGO_UA_COLOUR, rec_mod.EGO_COLLISION_COLOUR}
+    assert not ego_colours & {rec_mod.TRUCK_COLOUR, rec_mod.NEIGHBOUR_COLOUR}
     _, half = column(path, "/world/neighbours", "Boxes3D:half_sizes")
     assert max(h[0] for c in half for h in c) == pytest.approx(6.0)  # the 12 m truck
     # One ego entity and one neighbour entity hold every box.
     box_entities = {ch.entity_path for ch in chunks(path, "/world/**")} - {
         e for e in (ch.entity_path for ch in chunks(path, "/world/road/**"))
     }
-    assert box_entities == {"/world", rec_mod.ego_entity("ego"), "/world/neighbours"}
+    assert box_entities == {
+        "/world",
+        rec_mod.ego_entity("ego"),
+        "/world/neighbours",
+        rec_mod.CHASE_CAMERA,
+    }
 
 
 def test_neighbour_pause_clears_the_boxes():

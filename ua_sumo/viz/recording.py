@@ -9,15 +9,23 @@ The file holds, on one ``sim_time`` duration timeline in integer nanoseconds:
     (red uphill, blue downhill), drawn :data:`SURFACE_DROP_M` below the lines so they stay
     visible.
 ``/world/ego/<vehicle_id>``
-    Each ego (``is_ego`` rows of the vehicle table) as a box under a moving ``Transform3D``
-    (translation = box centre, yaw = heading), so a 3-D view can track it. Its colour follows
-    the trace: normal, UA active, collision.
+    Each ego (``is_ego`` rows of the vehicle table) as a labelled box under a moving
+    ``Transform3D`` (translation = box centre, rotation = heading and the road's pitch), so a
+    3-D view can track it. Its colour follows the trace: normal, UA active, collision.
 ``/world/neighbours``
-    All other vehicles as one Boxes3D entity, one batch per logged time; a batch may be empty,
-    and a pause in the neighbour log longer than 1.5 of its usual interval clears the boxes.
+    All other vehicles as one Boxes3D entity, one batch per logged time, cars and trucks in two
+    colours; a batch may be empty, and a pause in the neighbour log longer than 1.5 of its usual
+    interval clears the boxes.
+``/world/chase_camera``
+    A pinhole camera :data:`EYE_BACK_M` behind and :data:`EYE_UP_M` above the first ego, looking
+    :data:`EYE_AHEAD_M` ahead of it along its (smoothed) heading. The 3-D view tracks it, which
+    gives a chase view at every time: a tracked *camera* sets the eye pose exactly, whereas a
+    tracked box only keeps the eye's world direction and puts it 1.5 bounding radii from the box
+    (the viewer's ``handle_tracking_entity``), i.e. inside a car-sized box, and turns no corner.
 ``/timeline/<group>/<column>``
     Every numeric (or boolean, as 0/1) trace column as a scalar series; groups: ``speed``,
-    ``acceleration``, ``pedals``, ``steering``, ``gaps``, ``faults``, ``other``.
+    ``acceleration``, ``pedals``, ``steering``, ``gaps``, ``faults``, ``sensor_flags``,
+    ``other``.
 ``/events``
     Text log of UA onsets and ends, collisions and lane changes.
 
@@ -25,7 +33,13 @@ Everything is sent in columns (``send_columns``), none of it per step, and no wa
 timeline is written. The blueprint is saved into the file.
 
 The vehicle table is long-form: ``time_s, vehicle_id, x_m, y_m, z_m, heading_rad, length_m,
-width_m, height_m, is_ego``, with box centre positions and heading counter-clockwise from +x.
+width_m, height_m, is_ego``: ``x_m, y_m`` the centre of the footprint, ``z_m`` the height of the
+road there (SUMO's ``getPosition3D`` or the road's ``frame_at``), heading counter-clockwise from
++x. Every box is drawn resting on the road surface: its bottom face on the road at the footprint
+centre, pitched by the slope of the road along the vehicle's heading, ``atan(grade cos(heading -
+road heading))`` (grade = rise over run, as ``ua_sumo.road``). A vehicle farther than
+:data:`OFF_ROAD_M` from the road's centre line (or :data:`OFF_ROAD_DZ_M` above or below it), for
+example on a crossing street, keeps its table height and no pitch.
 
 This is the only module of ua_sumo that imports rerun.
 """
@@ -45,6 +59,7 @@ import pandas as pd
 import rerun as rr
 import rerun.blueprint as rrb
 from numpy.typing import NDArray
+from scipy.spatial import cKDTree
 
 FloatArray = NDArray[np.float64]
 ArrayLikeFloat = Sequence[float] | FloatArray | pd.Series
@@ -61,18 +76,35 @@ GRADE_FULL_COLOUR = 0.08
 NEIGHBOUR_PAUSE_FACTOR = 1.5
 """A pause in the neighbour log longer than this many median intervals clears the boxes."""
 
-EYE_BACK_M = 45.0
-"""Initial distance of the 3-D eye behind the ego, along its heading [m]."""
-EYE_UP_M = 20.0
-"""Initial height of the 3-D eye above the ego [m]."""
+EYE_BACK_M = 30.0
+"""Distance of the chase camera behind the ego, along its smoothed heading [m]."""
+EYE_UP_M = 10.0
+"""Height of the chase camera above the ego [m]."""
+EYE_AHEAD_M = 30.0
+"""The chase camera looks at this point ahead of the ego, so the road ahead is in view [m]."""
+EYE_FOV_Y_RAD = math.radians(50.0)
+"""Vertical field of view of the chase camera [rad]."""
+EYE_HEADING_SMOOTHING_S = 1.0
+"""Width of the centred moving average of the heading the camera follows [s]; lane changes and
+steering corrections then do not swing a camera 45 m behind the car."""
+CHASE_CAMERA = "/world/chase_camera"
+"""Entity path of the chase camera the 3-D view tracks."""
 
-EGO_COLOUR = (230, 120, 20, 255)
+ROAD_SAMPLE_STEP_M = 1.0
+"""Spacing of the centre-line samples used to put boxes on the road [m]."""
+OFF_ROAD_M = 15.0
+"""A box farther than this from the road's centre line (horizontally) is not on this road [m]."""
+OFF_ROAD_DZ_M = 3.0
+"""A box more than this above or below the nearest road point is not on this road [m]."""
+
+EGO_COLOUR = (240, 130, 10, 255)
 EGO_UA_COLOUR = (220, 30, 200, 255)
 EGO_COLLISION_COLOUR = (200, 0, 0, 255)
-NEIGHBOUR_COLOUR = (90, 140, 200, 255)
-TRUCK_COLOUR = (70, 90, 130, 255)
+NEIGHBOUR_COLOUR = (70, 200, 220, 255)
+TRUCK_COLOUR = (40, 120, 60, 255)
 TRUCK_LENGTH_M = 7.0
 """Neighbours longer than this are drawn in the truck colour [m]."""
+CAMERA_COLOUR = (255, 255, 255, 60)
 LANE_COLOUR = (240, 240, 240, 255)
 DIVIDER_COLOUR = (250, 210, 60, 255)
 EDGE_COLOUR = (30, 30, 30, 255)
@@ -133,6 +165,8 @@ def timeline_group(column: str) -> str:
     Fault columns come first because some carry other words (``drive_wheel_speed_offset_mps``
     is a fault, not a speed), pedals before acceleration (``accel_pedal``).
     """
+    if column.endswith("_valid") or column == "meas_gps_fresh":
+        return "sensor_flags"
     if column.startswith("ua_") or any(
         w in column for w in ("fault", "collision", "offset", "effectiveness", "assist")
     ):
@@ -157,15 +191,6 @@ def time_ns(time_s: ArrayLikeFloat) -> NDArray[np.int64]:
 
 def _time_column(ns: NDArray[np.int64]) -> rr.TimeColumn:
     return rr.TimeColumn(TIMELINE, duration=ns.astype("timedelta64[ns]"))
-
-
-def _yaw_quaternions(heading_rad: FloatArray) -> FloatArray:
-    """Quaternions (x, y, z, w) of a rotation by ``heading_rad`` about +z."""
-    half = 0.5 * heading_rad
-    q = np.zeros((len(heading_rad), 4))
-    q[:, 2] = np.sin(half)
-    q[:, 3] = np.cos(half)
-    return q
 
 
 def has_display(environ: dict[str, str] | None = None) -> bool:
@@ -308,6 +333,194 @@ def _log_road(rec: rr.RecordingStream, road: RoadGeometry) -> None:
     )
 
 
+# --------------------------------------------------------------------------- boxes on the road
+
+
+class RoadSurface:
+    """The road's centre line sampled every :data:`ROAD_SAMPLE_STEP_M`, with a 3-D search tree.
+
+    ``s`` arc length [m], ``xyz`` (N, 3) centre-line points [m], ``heading`` [rad, ccw from +x]
+    and ``grade`` (rise over run, central differences) per sample.
+    """
+
+    def __init__(self, road: RoadGeometry, step_m: float = ROAD_SAMPLE_STEP_M) -> None:
+        length = float(road.length_m)
+        if not (math.isfinite(length) and length > 0.0):
+            raise ValueError(f"road length_m must be positive, got {length!r}")
+        n = max(2, math.ceil(length / step_m) + 1)
+        self.s = np.linspace(0.0, length, n)
+        self.xyz = np.asarray(road.to_xyz(self.s, 0.0), dtype=np.float64)
+        if self.xyz.shape != (n, 3) or not np.all(np.isfinite(self.xyz)):
+            raise ValueError("road to_xyz must give finite (N, 3) points")
+        dx, dy = np.gradient(self.xyz[:, 0]), np.gradient(self.xyz[:, 1])
+        self.heading = np.arctan2(dy, dx)
+        run = np.concatenate(
+            [[0.0], np.cumsum(np.hypot(np.diff(self.xyz[:, 0]), np.diff(self.xyz[:, 1])))]
+        )
+        self.grade = np.gradient(self.xyz[:, 2], run)
+        self._tree = cKDTree(self.xyz)
+
+    def under(
+        self, xyz: FloatArray
+    ) -> tuple[FloatArray, FloatArray, FloatArray, NDArray[np.bool_]]:
+        """(road height, grade, road heading, on road) below each point of ``xyz`` (M, 3).
+
+        The nearest sample (in 3-D, so that the table height picks the level where roads cross)
+        is refined by projecting onto its tangent, and height and grade are interpolated there.
+        """
+        _, i = self._tree.query(xyz)
+        h = self.heading[i]
+        tangent = np.stack([np.cos(h), np.sin(h)], axis=1)
+        d = xyz[:, :2] - self.xyz[i, :2]
+        along = np.einsum("ij,ij->i", d, tangent)
+        across = np.abs(d[:, 0] * tangent[:, 1] - d[:, 1] * tangent[:, 0])
+        s = np.clip(self.s[i] + along, self.s[0], self.s[-1])
+        z = np.interp(s, self.s, self.xyz[:, 2])
+        grade = np.interp(s, self.s, self.grade)
+        on_road = (across <= OFF_ROAD_M) & (np.abs(xyz[:, 2] - z) <= OFF_ROAD_DZ_M)
+        return z, grade, h, on_road
+
+
+def pitch_on_road(
+    grade: FloatArray, road_heading_rad: FloatArray, heading_rad: FloatArray
+) -> FloatArray:
+    """Nose-up pitch [rad] of a vehicle on a road of ``grade`` (rise over run, uphill positive
+    along the road's direction): the slope along the vehicle's heading, ``atan(grade cos(dpsi))``
+    with ``dpsi`` the heading relative to the road (a car driving against the road's direction
+    up a hill points down)."""
+    return np.arctan(grade * np.cos(heading_rad - road_heading_rad))
+
+
+def box_quaternions(heading_rad: FloatArray, pitch_rad: FloatArray) -> FloatArray:
+    """Quaternions (x, y, z, w) of yaw ``heading_rad`` about +z after a nose-up pitch.
+
+    Nose up is a rotation by ``-pitch`` about the body y axis (left), so the product
+    ``q_z(heading) * q_y(-pitch)`` takes body +x to ``(cos p cos h, cos p sin h, sin p)``.
+    """
+    sz, cz = np.sin(0.5 * heading_rad), np.cos(0.5 * heading_rad)
+    sy, cy = np.sin(-0.5 * pitch_rad), np.cos(-0.5 * pitch_rad)
+    return np.stack([-sz * sy, cz * sy, sz * cy, cz * cy], axis=1)
+
+
+def place_boxes(surface: RoadSurface, v: pd.DataFrame) -> tuple[FloatArray, FloatArray]:
+    """(box centres (N, 3), quaternions (N, 4)) of the vehicle rows, resting on the road.
+
+    The box's bottom face touches the road at the footprint centre: the centre lies half the
+    height above it along the pitched body's up axis ``(-sin p cos h, -sin p sin h, cos p)``.
+    """
+    xyz = v[["x_m", "y_m", "z_m"]].to_numpy(dtype=np.float64)
+    heading = v["heading_rad"].to_numpy(dtype=np.float64)
+    z_road, grade, road_heading, on_road = surface.under(xyz)
+    z = np.where(on_road, z_road, xyz[:, 2])
+    pitch = np.where(on_road, pitch_on_road(grade, road_heading, heading), 0.0)
+    half_h = 0.5 * v["height_m"].to_numpy(dtype=np.float64)
+    up = np.stack(
+        [-np.sin(pitch) * np.cos(heading), -np.sin(pitch) * np.sin(heading), np.cos(pitch)], axis=1
+    )
+    centres = np.stack([xyz[:, 0], xyz[:, 1], z], axis=1) + half_h[:, None] * up
+    return centres, box_quaternions(heading, pitch)
+
+
+# --------------------------------------------------------------------------- chase camera
+
+
+def smoothed_heading(time_s: FloatArray, heading_rad: FloatArray, window_s: float) -> FloatArray:
+    """Centred moving average of the unwrapped heading over ``window_s``; shorter at the ends."""
+    h = np.unwrap(np.asarray(heading_rad, dtype=np.float64))
+    if len(h) < 3 or window_s <= 0.0:
+        return h
+    dt = float(np.median(np.diff(time_s)))
+    half = int(round(0.5 * window_s / dt)) if dt > 0.0 else 0
+    if half < 1:
+        return h
+    c = np.concatenate([[0.0], np.cumsum(h)])
+    k = np.arange(len(h))
+    lo, hi = np.maximum(k - half, 0), np.minimum(k + half + 1, len(h))
+    return (c[hi] - c[lo]) / (hi - lo)
+
+
+def chase_poses(
+    target_xyz: FloatArray,
+    heading_rad: FloatArray,
+    back_m: float = EYE_BACK_M,
+    up_m: float = EYE_UP_M,
+    ahead_m: float = EYE_AHEAD_M,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """(eye positions, look points, camera quaternions) of a chase camera, one per row.
+
+    The eye is ``back_m`` behind the target along ``heading_rad`` and ``up_m`` above it and looks
+    at the point ``ahead_m`` in front of it. The camera frame is RDF (x right, y down, z forward),
+    the pinhole convention: its rotation has the world's right, down and forward as columns.
+    """
+    fwd_h = np.stack([np.cos(heading_rad), np.sin(heading_rad), np.zeros(len(heading_rad))], 1)
+    eye = target_xyz - back_m * fwd_h + np.array([0.0, 0.0, up_m])
+    look = target_xyz + ahead_m * fwd_h
+    f = look - eye
+    f /= np.linalg.norm(f, axis=1, keepdims=True)
+    r = np.cross(f, np.array([0.0, 0.0, 1.0]))
+    r /= np.linalg.norm(r, axis=1, keepdims=True)
+    d = np.cross(f, r)
+    return eye, look, _matrix_to_quaternion(np.stack([r, d, f], axis=2))
+
+
+def _matrix_to_quaternion(m: FloatArray) -> FloatArray:
+    """Quaternions (x, y, z, w) of rotation matrices (N, 3, 3); w >= 0 branch with sign fix.
+
+    Camera rotations here never turn by more than 180 deg, so the trace-based formula with the
+    largest-diagonal fallback is enough.
+    """
+    q = np.zeros((len(m), 4))
+    for k, a in enumerate(m):
+        tr = a[0, 0] + a[1, 1] + a[2, 2]
+        if tr > 0.0:
+            w = 0.5 * math.sqrt(1.0 + tr)
+            q[k] = [
+                (a[2, 1] - a[1, 2]) / (4 * w),
+                (a[0, 2] - a[2, 0]) / (4 * w),
+                (a[1, 0] - a[0, 1]) / (4 * w),
+                w,
+            ]
+        else:
+            i = int(np.argmax(np.diag(a)))
+            j, n = (i + 1) % 3, (i + 2) % 3
+            t = 0.5 * math.sqrt(1.0 + a[i, i] - a[j, j] - a[n, n])
+            v = np.zeros(3)
+            v[i] = t
+            v[j] = (a[j, i] + a[i, j]) / (4 * t)
+            v[n] = (a[n, i] + a[i, n]) / (4 * t)
+            q[k] = [*v, (a[n, j] - a[j, n]) / (4 * t)]
+    return q
+
+
+def _chase_camera(ego: pd.DataFrame) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """(eye positions, look points, quaternions) of the chase camera over the ego's rows."""
+    t = ego["time_s"].to_numpy(dtype=np.float64)
+    heading = smoothed_heading(t, ego["heading_rad"].to_numpy(), EYE_HEADING_SMOOTHING_S)
+    return chase_poses(ego[PLACED_CENTRE].to_numpy(), heading)
+
+
+def _log_chase_camera(
+    rec: rr.RecordingStream, ego: pd.DataFrame, poses: tuple[FloatArray, FloatArray, FloatArray]
+) -> None:
+    eye, _, quat = poses
+    rec.log(
+        CHASE_CAMERA,
+        rr.Pinhole(
+            fov_y=EYE_FOV_Y_RAD,
+            aspect_ratio=16.0 / 9.0,
+            camera_xyz=rr.ViewCoordinates.RDF,
+            image_plane_distance=1.0,
+            color=CAMERA_COLOUR,
+        ),
+        static=True,
+    )
+    rec.send_columns(
+        CHASE_CAMERA,
+        indexes=[_time_column(ego["time_ns"].to_numpy())],
+        columns=rr.Transform3D.columns(translation=eye, quaternion=quat),
+    )
+
+
 # --------------------------------------------------------------------------- vehicles
 
 
@@ -316,25 +529,41 @@ def ego_entity(vehicle_id: str) -> str:
     return f"/world/ego/{rr.escape_entity_path_part(vehicle_id)}"
 
 
-def _log_egos(rec: rr.RecordingStream, v: pd.DataFrame) -> list[str]:
-    """One moving transform and static box per ego; returns the entity paths in id order."""
-    paths = []
+PLACED_CENTRE = ["cx_m", "cy_m", "cz_m"]
+PLACED_QUATERNION = ["qx", "qy", "qz", "qw"]
+
+
+def _placed(v: pd.DataFrame, surface: RoadSurface) -> pd.DataFrame:
+    """The vehicle table with each box's centre and rotation on the road."""
+    centres, quats = place_boxes(surface, v)
+    out = v.copy()
+    out[PLACED_CENTRE] = centres
+    out[PLACED_QUATERNION] = quats
+    return out
+
+
+def _log_egos(rec: rr.RecordingStream, v: pd.DataFrame) -> None:
+    """One moving transform and one static, labelled box per ego."""
     for vid, rows in v.loc[v["is_ego"]].groupby("vehicle_id", sort=True):
         path = ego_entity(str(vid))
         dims = rows[["length_m", "width_m", "height_m"]].to_numpy()
         if np.ptp(dims, axis=0).max() > 1e-9:
             raise ValueError(f"ego {vid!r} changes its box dimensions during the episode")
-        rec.log(path, rr.Boxes3D(half_sizes=[0.5 * dims[0]], fill_mode="solid"), static=True)
+        rec.log(
+            path,
+            rr.Boxes3D(
+                half_sizes=[0.5 * dims[0]], fill_mode="solid", labels=[str(vid)], show_labels=True
+            ),
+            static=True,
+        )
         rec.send_columns(
             path,
             indexes=[_time_column(rows["time_ns"].to_numpy())],
             columns=rr.Transform3D.columns(
-                translation=rows[["x_m", "y_m", "z_m"]].to_numpy(),
-                quaternion=_yaw_quaternions(rows["heading_rad"].to_numpy()),
+                translation=rows[PLACED_CENTRE].to_numpy(),
+                quaternion=rows[PLACED_QUATERNION].to_numpy(),
             ),
         )
-        paths.append(path)
-    return paths
 
 
 def neighbour_batches(v: pd.DataFrame) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
@@ -380,9 +609,9 @@ def _log_neighbours(rec: rr.RecordingStream, v: pd.DataFrame) -> int:
         "/world/neighbours",
         indexes=[_time_column(times)],
         columns=rr.Boxes3D.columns(
-            centers=nb[["x_m", "y_m", "z_m"]].to_numpy(),
+            centers=nb[PLACED_CENTRE].to_numpy(),
             half_sizes=0.5 * nb[["length_m", "width_m", "height_m"]].to_numpy(),
-            quaternions=_yaw_quaternions(nb["heading_rad"].to_numpy()),
+            quaternions=nb[PLACED_QUATERNION].to_numpy(),
             colors=colours,
             labels=nb["vehicle_id"].to_numpy(dtype=str),
         ).partition(lengths),
@@ -423,30 +652,59 @@ def _flag(trace: pd.DataFrame, column: str) -> NDArray[np.bool_] | None:
     return values.to_numpy(dtype=bool)
 
 
-def trace_events(trace: pd.DataFrame) -> list[tuple[int, str, str]]:
-    """(row, level, text) for UA onsets/ends, collision onsets and lane changes, in row order."""
-    events: list[tuple[int, str, str]] = []
+def _edges(flag: NDArray[np.bool_]) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """(rows where ``flag`` turns on, rows where it turns off); on at row 0 counts as an onset."""
+    d = np.diff(np.concatenate([[False], flag]).astype(np.int8))
+    return np.flatnonzero(d > 0), np.flatnonzero(d < 0)
+
+
+def _changes(trace: pd.DataFrame, column: str) -> list[tuple[int, object, object]]:
+    """(row, old, new) wherever ``column`` changes value from one row to the next."""
+    values = trace[column].to_numpy()
+    rows = np.flatnonzero(values[1:] != values[:-1]) + 1
+    return [(int(k), values[k - 1], values[k]) for k in rows]
+
+
+def trace_events(trace: pd.DataFrame, episode_name: str = "") -> list[tuple[int, str, str]]:
+    """(row, level, text) of the episode's events, in row order.
+
+    Start and end of the episode (so a quiet episode still says what it was), UA onsets and
+    ends, brake-fault onsets and ends, collision onsets, lane changes and driver-mode changes.
+    """
+    n = len(trace)
+    name = f" {episode_name}" if episode_name else ""
+    events: list[tuple[int, str, str]] = [(0, "INFO", f"episode{name} starts")]
     ua = _flag(trace, "ua_active")
     if ua is not None:
-        edges = np.flatnonzero(np.diff(np.concatenate([[False], ua]).astype(np.int8)))
-        for k in edges:
-            events.append((int(k), "WARN", "UA active") if ua[k] else (int(k), "INFO", "UA ended"))
+        on, off = _edges(ua)
+        events += [(int(k), "WARN", "UA active") for k in on]
+        events += [(int(k), "INFO", "UA ended") for k in off]
+    brake = _flag(trace, "brake_fault_active")
+    if brake is not None:
+        on, off = _edges(brake)
+        events += [(int(k), "WARN", "brake fault active") for k in on]
+        events += [(int(k), "INFO", "brake fault ended") for k in off]
     hit = _flag(trace, "collision")
     if hit is not None:
-        for k in np.flatnonzero(hit & ~np.concatenate([[False], hit[:-1]])):
-            events.append((int(k), "ERROR", "collision"))
+        events += [(int(k), "ERROR", "collision") for k in _edges(hit)[0]]
     if "lane" in trace.columns:
-        lane = trace["lane"].to_numpy()
-        for k in np.flatnonzero(lane[1:] != lane[:-1]) + 1:
-            events.append((int(k), "INFO", f"lane change {lane[k - 1]} -> {lane[k]}"))
-    events.sort(key=lambda e: e[0])
+        events += [(k, "INFO", f"lane change {a} -> {b}") for k, a, b in _changes(trace, "lane")]
+    if "driver_mode" in trace.columns:
+        events += [
+            (k, "DEBUG", f"driver mode {a} -> {b}") for k, a, b in _changes(trace, "driver_mode")
+        ]
+    collisions = 0 if hit is None else len(_edges(hit)[0])
+    end_s = float(trace["time_s"].iloc[-1])
+    events.append((n - 1, "INFO", f"episode ends at {end_s:.2f} s, {collisions} collision(s)"))
+    # Stable sort: at one row, the start comes first and the end last.
+    events.sort(key=lambda e: (e[0], e[2].startswith("episode") and "ends" in e[2]))
     return events
 
 
-def _log_events(rec: rr.RecordingStream, trace: pd.DataFrame, ns: NDArray[np.int64]) -> None:
-    events = trace_events(trace)
-    if not events:
-        return
+def _log_events(
+    rec: rr.RecordingStream, trace: pd.DataFrame, ns: NDArray[np.int64], episode_name: str
+) -> None:
+    events = trace_events(trace, episode_name)
     rows = np.array([e[0] for e in events])
     rec.send_columns(
         "/events",
@@ -479,9 +737,52 @@ def _log_ego_state_colour(
 # --------------------------------------------------------------------------- blueprint
 
 
-def _blueprint(
-    groups: set, ego_path: str | None, eye: tuple[FloatArray, FloatArray] | None
-) -> rrb.Blueprint:
+GROUP_TITLES = {
+    "speed": "Speed [m/s]",
+    "acceleration": "Acceleration [m/s²]",
+    "pedals": "Pedals [0-1]",
+    "gaps": "Gaps [m]",
+    "faults": "Faults (0/1)",
+    "steering": "Steering wheel [rad]",
+    "sensor_flags": "Sensor valid (0/1)",
+    "other": "Other",
+}
+"""Title of each timeline group's plot."""
+
+HEADLINE_SERIES = {
+    "speed": ("speed_mps", "leader_speed_mps", "driver_desired_speed_mps"),
+    "acceleration": ("accel_mps2",),
+    "pedals": ("accel_pedal", "brake_pedal", "accel_pedal_cmd"),
+    "gaps": ("leader_gap_m", "follower_gap_m"),
+    "faults": ("ua_active", "collision", "brake_fault_active"),
+}
+"""Series shown in the always-visible plots (where the trace has them); every series of every
+group is in the tabbed plots below them. A plot with a dozen series is unreadable, and its
+legend covers the curves."""
+
+
+def _headline_views(columns: Sequence[str]) -> list[rrb.TimeSeriesView]:
+    present = set(columns)
+    views = []
+    for group, names in HEADLINE_SERIES.items():
+        shown = [c for c in names if c in present and timeline_group(c) == group]
+        if shown:
+            views.append(
+                rrb.TimeSeriesView(
+                    name=GROUP_TITLES[group],
+                    origin=f"/timeline/{group}",
+                    contents=[f"/timeline/{group}/{c}" for c in shown],
+                )
+            )
+    return views
+
+
+def _blueprint(columns: Sequence[str], eye: tuple[FloatArray, FloatArray] | None) -> rrb.Blueprint:
+    """Chase view and events on the left, headline plots and tabs of all series on the right.
+
+    With an ego, the 3-D eye tracks :data:`CHASE_CAMERA` and starts at its first pose ``eye``
+    (position, look point), which is also where the eye stays if the tracking is cleared.
+    """
     controls = None
     if eye is not None:
         position, target = eye
@@ -489,45 +790,35 @@ def _blueprint(
             position=position,
             look_target=target,
             eye_up=[0.0, 0.0, 1.0],
-            tracking_entity=ego_path,
+            tracking_entity=CHASE_CAMERA,
         )
     scene = rrb.Spatial3DView(name="Road", origin="/world", eye_controls=controls)
     events = rrb.TextLogView(name="Events", origin="/events")
-    titles = {
-        "speed": "Speed [m/s]",
-        "acceleration": "Acceleration [m/s²]",
-        "pedals": "Pedals [0-1]",
-        "gaps": "Gaps [m]",
-        "faults": "Faults (0/1)",
-        "steering": "Steering wheel [rad]",
-        "other": "Other",
-    }
-    main = [g for g in ("speed", "acceleration", "pedals", "gaps") if g in groups]
-    extra = [g for g in ("faults", "steering", "other") if g in groups]
-    plots = [rrb.TimeSeriesView(name=titles[g], origin=f"/timeline/{g}") for g in main]
-    if extra:
+    groups = {timeline_group(c) for c in columns}
+    plots: list = _headline_views(columns)
+    every = [g for g in GROUP_TITLES if g in groups]
+    if every:
         plots.append(
-            rrb.Tabs(*[rrb.TimeSeriesView(name=titles[g], origin=f"/timeline/{g}") for g in extra])
+            rrb.Tabs(
+                *[
+                    rrb.TimeSeriesView(name=f"All: {GROUP_TITLES[g]}", origin=f"/timeline/{g}")
+                    for g in every
+                ]
+            )
         )
     left = rrb.Vertical(scene, events, row_shares=[3, 1])
-    if not plots:
-        return rrb.Blueprint(left, rrb.TimePanel(timeline=TIMELINE))
-    return rrb.Blueprint(
-        rrb.Horizontal(left, rrb.Vertical(*plots), column_shares=[3, 2]),
-        rrb.TimePanel(timeline=TIMELINE),
+    panels = (
+        rrb.BlueprintPanel(state="collapsed"),
+        rrb.SelectionPanel(state="collapsed"),
+        rrb.TimePanel(timeline=TIMELINE, state="collapsed"),
     )
-
-
-def _initial_eye(v: pd.DataFrame, ego_id: str | None) -> tuple[FloatArray, FloatArray] | None:
-    """Eye :data:`EYE_BACK_M` behind and :data:`EYE_UP_M` above the first ego pose."""
-    rows = v.loc[v["vehicle_id"] == ego_id] if ego_id is not None else v
-    if rows.empty:
-        return None
-    first = rows.iloc[0]
-    target = np.array([first["x_m"], first["y_m"], first["z_m"]])
-    h = float(first["heading_rad"]) if ego_id is not None else 0.0
-    back = np.array([-EYE_BACK_M * math.cos(h), -EYE_BACK_M * math.sin(h), EYE_UP_M])
-    return target + back, target
+    if not plots:
+        return rrb.Blueprint(left, *panels)
+    shares = [1] * (len(plots) - 1) + [2]
+    return rrb.Blueprint(
+        rrb.Horizontal(left, rrb.Vertical(*plots, row_shares=shares), column_shares=[3, 2]),
+        *panels,
+    )
 
 
 # --------------------------------------------------------------------------- entry point
@@ -558,12 +849,15 @@ def record_episode(
     if path.suffix != ".rrd":
         raise ValueError(f"recording path must end in .rrd, got {path.name!r}")
     ns = _check_trace(trace)
-    v = _check_vehicles(vehicles)
-    groups = {timeline_group(c) for c in _numeric_columns(trace)}
+    v = _placed(_check_vehicles(vehicles), RoadSurface(road))
+    columns = _numeric_columns(trace)
     ego_ids = sorted(v.loc[v["is_ego"], "vehicle_id"].unique())
     ego_id = str(ego_ids[0]) if ego_ids else None
-    ego_path = ego_entity(ego_id) if ego_id is not None else None
-    blueprint = _blueprint(groups, ego_path, _initial_eye(v, ego_id))
+    camera = None
+    if ego_id is not None:
+        ego_rows = v.loc[v["vehicle_id"] == ego_id]
+        camera = _chase_camera(ego_rows)
+    blueprint = _blueprint(columns, None if camera is None else (camera[0][0], camera[1][0]))
 
     path.parent.mkdir(parents=True, exist_ok=True)
     # No automatic properties: they carry the wall-clock start time, and the same episode
@@ -576,9 +870,10 @@ def record_episode(
     _log_egos(rec, v)
     _log_neighbours(rec, v)
     _log_timelines(rec, trace, ns)
-    _log_events(rec, trace, ns)
-    if ego_path is not None:
-        _log_ego_state_colour(rec, ego_path, trace, ns)
+    _log_events(rec, trace, ns, episode_name)
+    if ego_id is not None:
+        _log_chase_camera(rec, ego_rows, camera)
+        _log_ego_state_colour(rec, ego_entity(ego_id), trace, ns)
     rec.flush()
     rec.disconnect()
 
