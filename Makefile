@@ -5,7 +5,7 @@ PYTHON ?= python3.11
 VENV := .venv
 BIN := $(VENV)/bin
 
-.PHONY: setup run test test-all bench nets-check clean
+.PHONY: setup system-deps run test test-all bench nets-check clean
 
 $(BIN)/activate: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -15,13 +15,16 @@ $(BIN)/activate: pyproject.toml
 
 setup: $(BIN)/activate
 
+system-deps:
+	bash scripts/install_system_deps.sh
+
 run: setup
 	$(BIN)/python -m ua_sumo.experiment
 
-test: setup
+test: setup system-deps
 	$(BIN)/python -m pytest -m "not slow"
 
-test-all: setup
+test-all: setup system-deps
 	$(BIN)/python -m pytest
 
 bench: setup
