@@ -8,7 +8,16 @@ writes, into the output folder:
     run.json                experiment seed, per-episode seeds, git revision, SUMO version
     episodes/epNNNN.parquet one trace per episode (schema: ``ua_sumo.trace``)
     episodes/epNNNN.rrd     Rerun recordings of the episodes listed in ``record``
+    episodes/epNNNN.oversampled.parquet  oversampled noisy channels (``keep_oversampled``,
+                            and every car of the car-following set)
     summary.csv             one row per episode (distance, mean speed, collisions, wall time)
+    DATACARD.md, datacard.json  the data card, computed from the episode files
+                            (``ua_sumo.datasets.card``)
+
+``[experiment] kind = "car_following"`` runs the SUMO-free car-following set of section 2.2
+(``ua_sumo.datasets.car_following``, table ``[car_following]``) instead of SUMO episodes;
+``trials_per_driver``, ``roads`` and ``driver_style`` map episodes to shared drivers and roads
+and add the split columns ``trial_id``, ``driver_id``, ``road`` to the traces.
 
 An episode whose trace is already in the folder with the same configuration and seeds is not run
 again, so an interrupted experiment resumes where it stopped and a failed episode (its error is
