@@ -23,8 +23,21 @@ def test_aggressive_ego_changes_ahead_of_timid_competitor(results):
     assert r.ego_ahead_at_change is True
     assert r.change_completed_time_s < 5.0
     assert r.competitor_accel_mps2[:100].min() < -2.0  # C gives way
-    # A timid C yields about as a normal one would (within 0.3 m/s^2): never thought aggressive.
-    assert r.competitor_q_hat.max() <= 0.0
+    # A timid C yields about as a normal one would (within 0.3 m/s^2): never thought aggressive
+    # (during this encounter; the return to the inner lane later meets B as a new competitor).
+    back = np.flatnonzero(np.diff(r.target_lane) == -1)
+    end = back[0] if back.size else r.time_s.size
+    assert r.competitor_q_hat[:end].max() <= 0.0
+
+
+def test_returns_to_inner_lane_after_overtaking(results):
+    # Section 2.3.2: no staying in the passing lane. Having passed B, the ego goes back.
+    r = results["aggressive_vs_timid"]
+    back = np.flatnonzero(np.diff(r.target_lane) == -1)
+    assert back.size, "the ego never headed back to the inner lane"
+    assert r.time_s[back[0]] > r.change_completed_time_s
+    assert abs(r.ego_lateral_m[-1] - lane_centre_m(0, LW)) < 0.05
+    assert not r.collided and r.min_distance_m > 5.0
 
 
 def test_timid_ego_yields_and_merges_behind(results):

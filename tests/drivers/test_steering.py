@@ -56,10 +56,12 @@ def test_on_target_straight_road_no_steering():
 
 
 def test_curve_feedforward_holds_lane():
-    # A left curve of 500 m radius: feedforward L*kappa*ratio keeps the car on its centre.
+    # A left curve of 500 m radius at 25 m/s: the steady-state steering ratio (L + K_us v^2)
+    # kappa of the driver's own car model keeps it on its centre.
     ys, sws = _run(-LW / 2, -LW / 2, seconds=5.0, curvature=1 / 500)
     assert np.abs(ys + LW / 2).max() < 0.05
-    assert sws[-1] == pytest.approx(P.steering_ratio * P.wheelbase_m / 500, rel=0.05)
+    expected = P.steering_ratio * (P.wheelbase_m + P.understeer_gradient_radpmps2 * 25.0**2) / 500
+    assert sws[-1] == pytest.approx(expected, rel=0.02)
 
 
 def test_bad_input_raises():

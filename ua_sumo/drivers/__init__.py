@@ -5,3 +5,7 @@ Longitudinal part (this package's ``gipps``, ``pedals``, ``acc``, ``desired_spee
 ``steering``). Nothing here imports SUMO: drivers read a ``WorldSnapshot`` and return pedals and
 steering.
 """
+
+from ua_sumo.drivers.human import HumanDriver, build_human_driver
+
+__all__ = ["HumanDriver", "build_human_driver"]

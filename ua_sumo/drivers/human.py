@@ -170,13 +170,19 @@ class HumanParams:
     acc: AccParams = field(default_factory=AccParams)
     pedals: PedalParams = field(default_factory=PedalParams)
     ua: UaReactionParams = field(default_factory=UaReactionParams)
-    reference_brake_gap_m: float = 5.0
-    """Distance of the virtual leader ahead of the reference, for braking when the car runs
-    ahead of its intended trajectory (eq. 2.11 against the reference) [m]."""
+    reference_brake_time_s: float = 2.0
+    """When the car runs ahead of its intended trajectory, the driver brakes to lose its
+    surplus speed over the reference in about this time (a deceleration capped at
+    ``pedals.comfort_decel_mps2``) [s]."""
+    reference_brake_gain_1ps2: float = 0.1
+    """... plus this deceleration per metre it is ahead beyond the slack [1/s^2]."""
     reference_slack_m: float = 1.0
     """Lead over the reference that the driver tolerates before braking towards it [m]."""
     max_reference_offset_m: float = 8.0
     """Largest distance kept between the car and its reference trajectory [m]."""
+    ego_width_m: float = 1.8
+    """Width of the own car (``ua_sumo.sim.sumo_world.EgoBody``): with the body this close to
+    the other lane, its leader counts too [m]."""
     lane_gain_radpm: float = 0.06
     """Fallback lane keeping: steering-wheel angle per metre of lateral error [rad/m]."""
     heading_gain: float = 1.5
@@ -313,7 +319,7 @@ class HumanDriver:
                 snapshot, plant, desired, reference_desired_speed_mps=s.desired.estimate_mps
             )
         self.last_decision = decision
-        leader = _leader(snapshot, decision)
+        leader = _leader(snapshot, decision, p.ego_width_m)
 
         s = self._advance_reference(s, dt, x, desired, leader, decision)
         s = self._perceive(s, dt, snapshot, plant)
@@ -374,8 +380,9 @@ class HumanDriver:
         acc_state, acc_out = acc_step(s.acc, p.acc, dt, vr, desired, gap, lead_v)
         accel = min(acc_out.accel_mps2, target_accel_mps2(vr, desired, p.gipps, gap, lead_v))
         if decision is not None and decision.accel_request_mps2 is not None:
-            # While the game negotiates, its choice is the driver's longitudinal target.
-            accel = decision.accel_request_mps2
+            # While the game negotiates, its choice is the driver's longitudinal target, but
+            # never faster than car following allows (the game sees the leaders only at T_cl).
+            accel = min(decision.accel_request_mps2, accel)
         new_v = max(vr + accel * dt, 0.0)
         ref = s.reference_m + 0.5 * (vr + new_v) * dt
         ref = min(max(ref, x - p.max_reference_offset_m), x + p.max_reference_offset_m)
@@ -400,8 +407,15 @@ class HumanDriver:
         if leader is not None:
             demands.append(following_demand(v, leader.speed_mps, leader.gap_m, p.pedals))
         if error < -p.reference_slack_m and v > s.reference_speed_mps:
-            virtual_gap = max(p.reference_brake_gap_m + error, 0.5)
-            demands.append(PedalDemand(theta=(v - s.reference_speed_mps) / virtual_gap))
+            # Ahead of the intended trajectory: brake as a person does, with a comfortable
+            # deceleration turned into a pedal by what the driver knows of its brakes. (The
+            # eq. 2.11 form against a virtual car a few metres ahead asked for full braking
+            # whenever the reference slowed a little faster than coasting.)
+            decel = (v - s.reference_speed_mps) / p.reference_brake_time_s + (
+                p.reference_brake_gain_1ps2 * (-error - p.reference_slack_m)
+            )
+            decel = min(decel, p.pedals.comfort_decel_mps2)
+            demands.append(PedalDemand(brake_pedal=decel / p.pedals.brake_decel_per_pedal_mps2))
         return pedal_step(
             s.pedals, p.pedals, dt, error, s.reference_speed_mps - v, combine(*demands), jitter
         )
@@ -481,11 +495,21 @@ class HumanDriver:
         return min(max(steer, -1.0), 1.0)
 
 
-def _leader(snapshot: WorldSnapshot, decision: LateralDecisionLike | None) -> Neighbour | None:
-    """The car to follow: the own-lane leader, and the target-lane leader while changing."""
+def _leader(
+    snapshot: WorldSnapshot, decision: LateralDecisionLike | None, width_m: float = 1.8
+) -> Neighbour | None:
+    """The car to follow: the own-lane leader, and the other lane's leader while changing or
+    while the body is within 0.3 m of the lane line (the boundary is at lateral 0)."""
     candidates = [snapshot.leader]
-    if decision is not None and decision.changing and decision.target_lane != snapshot.lane_index:
-        candidates.append(snapshot.adjacent_leader)
+    changing = (
+        decision is not None and decision.changing and decision.target_lane != snapshot.lane_index
+    )
+    adjacent = snapshot.adjacent_leader
+    # A car of the other lane alongside (gap <= 0) is no car to follow.
+    if (changing or abs(snapshot.pose.lateral_m) < 0.5 * width_m + 0.3) and (
+        adjacent is not None and adjacent.gap_m > 0.0
+    ):
+        candidates.append(adjacent)
     present = [c for c in candidates if c is not None]
     return min(present, key=lambda n: n.gap_m) if present else None
 

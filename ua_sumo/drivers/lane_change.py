@@ -67,6 +67,16 @@ class LateralParams:
     """... or has this much more room ahead than B (assumed) [m]."""
     return_headway_s: float = 6.0
     """The inner lane counts as free when its leader is farther than this in time (assumed) [s]."""
+    return_closing_time_s: float = 15.0
+    """Duty to return (section 2.3.2: no staying in the passing lane): back to the inner lane
+    when it lets the driver go on for at least this long before catching up with its leader
+    (assumed; the rule of thumb for keeping right is 15-20 s) [s]."""
+    return_min_headway_s: float = 1.5
+    """In dense traffic the driver returns into a gap with at least this time headway to the
+    car ahead in the inner lane (assumed) [s]."""
+    yield_decel_mps2: float = 3.0
+    """Largest deceleration the driver asks for while negotiating or yielding: a comfortable
+    brake, the game's grid reaches -6 m/s^2 (assumed) [m/s^2]."""
     min_horizon_s: float = 0.5
     """Floor on T_cl for the game near the end of a change (avoids a zero horizon) [s]."""
     accept_gap_m: float = 2.0
@@ -85,6 +95,9 @@ class LateralParams:
         for name in (
             "consider_headway_s",
             "return_headway_s",
+            "return_closing_time_s",
+            "return_min_headway_s",
+            "yield_decel_mps2",
             "min_horizon_s",
             "complete_tolerance_m",
             "ego_length_m",
@@ -243,6 +256,11 @@ class LateralDriver:
             if done:
                 st.changing = False
                 st.origin_lane = lane
+        elif not st.changing and lane != st.origin_lane:
+            # The centre is across the line without a decision to change (a drift): the lane
+            # is still the driver's own, it steers back and negotiates nothing meanwhile.
+            st.target_lane = st.origin_lane
+            st.prediction = None
         elif wants or st.changing:
             accel_request = self._negotiate(snapshot, lane, speed)
         else:
@@ -251,16 +269,22 @@ class LateralDriver:
             st.changing = False
             st.prediction = None
 
+        heading = snapshot.pose.heading_rad
+        # The drift the driver sees against the lane markings includes the body's side slip.
+        lateral_rate = plant.vx_mps * math.sin(heading) + plant.vy_mps * math.cos(heading)
+        if not math.isfinite(lateral_rate):
+            raise ValueError(f"plant vx/vy must be finite, got {plant.vx_mps}, {plant.vy_mps}")
         sw, st.steering = steering_step(
             st.steering,
             p.steering,
             lane_centre_m(st.target_lane, lw),
             snapshot.pose.lateral_m,
-            snapshot.pose.heading_rad,
+            heading,
             speed,
             snapshot.curvature_1pm,
             lw,
             p.dt_s,
+            lateral_rate,
         )
         return LateralDecision(sw, st.target_lane, st.changing, accel_request, disagrees)
 
@@ -282,12 +306,29 @@ class LateralDriver:
                 or a.gap_m >= b.gap_m + p.adjacent_advantage_m
             )
             return too_slow and close and better
+        # Passing lane: the duty to return (section 2.3.2) as soon as the inner lane is free far
+        # enough ahead, or lets the driver go on for return_closing_time_s before it would
+        # catch up with the car there at its own speed.
         inner = snap.adjacent_leader
         if inner is None:
             return True
+        if inner.gap_m <= 0.0:
+            return False  # alongside
         far = inner.gap_m / v > p.return_headway_s
-        not_slow = inner.speed_mps >= desired_speed_mps - p.slow_leader_margin_mps
-        return far or (not_slow and inner.gap_m / v > p.consider_headway_s)
+        closing = min(v, desired_speed_mps) - inner.speed_mps
+        room = inner.gap_m / v > p.consider_headway_s and (
+            closing <= 0.0 or inner.gap_m / closing > p.return_closing_time_s
+        )
+        # Dense traffic: when the passing lane gains nothing over the inner one (half the
+        # margins that made the driver change, so it does not swing between the lanes).
+        own = snap.leader
+        no_gain = (
+            own is not None
+            and inner.gap_m / v > p.return_min_headway_s
+            and own.speed_mps < inner.speed_mps + 0.5 * p.adjacent_advantage_mps
+            and own.gap_m < inner.gap_m + 0.5 * p.adjacent_advantage_m
+        )
+        return far or room or no_gain
 
     def _negotiate(self, snap: WorldSnapshot, lane: int, speed: float) -> float | None:
         st, p = self.state, self.params
@@ -335,6 +376,8 @@ class LateralDriver:
             # respects B; the change row's accelerations would aim at a slot behind C at T_cl
             # and brake far harder than letting a faster C pass needs.
             accel = sol.stay_accel_mps2
+        # A person negotiates with comfortable braking only (the grid reaches -6 m/s^2).
+        accel = max(accel, -p.yield_decel_mps2)
         if start:
             st.changing = True
             st.target_lane = other
@@ -343,6 +386,11 @@ class LateralDriver:
             st.target_lane = lane
         st.origin_lane = lane
 
+        if not start and other == 0:
+            # Waiting to return to the inner lane: the ego is passing, it does not slow down in
+            # the passing lane for a car there; it goes on and returns when the gap is there.
+            st.prediction = None
+            return None
         if comp_n is None:
             st.prediction = None
             return None

@@ -62,9 +62,22 @@ class PedalParams:
     """Time constant of the foot reaching the commanded pedal position [s]."""
     throttle_to_leave_brake: float = 0.02
     """Throttle demand that makes the foot leave a released brake pedal [0, 1]."""
+    brake_decel_per_pedal_mps2: float = 30.0
+    """What the driver has learnt of its brakes: deceleration per unit brake pedal [m/s^2]
+    (the full vehicle, ``ua_sumo.vehicle``: 3.5 m/s^2 at 0.1, 6.5 at 0.2, ABS from about
+    0.3; measured in tests/drivers/test_human.py)."""
+    comfort_decel_mps2: float = 3.0
+    """Largest deceleration the driver uses to get back onto its intended trajectory; harder
+    braking comes only from a closing leader (eq. 2.10-2.11) or a UA reaction [m/s^2]."""
 
     def __post_init__(self) -> None:
-        for name in ("reaction_time_s", "car_length_m", "pedal_lag_s"):
+        for name in (
+            "reaction_time_s",
+            "car_length_m",
+            "pedal_lag_s",
+            "brake_decel_per_pedal_mps2",
+            "comfort_decel_mps2",
+        ):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
                 raise ValueError(f"PedalParams.{name} must be finite and > 0, got {value}")
@@ -115,6 +128,9 @@ class PedalDemand:
     """Brake demand of eq. 2.11 [1/s]; 0 means no braking."""
     lift: bool = False
     """Keep off the accelerator (rule c, not closing but within the safe distance)."""
+    brake_pedal: float = 0.0
+    """A brake position asked for directly (e.g. a comfortable deceleration the driver turned
+    into a pedal by what it knows of its car) [0, 1]; the larger of it and eq. 2.10 wins."""
 
 
 def following_demand(
@@ -129,7 +145,11 @@ def following_demand(
 
 def combine(*demands: PedalDemand) -> PedalDemand:
     """The strongest of several demands (the largest theta, lift if any asks for it)."""
-    return PedalDemand(max(d.theta for d in demands), any(d.lift for d in demands))
+    return PedalDemand(
+        max(d.theta for d in demands),
+        any(d.lift for d in demands),
+        max(d.brake_pedal for d in demands),
+    )
 
 
 @dataclass(frozen=True, slots=True)
@@ -234,7 +254,10 @@ def pedal_step(
             s,
             throttle_cmd=throttle,
             throttle_held=min(max(throttle + throttle_jitter, 0.0), 1.0),
-            brake_cmd=brake_position(demand.theta) if demand.theta > 0.0 else 0.0,
+            brake_cmd=max(
+                brake_position(demand.theta) if demand.theta > 0.0 else 0.0,
+                min(max(demand.brake_pedal, 0.0), 1.0),
+            ),
             prev_error_m=error_m,
             prev_error_rate_mps=error_rate_mps,
             since_revision_s=0.0,

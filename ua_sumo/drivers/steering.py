@@ -1,17 +1,25 @@
 """Steering by PID on the lateral position error, with heading damping (section 3.3.2, Fig. 3.6).
 
-The driver tracks a lateral reference that moves towards the target lane centre at the constant
-rate LW / T_s, so the time left in a lane change is exactly T_cl = y_s T_s / LW (eq. 3.11,
-y_s = lateral distance still to go). The loop is designed on the kinematic bicycle
-(small angles): y'' = v^2 delta / L. With
+Reference. The lane-change reference of eq. 3.11 moves towards the target lane centre at the
+constant rate LW / T_s, so the time left in a lane change is T_cl = y_s T_s / LW (y_s the
+lateral distance still to go). A driver does not follow the corners of that ramp: the path it
+steers along is the ramp passed through a critically damped second-order filter (bandwidth
+``path_frequency_radps``). Its impulse response t exp(-w_f t) is never negative, so a monotone
+ramp gives a monotone path that ends on the target without overshoot, and its acceleration is
+known for the feed-forward.
 
-    delta = L kappa + (L / v^2) (w^2 e + 2 zeta w e' + w_i^3 * int e),
-    e = y_ref - y,  e' = y'_ref - v sin(psi)
+Control law. With the lateral acceleration a_y that the car should have relative to the lane,
 
-the error obeys e'' + 2 zeta w e' + w^2 e = 0 (plus a slow integral for a steady bias), the
-same at every speed; the e' term is the heading damping. Road-wheel angle delta becomes the
-steering-wheel angle through the steering ratio. Wheelbase 2.675 m = L_F 1.07 + L_R 1.605
-(Table 2.1); steering ratio 16 (assumed, typical for a mid-size car).
+    a_y = v^2 kappa + y''_path + w^2 e + 2 zeta w e' + w_i^3 * int e,
+    e = y_path - y,  e' = y'_path - y'   (y' = v_x sin psi + v_y cos psi, the drift the
+                                          driver sees against the lane markings)
+
+the road-wheel angle is delta = (L / v^2 + K_us) a_y: the steady-state steering of a car of
+wheelbase L and understeer gradient K_us (kinematic bicycle for K_us = 0). The error then
+obeys e'' + 2 zeta w e' + w^2 e = 0 (plus a slow integral for what the model misses), the
+same at every speed. Road-wheel angle becomes the steering-wheel angle through the steering
+ratio. Defaults match the full vehicle (``ua_sumo.vehicle``): wheelbase 2.675 m = L_F 1.07 +
+L_R 1.605 (Table 2.1), steering ratio 16, K_us measured on it (see the field).
 """
 
 from __future__ import annotations
@@ -28,26 +36,34 @@ class SteeringParams:
     """w: bandwidth of the lateral-error loop [rad/s]."""
     damping_ratio: float = 0.9
     """zeta: damping of the lateral-error loop (heading damping) [-]."""
-    integral_frequency_radps: float = 0.3
+    integral_frequency_radps: float = 0.5
     """w_i: strength of the integral action, w_i^3 multiplies int e [rad/s]."""
     integral_limit_ms: float = 2.0
     """Anti-windup bound on int e [m s]."""
+    path_frequency_radps: float = 2.0
+    """w_f: bandwidth of the critically damped filter that rounds the ramp of eq. 3.11 into
+    the path the driver steers along (lag 2 / w_f = 1 s) [rad/s]."""
     steering_ratio: float = 16.0
-    """Steering-wheel angle per road-wheel angle (assumed) [-]."""
+    """Steering-wheel angle per road-wheel angle (the full vehicle's ``BodyParams``) [-]."""
     wheelbase_m: float = 2.675
     """L = L_F + L_R (Table 2.1) [m]."""
+    understeer_gradient_radpmps2: float = 1.05e-3
+    """K_us: extra road-wheel angle per lateral acceleration that the driver has learnt of its
+    car [rad/(m/s^2)]; 1.00e-3 to 1.15e-3 measured on the full vehicle at 20-30 m/s and
+    0.4-2.3 m/s^2 (tests/drivers/test_steering.py)."""
     max_steering_wheel_rad: float = 8.0
     """Lock-to-centre steering-wheel angle (about 1.3 turns) [rad]."""
     min_design_speed_mps: float = 3.0
     """Below this the gains stop growing as 1 / v^2 [m/s]."""
     lane_change_duration_s: float = 4.0
-    """T_s of eq. 3.11: duration of a complete lane change (assumed; naturalistic lane changes
-    take about 4-6 s) [s]."""
+    """T_s of eq. 3.11: duration of the reference ramp of a complete lane change (assumed;
+    naturalistic lane changes take about 4-6 s, the path adds about 1 s) [s]."""
 
     def __post_init__(self) -> None:
         for name in (
             "natural_frequency_radps",
             "damping_ratio",
+            "path_frequency_radps",
             "steering_ratio",
             "wheelbase_m",
             "max_steering_wheel_rad",
@@ -59,6 +75,22 @@ class SteeringParams:
                 raise ValueError(f"SteeringParams.{name} must be positive, got {v}")
         if self.integral_frequency_radps < 0 or self.integral_limit_ms < 0:
             raise ValueError("integral gains and limits must be >= 0")
+        if not (math.isfinite(self.understeer_gradient_radpmps2)):
+            raise ValueError("SteeringParams.understeer_gradient_radpmps2 must be finite")
+
+    def steer_per_lateral_accel(self, speed_mps: float) -> float:
+        """Road-wheel angle per lateral acceleration in steady cornering, L / v^2 + K_us
+        [rad/(m/s^2)] (floored speed, so standstill gives a finite gain)."""
+        v = max(abs(speed_mps), self.min_design_speed_mps)
+        return self.wheelbase_m / (v * v) + self.understeer_gradient_radpmps2
+
+
+def steering_params_for(
+    steering_ratio: float, wheelbase_m: float, base: SteeringParams | None = None
+) -> SteeringParams:
+    """The driver's steering for a car of this steering ratio and wheelbase (take both from
+    the plant's parameters, e.g. ``VehicleParams().body``)."""
+    return replace(base or SteeringParams(), steering_ratio=steering_ratio, wheelbase_m=wheelbase_m)
 
 
 @dataclass(frozen=True, slots=True)
@@ -66,9 +98,20 @@ class SteeringState:
     """Explicit state of the steering loop."""
 
     reference_m: float
-    """Lateral reference the driver steers to (moves towards the target) [m]."""
+    """Lateral reference of eq. 3.11: moves towards the target at LW / T_s [m]."""
     integral_ms: float = 0.0
     """Integral of the lateral error [m s]."""
+    path_m: float = math.nan
+    """Path the driver steers along: the reference through the rounding filter (NaN: start
+    on the reference) [m]."""
+    path_rate_mps: float = 0.0
+    """Lateral speed of that path [m/s]."""
+
+    def __post_init__(self) -> None:
+        if not math.isfinite(self.reference_m):
+            raise ValueError(f"SteeringState.reference_m must be finite, got {self.reference_m}")
+        if math.isnan(self.path_m):
+            object.__setattr__(self, "path_m", self.reference_m)
 
 
 def lane_change_time_left_s(distance_to_go_m: float, lane_width_m: float, t_s: float) -> float:
@@ -88,11 +131,14 @@ def steering_step(
     curvature_1pm: float,
     lane_width_m: float,
     dt_s: float,
+    lateral_rate_mps: float | None = None,
 ) -> tuple[float, SteeringState]:
     """One step of the steering driver: returns (steering-wheel angle [rad], new state).
 
     ``target_m`` is the lateral position of the target lane centre, ``lateral_m`` and
     ``heading_rad`` the car's pose relative to the road (left and counter-clockwise positive).
+    ``lateral_rate_mps`` is the car's lateral speed relative to the lane (with the body's side
+    slip, ``v_x sin psi + v_y cos psi``); without it, ``speed_mps sin psi`` (no side slip).
     """
     for name, v in (
         ("target_m", target_m),
@@ -103,26 +149,37 @@ def steering_step(
     ):
         if not math.isfinite(v):
             raise ValueError(f"steering_step: {name} must be finite, got {v}")
+    if lateral_rate_mps is None:
+        lateral_rate_mps = speed_mps * math.sin(heading_rad)
+    elif not math.isfinite(lateral_rate_mps):
+        raise ValueError(f"steering_step: lateral_rate_mps must be finite, got {lateral_rate_mps}")
     if not dt_s > 0:
         raise ValueError(f"dt_s must be positive, got {dt_s}")
     rate = lane_width_m / params.lane_change_duration_s
     step = target_m - state.reference_m
-    move = max(-rate * dt_s, min(rate * dt_s, step))
-    ref = state.reference_m + move
-    ref_rate = move / dt_s
-    e = ref - lateral_m
-    e_dot = ref_rate - speed_mps * math.sin(heading_rad)
+    ref = state.reference_m + max(-rate * dt_s, min(rate * dt_s, step))
+    # Critically damped rounding of the ramp (semi-implicit Euler, stable for w_f dt << 1).
+    wf = params.path_frequency_radps
+    path_acc = wf * wf * (ref - state.path_m) - 2.0 * wf * state.path_rate_mps
+    path_rate = state.path_rate_mps + path_acc * dt_s
+    path = state.path_m + path_rate * dt_s
+    e = path - lateral_m
+    e_dot = path_rate - lateral_rate_mps
+    w, z, wi = params.natural_frequency_radps, params.damping_ratio, params.integral_frequency_radps
     lim = params.integral_limit_ms
     integral = max(-lim, min(lim, state.integral_ms + e * dt_s))
-    w, z, wi = params.natural_frequency_radps, params.damping_ratio, params.integral_frequency_radps
     v = max(abs(speed_mps), params.min_design_speed_mps)
-    wheel = params.wheelbase_m * curvature_1pm + params.wheelbase_m / v**2 * (
-        w * w * e + 2.0 * z * w * e_dot + wi**3 * integral
+    lateral_accel = (
+        v * v * curvature_1pm + path_acc + w * w * e + 2.0 * z * w * e_dot + wi**3 * integral
     )
-    sw = params.steering_ratio * wheel
+    sw = params.steering_ratio * params.steer_per_lateral_accel(v) * lateral_accel
     sw_max = params.max_steering_wheel_rad
-    sw = max(-sw_max, min(sw_max, sw))
-    return sw, replace(state, reference_m=ref, integral_ms=integral)
+    if abs(sw) > sw_max:
+        # Saturated: hold the integral (anti-windup).
+        sw = math.copysign(sw_max, sw)
+        integral = state.integral_ms
+    new = SteeringState(ref, integral, path, path_rate)
+    return sw, new
 
 
 def kinematic_bicycle_step(
@@ -134,12 +191,20 @@ def kinematic_bicycle_step(
     dt_s: float,
     curvature_1pm: float = 0.0,
 ) -> tuple[float, float]:
-    """Advance the lateral pose of a kinematic bicycle by ``dt_s`` (for predictions and tests).
+    """Advance the lateral pose of a bicycle by ``dt_s`` (for predictions and tests).
 
-    Returns (lateral_m, heading_rad) relative to a road of constant ``curvature_1pm``.
+    The yaw rate is the steady-state answer of a car of understeer gradient K_us,
+    r = v delta / (L + K_us v^2) (the kinematic bicycle for K_us = 0), so the driver's own model
+    of its car. Returns (lateral_m, heading_rad) relative to a road of constant
+    ``curvature_1pm``.
     """
     delta = steering_wheel_rad / params.steering_ratio
-    yaw_rate = speed_mps * math.tan(delta) / params.wheelbase_m
+    v2 = speed_mps * speed_mps
+    yaw_rate = (
+        speed_mps
+        * math.tan(delta)
+        / (params.wheelbase_m + params.understeer_gradient_radpmps2 * v2)
+    )
     heading = heading_rad + (yaw_rate - speed_mps * curvature_1pm) * dt_s
     lateral = lateral_m + speed_mps * math.sin(heading) * dt_s
     return lateral, heading
