@@ -168,7 +168,9 @@ def test_automatic_driver_follows_the_lead_and_ua_accelerates_the_car():
     # Same seeds: identical until the first error; more acceleration during it.
     first = int(np.flatnonzero(on)[0])
     np.testing.assert_array_equal(faulty["speed_mps"][:first], f["speed_mps"][:first])
-    assert (faulty["accel_mps2"][on] - f["accel_mps2"][on]).mean() > 0.5
+    # The first error meets the same state in both runs (later ones do not: the runs diverge):
+    # 0.4-0.5 of extra pedal for 1 s at 20 m/s (measured: +0.70 m/s^2 at the point).
+    assert faulty["accel_mps2"][first] - f["accel_mps2"][first] > 0.4
 
 
 def test_bad_car_following_config_is_named(tmp_path, capsys):

@@ -64,16 +64,17 @@ def automatic_driver() -> tuple[GippsParams, PedalParams]:
     ``Vehicle``, swing the throttle between 0 and 1 behind the stop-and-go UDDS lead (measured:
     0.25 mean throttle change per second, tracking error 1.0 m/s); half the gains damp it (0.13
     per second, 0.8 m/s). The standstill gaps are raised from 2 m: with the 0.6-s pedal switch
-    of rule d, a creeping automatic car needs about 4-5 m to stop behind a stopped lead (with
-    2 m it touched the lead at 3 of 5 UDDS stops)."""
+    of rule d, a creeping automatic car needs about 5-6 m to stop behind a stopped lead (with
+    2 m it touched the lead at 3 of 5 UDDS stops; with 5 m / 4 m, in 7 of 30 UDDS cars, by up
+    to 0.6 m; with 6 m / 5 m, in none of those 7)."""
     base = PedalParams()
     pedals = PedalParams(
         k1_per_m=0.5 * base.k1_per_m,
         k2_per_m=0.5 * base.k2_per_m,
         k3_s_per_m=0.5 * base.k3_s_per_m,
-        standstill_gap_m=5.0,
+        standstill_gap_m=6.0,
     )
-    return GippsParams(standstill_margin_m=4.0), pedals
+    return GippsParams(standstill_margin_m=5.0), pedals
 
 
 @dataclass(frozen=True, slots=True)
