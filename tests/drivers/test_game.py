@@ -149,3 +149,24 @@ def test_bad_input_raises():
         GameSituation(EGO, None, None, None, 0.0)
     with pytest.raises(ValueError, match="NaN"):
         stackelberg(np.array([[np.nan, 1.0]]), np.array([[0.0, 1.0]]))
+
+
+def test_competitor_answer_from_one_row_equals_full_matrices():
+    # C's answer needs only the row of the ego's action: same answer and payoff terms.
+    from ua_sumo.drivers.game import build_matrices, competitor_payoff_terms
+
+    sit = GameSituation(
+        CarState(0.0, 25.0, 0.1), CarState(-22.0, 27.0), CarState(200.0, 28.0),
+        CarState(50.0, 20.0), 3.2,
+    )  # fmt: skip
+    full = build_matrices(sit)
+    for a_s in (-2.0, 0.0, 0.3, 1.5):
+        for q in (-1.0, 0.0, 1.5):
+            assert competitor_answer(sit, a_s, True, q) == competitor_answer(full, a_s, True, q)
+        assert competitor_payoff_terms(sit, a_s, True, -1.0) == competitor_payoff_terms(
+            full, a_s, True, -1.0
+        )
+    with pytest.raises(ValueError, match="every ego action"):
+        from ua_sumo.drivers.game import _matrices
+
+        solve_game(_matrices(sit, GameParams(), 0.0), 0.0, 0.0)

@@ -181,12 +181,27 @@ def gaussian_cdf(z: np.ndarray | float) -> np.ndarray:
     Three times faster than scipy's ndtr on the game's 101 x 101 matrices, which matters at 50 Hz.
     """
     z = np.asarray(z, dtype=float)
-    x = np.abs(z) * (1.0 / math.sqrt(2.0))
-    t = 1.0 / (1.0 + _AS_P * x)
+    shape = z.shape
+    z = z.reshape(-1)  # a 0-d input would give numpy scalars, which take no ``out=``
+    # In place, in the same order of operations as t (a1 + t (a2 + ...)) (same bits, a
+    # third of the temporaries).
+    x = np.abs(z)
+    x *= 1.0 / math.sqrt(2.0)
+    t = _AS_P * x
+    t += 1.0
+    np.reciprocal(t, out=t)
     a1, a2, a3, a4, a5 = _AS_A
-    poly = t * (a1 + t * (a2 + t * (a3 + t * (a4 + t * a5))))
-    half_erfc = 0.5 * poly * np.exp(-x * x)
-    return np.where(z >= 0.0, 1.0 - half_erfc, half_erfc)
+    poly = a5 * t
+    for a in (a4, a3, a2, a1):
+        poly += a
+        poly *= t
+    np.square(x, out=x)
+    np.negative(x, out=x)
+    np.exp(x, out=x)
+    poly *= x
+    poly *= 0.5  # half erfc
+    np.subtract(1.0, poly, out=poly, where=z >= 0.0)
+    return poly.reshape(shape)
 
 
 def _ramp(x: np.ndarray, width: float) -> np.ndarray:
@@ -308,6 +323,9 @@ class _Matrices:
     """Payoff pieces of the whole game: axes (c_l, a_s, a_c); c_l 0 = stay, 1 = change."""
 
     grid: np.ndarray
+    """C's accelerations (the full grid) [m/s^2]."""
+    ego_grid: np.ndarray
+    """S's accelerations: the full grid, or the one action C answers to [m/s^2]."""
     fw_s: np.ndarray
     fw_c: np.ndarray
     safety_s: np.ndarray
@@ -319,8 +337,15 @@ class _Matrices:
     """(n,) constraints of C."""
 
 
-def _matrices(sit: GameSituation, params: GameParams) -> _Matrices:
-    g = params.accel_grid_mps2
+def _matrices(
+    sit: GameSituation, params: GameParams, ego_accel_mps2: float | None = None
+) -> _Matrices:
+    """The payoff pieces; with ``ego_accel_mps2`` only for that ego action (rounded to the
+    grid), which is all C's answer needs (101 x 101 -> 1 x 101)."""
+    gc = params.accel_grid_mps2
+    g = gc
+    if ego_accel_mps2 is not None:
+        g = gc[[int(np.argmin(np.abs(gc - ego_accel_mps2)))]]
     t = sit.t_cl_s
     s, c, a_car, b_car = sit.ego, sit.competitor, sit.target_leader, sit.origin_leader
     rule = params.headway_rule_s
@@ -351,10 +376,10 @@ def _matrices(sit: GameSituation, params: GameParams) -> _Matrices:
         safety_s = 0.5 * (np.stack([sp_stay, sp_change])[:, :, None] - sp_s0)
         zeros = np.zeros((2, g.size, n1))
         return _Matrices(
-            g, fw_s, np.ones((1, 1, n1)), safety_s, zeros, zeros, leader_ok, np.ones(n1, bool)
+            gc, g, fw_s, np.ones((1, 1, n1)), safety_s, zeros, zeros, leader_ok, np.ones(n1, bool)
         )
 
-    pc, vc = _predict(c, g, t)  # (n,) over a_c
+    pc, vc = _predict(c, gc, t)  # (n_c,) over a_c
     follower_ok = vc >= 0.0
     # C's breakpoint, eq. 3.13.
     if a_car is not None:
@@ -366,7 +391,7 @@ def _matrices(sit: GameSituation, params: GameParams) -> _Matrices:
         follower_ok &= _gap(pa, a_car.length_m, pc, c.length_m) >= params.min_gap_m
     else:
         tb_c = rule
-        sp_ca_t = np.ones_like(g)
+        sp_ca_t = np.ones_like(gc)
         sp_ca_0 = 1.0
 
     # S-C headway now (3.14) and after T_cl (3.15), axes (a_s, a_c).
@@ -377,30 +402,36 @@ def _matrices(sit: GameSituation, params: GameParams) -> _Matrices:
     # outcome could then look less safe than the start.
     sp_c0 = sp_ca_0
 
-    n = g.size
-    safety_s = np.empty((2, n, n))
+    n, nc = g.size, gc.size
+    sf_rule = safety_factor(h_sc, rule)
+    # C's breakpoint is the rule's unless C starts close behind A: no second exp then.
+    sf_c = sf_rule if tb_c == rule else safety_factor(h_sc, tb_c)
+    safety_s = np.empty((2, n, nc))
     safety_s[0] = sp_stay[:, None]
-    safety_s[1] = np.minimum(sp_change[:, None], safety_factor(h_sc, rule))
-    safety_s = 0.5 * (safety_s - sp_s0)  # eq. 3.10
-    safety_c = np.empty((2, n, n))
+    np.minimum(sp_change[:, None], sf_rule, out=safety_s[1])
+    safety_s -= sp_s0
+    safety_s *= 0.5  # eq. 3.10
+    safety_c = np.empty((2, n, nc))
     safety_c[0] = sp_ca_t[None, :]
-    safety_c[1] = np.minimum(sp_ca_t[None, :], safety_factor(h_sc, tb_c))
-    safety_c = 0.5 * (safety_c - sp_c0)
+    np.minimum(sp_ca_t[None, :], sf_c, out=safety_c[1])
+    safety_c -= sp_c0
+    safety_c *= 0.5
 
     # Space payoff of C (3.18-3.23); S's is its negative (3.22).
     scale = params.space_scale_s
     t_cs0 = (c.s_m - s.s_m) / max(c.speed_mps, _MIN_SPEED_FOR_TIME_MPS)
     rp0 = float(space_different_lanes(t_cs0, scale))
     t_cs = (PC - PS) / np.maximum(vc[None, :], _MIN_SPEED_FOR_TIME_MPS)
-    space_c = np.empty((2, n, n))
+    space_c = np.empty((2, n, nc))
     space_c[0] = space_different_lanes(t_cs, scale)
     space_c[1] = space_same_lane(t_cs, scale)
-    space_c = 0.5 * (space_c - rp0)
+    space_c -= rp0
+    space_c *= 0.5
 
     w = params.jerk_penalty_m2ps2
     fw_s = jerk_factor(g, s.accel_mps2, t, w)[None, :, None]
-    fw_c = jerk_factor(g, c.accel_mps2, t, w)[None, None, :]
-    return _Matrices(g, fw_s, fw_c, safety_s, safety_c, space_c, leader_ok, follower_ok)
+    fw_c = jerk_factor(gc, c.accel_mps2, t, w)[None, None, :]
+    return _Matrices(gc, g, fw_s, fw_c, safety_s, safety_c, space_c, leader_ok, follower_ok)
 
 
 def _leader_values(m: _Matrices, q_s: float, q_c: float, params: GameParams, force_c: int | None):
@@ -453,6 +484,8 @@ def solve_game(
     between the best change and the best stay towards changing (the driver already wants to).
     """
     m = sit if isinstance(sit, _Matrices) else _matrices(sit, params)
+    if m.ego_grid.size != m.grid.size:
+        raise ValueError("solve_game needs the matrices of every ego action (build_matrices)")
     force = int(np.argmin(np.abs(m.grid))) if assume_constant_velocity else None
     value, answer = _leader_values(m, q_s, q_c, params, force)
     best_i = np.argmax(value, axis=-1)  # (2,)
@@ -473,12 +506,12 @@ def solve_game(
     has_c = m.fw_c.shape[-1] > 1
     return GameSolution(
         change=bool(cl == 1),
-        ego_accel_mps2=float(m.grid[i_s]),
+        ego_accel_mps2=float(m.ego_grid[i_s]),
         competitor_accel_mps2=float(m.grid[answer[cl, i_s]]) if has_c else None,
         ego_payoff=float(value[cl, i_s]),
         best_stay_payoff=stay_v,
         best_change_payoff=change_v,
-        stay_accel_mps2=float(m.grid[stay_i]),
+        stay_accel_mps2=float(m.ego_grid[stay_i]),
         feasible=feasible,
     )
 
@@ -495,10 +528,10 @@ def competitor_answer(
 
     Of several equally good answers, the one closest to C's current acceleration is taken.
     """
-    m = sit if isinstance(sit, _Matrices) else _matrices(sit, params)
+    m = sit if isinstance(sit, _Matrices) else _matrices(sit, params, ego_accel_mps2)
     if m.fw_c.shape[-1] == 1:
         raise ValueError("competitor_answer needs a competitor in the situation")
-    i_s = int(np.argmin(np.abs(m.grid - ego_accel_mps2)))
+    i_s = int(np.argmin(np.abs(m.ego_grid - ego_accel_mps2)))
     fw, saf, spc = _follower_terms(m, int(ego_changing), i_s)
     u = total_payoff(fw, saf, spc, beta_of_q(q_c, params.aggressiveness))
     ok = m.follower_ok if m.follower_ok.any() else np.ones_like(m.follower_ok)
@@ -522,10 +555,10 @@ def competitor_payoff_terms(
 
     The acceleration is rounded to the search grid, as the game sees it.
     """
-    m = sit if isinstance(sit, _Matrices) else _matrices(sit, params)
+    m = sit if isinstance(sit, _Matrices) else _matrices(sit, params, ego_accel_mps2)
     if m.fw_c.shape[-1] == 1:
         raise ValueError("competitor_payoff_terms needs a competitor in the situation")
-    i_s = int(np.argmin(np.abs(m.grid - ego_accel_mps2)))
+    i_s = int(np.argmin(np.abs(m.ego_grid - ego_accel_mps2)))
     i_c = int(np.argmin(np.abs(m.grid - competitor_accel_mps2)))
     fw, saf, spc = _follower_terms(m, int(ego_changing), i_s)
     return PayoffTerms(float(fw[i_c]), float(saf[i_c]), float(spc[i_c]))

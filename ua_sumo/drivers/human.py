@@ -180,6 +180,11 @@ class HumanParams:
     """Lead over the reference that the driver tolerates before braking towards it [m]."""
     max_reference_offset_m: float = 8.0
     """Largest distance kept between the car and its reference trajectory [m]."""
+    anticipation_gap_s: float = 1.0
+    """Early braking for a closing leader aims to match its speed this time headway (at the
+    leader's speed) behind it [s]."""
+    anticipation_min_decel_mps2: float = 0.8
+    """Below this needed deceleration the driver lets the car coast instead [m/s^2]."""
     ego_width_m: float = 1.8
     """Width of the own car (``ua_sumo.sim.sumo_world.EgoBody``): with the body this close to
     the other lane, its leader counts too [m]."""
@@ -324,7 +329,7 @@ class HumanDriver:
         s = self._advance_reference(s, dt, x, desired, leader, decision)
         s = self._perceive(s, dt, snapshot, plant)
         jitter = float(self.rng.normal(0.0, p.pedal_noise_std))
-        pedals = self._pedals(s, dt, x, v, leader, jitter)
+        pedals = self._pedals(s, dt, x, v, leader, jitter, snapshot.grade)
         following = s.acc.mode is Mode.FOLLOWING
         disagrees = decision is not None and decision.model_disagrees
         est = update_desired_speed(
@@ -396,6 +401,7 @@ class HumanDriver:
         v: float,
         leader: Neighbour | None,
         jitter: float,
+        grade: float = 0.0,
     ) -> PedalState:
         p = self.params
         if s.reaction is Reaction.SHOCK:
@@ -406,6 +412,7 @@ class HumanDriver:
         demands = [PedalDemand()]
         if leader is not None:
             demands.append(following_demand(v, leader.speed_mps, leader.gap_m, p.pedals))
+            demands.append(self._anticipation(v, leader, grade))
         if error < -p.reference_slack_m and v > s.reference_speed_mps:
             # Ahead of the intended trajectory: brake as a person does, with a comfortable
             # deceleration turned into a pedal by what the driver knows of its brakes. (The
@@ -415,10 +422,36 @@ class HumanDriver:
                 p.reference_brake_gain_1ps2 * (-error - p.reference_slack_m)
             )
             decel = min(decel, p.pedals.comfort_decel_mps2)
-            demands.append(PedalDemand(brake_pedal=decel / p.pedals.brake_decel_per_pedal_mps2))
+            demands.append(self._brake_for(decel, v, grade))
         return pedal_step(
             s.pedals, p.pedals, dt, error, s.reference_speed_mps - v, combine(*demands), jitter
         )
+
+    def _anticipation(self, v: float, leader: Neighbour, grade: float) -> PedalDemand:
+        """Brake early for a closing leader (a cut-in, a slower car ahead) with the constant
+        deceleration that matches its speed ``anticipation_gap_s`` behind it (kinematics,
+        closing^2 / (2 margin)); a driver does not wait for the safe distance of rule a and
+        then brake by eq. 2.10 at the ABS limit."""
+        p = self.params
+        closing = v - leader.speed_mps
+        if closing <= 0.0:
+            return PedalDemand()
+        margin = leader.gap_m - p.pedals.standstill_gap_m - p.anticipation_gap_s * leader.speed_mps
+        if margin <= 0.0:
+            return PedalDemand()  # within the margin, eq. 2.10 decides
+        decel = closing * closing / (2.0 * margin)
+        if decel < p.anticipation_min_decel_mps2:
+            return PedalDemand()  # coasting does it
+        demand = self._brake_for(decel, v, grade)
+        return PedalDemand(lift=True, brake_pedal=demand.brake_pedal)
+
+    def _brake_for(self, decel_mps2: float, v: float, grade: float) -> PedalDemand:
+        """The brake pedal that gives ``decel_mps2`` in all: what coasting does not give,
+        through the driver's model of its brakes."""
+        p = self.params
+        coast = -p.ua.coast_accel_mps2(v, grade)  # a deceleration, > 0 on the level
+        pedal = max(decel_mps2 - coast, 0.0) / p.pedals.brake_decel_per_pedal_mps2
+        return PedalDemand(brake_pedal=pedal)
 
     # ------------------------------------------------------------------ UA reaction
 

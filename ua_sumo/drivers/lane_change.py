@@ -58,19 +58,31 @@ class LateralParams:
     steering: SteeringParams = field(default_factory=SteeringParams)
     """Steering PID and the lane-change duration T_s."""
     slow_leader_margin_mps: float = 2.0
-    """A leader slower than the desired speed by more than this is 'too slow' (assumed) [m/s]."""
+    """A leader slower than the desired speed by more than this is 'too slow' (assumed) [m/s]
+    ..."""
+    slow_leader_fraction: float = 0.1
+    """... or by this fraction of the desired speed, whichever is larger: a car a few km/h
+    slower is followed, not passed, at highway speed (assumed) [-]."""
     consider_headway_s: float = 4.0
     """A too-slow leader matters when its time gap is below this (assumed) [s]."""
     adjacent_advantage_mps: float = 1.0
-    """The target lane is better when its leader is faster than B by this (assumed) [m/s]."""
-    adjacent_advantage_m: float = 20.0
-    """... or has this much more room ahead than B (assumed) [m]."""
+    """The target lane is better when its leader is faster than B by this, or farther than
+    ``return_headway_s`` (assumed) [m/s]."""
     return_headway_s: float = 6.0
     """The inner lane counts as free when its leader is farther than this in time (assumed) [s]."""
+    follow_headway_s: float = 3.5
+    """Time headway below which the driver counts as following its leader (its ACC-like
+    following keeps 2.7-3.0 s in SUMO traffic) [s]."""
+    consider_closing_s: float = 10.0
+    """... and when the driver would catch up with it within this time at its own speed
+    (assumed) [s]."""
     return_closing_time_s: float = 15.0
     """Duty to return (section 2.3.2: no staying in the passing lane): back to the inner lane
     when it lets the driver go on for at least this long before catching up with its leader
     (assumed; the rule of thumb for keeping right is 15-20 s) [s]."""
+    min_inner_lane_s: float = 8.0
+    """Once back in the inner lane the driver stays there at least this long before it
+    starts another overtaking (no swinging between the lanes; assumed) [s]."""
     return_min_headway_s: float = 1.5
     """In dense traffic the driver returns into a gap with at least this time headway to the
     car ahead in the inner lane (assumed) [s]."""
@@ -96,7 +108,10 @@ class LateralParams:
             "consider_headway_s",
             "return_headway_s",
             "return_closing_time_s",
+            "consider_closing_s",
+            "follow_headway_s",
             "return_min_headway_s",
+            "min_inner_lane_s",
             "yield_decel_mps2",
             "min_horizon_s",
             "complete_tolerance_m",
@@ -106,6 +121,10 @@ class LateralParams:
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"LateralParams.{name} must be positive, got {v}")
+
+    def slow_margin_mps(self, desired_speed_mps: float) -> float:
+        """How much slower than desired a leader must be to be passed [m/s]."""
+        return max(self.slow_leader_margin_mps, self.slow_leader_fraction * desired_speed_mps)
 
 
 @dataclass(frozen=True, slots=True)
@@ -150,6 +169,8 @@ class LateralState:
         default_factory=AggressivenessEstimate.initial
     )
     prediction: _Prediction | None = None
+    lane_entered_s: float = -math.inf
+    """When the driver last completed a lane change [s]."""
 
 
 def lane_centre_m(lane: int, lane_width_m: float) -> float:
@@ -242,6 +263,8 @@ class LateralDriver:
         accel_request: float | None = None
 
         wants = self._wants_change(snapshot, desired_speed_mps)
+        if lane == 0 and snapshot.time_s - st.lane_entered_s < p.min_inner_lane_s:
+            wants = False  # just back in the inner lane: no new overtaking yet
         disagrees = False
         if reference_desired_speed_mps is not None:
             if not math.isfinite(reference_desired_speed_mps):
@@ -256,6 +279,7 @@ class LateralDriver:
             if done:
                 st.changing = False
                 st.origin_lane = lane
+                st.lane_entered_s = snapshot.time_s
         elif not st.changing and lane != st.origin_lane:
             # The centre is across the line without a decision to change (a drift): the lane
             # is still the driver's own, it steers back and negotiates nothing meanwhile.
@@ -297,14 +321,17 @@ class LateralDriver:
             b = snap.leader
             if b is None:
                 return False
-            too_slow = b.speed_mps < desired_speed_mps - p.slow_leader_margin_mps
-            close = b.gap_m / v < p.consider_headway_s
-            a = snap.adjacent_leader
-            better = (
-                a is None
-                or a.speed_mps >= b.speed_mps + p.adjacent_advantage_mps
-                or a.gap_m >= b.gap_m + p.adjacent_advantage_m
+            too_slow = b.speed_mps < desired_speed_mps - p.slow_margin_mps(desired_speed_mps)
+            # Close: already following, or catching up within consider_closing_s (shorter than
+            # the return's closing time, so a driver that has just returned stays a while).
+            headway = b.gap_m / v
+            closing = v - b.speed_mps
+            close = headway < p.consider_headway_s and (
+                headway < p.follow_headway_s
+                or (closing > 0.0 and b.gap_m / closing < p.consider_closing_s)
             )
+            a = snap.adjacent_leader
+            better = _passing_lane_better(a, b, v, p, 1.0)
             return too_slow and close and better
         # Passing lane: the duty to return (section 2.3.2) as soon as the inner lane is free far
         # enough ahead, or lets the driver go on for return_closing_time_s before it would
@@ -316,17 +343,18 @@ class LateralDriver:
             return False  # alongside
         far = inner.gap_m / v > p.return_headway_s
         closing = min(v, desired_speed_mps) - inner.speed_mps
-        room = inner.gap_m / v > p.consider_headway_s and (
+        room = inner.gap_m / v > p.follow_headway_s and (
             closing <= 0.0 or inner.gap_m / closing > p.return_closing_time_s
         )
-        # Dense traffic: when the passing lane gains nothing over the inner one (half the
-        # margins that made the driver change, so it does not swing between the lanes).
+        not_slow = inner.speed_mps >= desired_speed_mps - p.slow_margin_mps(desired_speed_mps)
+        room = room or (not_slow and inner.gap_m / v > p.return_min_headway_s)
+        # Dense traffic: keep right unless overtaking; back when the passing lane gains
+        # nothing over the inner one.
         own = snap.leader
         no_gain = (
             own is not None
             and inner.gap_m / v > p.return_min_headway_s
-            and own.speed_mps < inner.speed_mps + 0.5 * p.adjacent_advantage_mps
-            and own.gap_m < inner.gap_m + 0.5 * p.adjacent_advantage_m
+            and not _passing_lane_better(own, inner, v, p, 0.5)
         )
         return far or room or no_gain
 
@@ -488,3 +516,22 @@ class CompetitorPolicy:
             self.params,
             competitor.accel_mps2,
         )
+
+
+def _passing_lane_better(
+    passing: Neighbour | None,
+    inner: Neighbour,
+    speed_mps: float,
+    p: LateralParams,
+    margin_scale: float,
+) -> bool:
+    """Whether the passing lane offers more than the inner one: no leader there, a faster one
+    (by ``margin_scale`` times the margin), or a free road (its leader farther than
+    ``margin_scale`` times ``return_headway_s``). The return asks with smaller margins, so a
+    driver just back does not want out at once. More room behind an equally slow car is no
+    reason to pass."""
+    if passing is None:
+        return True
+    if passing.speed_mps >= inner.speed_mps + margin_scale * p.adjacent_advantage_mps:
+        return True
+    return passing.gap_m / speed_mps > margin_scale * p.return_headway_s
