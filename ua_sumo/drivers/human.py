@@ -56,6 +56,7 @@ from ua_sumo.drivers.pedals import (
     PedalDemand,
     PedalParams,
     PedalState,
+    brake_position,
     combine,
     following_demand,
     initial_state,
@@ -180,7 +181,7 @@ class HumanParams:
     """Lead over the reference that the driver tolerates before braking towards it [m]."""
     max_reference_offset_m: float = 8.0
     """Largest distance kept between the car and its reference trajectory [m]."""
-    anticipation_gap_s: float = 1.0
+    anticipation_gap_s: float = 0.5
     """Early braking for a closing leader aims to match its speed this time headway (at the
     leader's speed) behind it [s]."""
     anticipation_min_decel_mps2: float = 0.8
@@ -411,7 +412,13 @@ class HumanDriver:
         error = s.reference_m - x
         demands = [PedalDemand()]
         if leader is not None:
-            demands.append(following_demand(v, leader.speed_mps, leader.gap_m, p.pedals))
+            rule_c = following_demand(v, leader.speed_mps, leader.gap_m, p.pedals)
+            # Eq. 2.10's position as a fraction of the pedal that brakes the car fully: on the
+            # full vehicle the ABS limit comes at about a third of the travel, and 1 - exp(-theta)
+            # of the whole travel would make every closing within the safe distance a full stop.
+            full = p.pedals.full_brake_pedal
+            pedal = full * brake_position(rule_c.theta) if rule_c.theta > 0.0 else 0.0
+            demands.append(PedalDemand(lift=rule_c.lift, brake_pedal=pedal))
             demands.append(self._anticipation(v, leader, grade))
         if error < -p.reference_slack_m and v > s.reference_speed_mps:
             # Ahead of the intended trajectory: brake as a person does, with a comfortable

@@ -66,6 +66,10 @@ class PedalParams:
     """What the driver has learnt of its brakes: deceleration per unit brake pedal [m/s^2]
     (the full vehicle, ``ua_sumo.vehicle``: 3.5 m/s^2 at 0.1, 6.5 at 0.2, ABS from about
     0.3; measured in tests/drivers/test_human.py)."""
+    full_brake_decel_mps2: float = 9.5
+    """Deceleration of full braking (the tyres' limit, about 0.97 g on dry asphalt); the
+    human reads the brake position of eq. 2.10 as a fraction of the pedal that reaches it
+    (``full_brake_pedal``) [m/s^2]."""
     comfort_decel_mps2: float = 3.0
     """Largest deceleration the driver uses to get back onto its intended trajectory; harder
     braking comes only from a closing leader (eq. 2.10-2.11) or a UA reaction [m/s^2]."""
@@ -77,6 +81,7 @@ class PedalParams:
             "pedal_lag_s",
             "brake_decel_per_pedal_mps2",
             "comfort_decel_mps2",
+            "full_brake_decel_mps2",
         ):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
@@ -85,6 +90,11 @@ class PedalParams:
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
                 raise ValueError(f"PedalParams.{name} must be finite and >= 0, got {value}")
+
+    @property
+    def full_brake_pedal(self) -> float:
+        """Brake pedal that gives full braking by the driver's model of its brakes [0, 1]."""
+        return min(1.0, self.full_brake_decel_mps2 / self.brake_decel_per_pedal_mps2)
 
     @property
     def integral_gain(self) -> float:
