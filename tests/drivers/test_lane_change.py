@@ -162,3 +162,25 @@ def test_bad_input_raises():
         d.step(_snap(), PLANT, float("nan"))
     with pytest.raises(ValueError, match="aggressiveness_q"):
         LateralDriver(LateralParams(), float("inf"), np.random.default_rng(0))
+
+
+def test_drift_across_the_line_is_no_lane_change():
+    # The centre has drifted 0.3 m into the passing lane without a decision: the driver's
+    # lane is still the inner one; it steers back (right) and negotiates nothing.
+    d = _driver()
+    d.reset(_snap())
+    s = _snap(lane=1, lateral=0.3, adj_leader=Neighbour("B", 30.0, 20.0, 0.0, 0, 4.5))
+    dec = d.step(s, PLANT, 30.0)
+    assert dec.target_lane == 0 and not dec.changing
+    assert dec.accel_request_mps2 is None
+    assert dec.steering_wheel_rad < 0.0
+
+
+def test_yield_request_is_comfortable(results):
+    # The game's grid reaches -6 m/s^2; a person yields with at most yield_decel_mps2.
+    limit = LateralParams().yield_decel_mps2
+    for name in ("timid_vs_aggressive", "aggressive_vs_more_aggressive"):
+        r = results[name]
+        assert r.ego_accel_mps2.min() >= -limit - 1e-9, name
+    timid = results["timid_vs_aggressive"]
+    assert timid.ego_accel_mps2.min() < -1.0  # it does brake to yield
