@@ -44,6 +44,7 @@ from ua_sumo.sim.traffic import (
 )
 
 _STRADDLE_OFFSET_M = 0.02
+_CLASSES = {"car": CAR, "truck": TRUCK}
 _ROUTE_AHEAD_EDGES = 12
 _active_world: SumoWorld | None = None
 
@@ -253,6 +254,17 @@ class SumoWorld:
         edges = list(self.road.edge_ids)
         used: set[int] = set()
         rows = []
+        # One insertion speed for all (SUMO refuses a vehicle that would force the one behind it
+        # to brake, and on a ring every vehicle has one behind it), and no faster than the
+        # slowest vehicle may drive on this road, or SUMO refuses that one.
+        slowest = min(
+            (
+                min(v.speed_factor * self.road.speed_limit_mps, _CLASSES[v.vclass].max_speed_mps)
+                for v in plan
+            ),
+            default=math.inf,
+        )
+        insert_speed = min(self.traffic.insert_speed_mps, 0.98 * slowest)
         for v in sorted(plan, key=lambda v: v.s_m):
             edge, pos = self.road.edge_pos_3d(v.s_m)
             k = self._edge_index[edge]
@@ -261,10 +273,8 @@ class SumoWorld:
             pos = min(max(pos, 0.5), self.road.edges[k].length_3d_m - 1.0)
             rows.append(
                 f'  <vehicle id={quoteattr(v.vehicle_id)} type="{v.vclass}" route="loop{k}" '
-                # One insertion speed for all: SUMO refuses a vehicle that would force the one
-                # behind it to brake, and on a ring every vehicle has one behind it.
                 f'depart="0" departLane="{v.lane_index}" departPos="{pos:.2f}" '
-                f'departSpeed="{self.traffic.insert_speed_mps:.2f}" '
+                f'departSpeed="{insert_speed:.2f}" '
                 f'speedFactor="{v.speed_factor:.4f}"/>\n'
             )
         for k in sorted(used):

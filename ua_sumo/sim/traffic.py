@@ -92,7 +92,8 @@ class TrafficParams:
     speed_update_s: float = 1.0
     """How often the desired speeds are updated in SUMO [s]."""
     insert_speed_mps: float = 20.0
-    """Speed of every background vehicle when it is inserted at the start [m/s]."""
+    """Speed of every background vehicle when it is inserted at the start [m/s] (lowered to
+    what the slowest of them may drive on the road, where that is less)."""
     ego_clearance_m: float = 80.0
     """No background vehicle starts closer than this to the ego, either lane [m]."""
     min_speed_factor: float = 0.6
