@@ -16,7 +16,13 @@ from ua_sumo.faults.schedule import BlockScheduleParams, square_wave_schedule
 from ua_sumo.faults.ua import BrakeFault, ScheduledUaFault, UaParams
 
 FaultChoice = Literal[
-    "none", "ua_blocks", "ua_square", "combined", "no_pedal", "brake_pressed", "gas_increasing",
+    "none",
+    "ua_blocks",
+    "ua_square",
+    "combined",
+    "no_pedal",
+    "brake_pressed",
+    "gas_increasing",
     "weak_brake",
 ]
 
@@ -56,6 +62,10 @@ class FaultConfig:
     """Add a weak brake (eq. 2.15) over the whole episode to the chosen UA fault."""
     combined_trigger_probability: float = 0.5
     """Chance that a brake press sets off the combined fault [-]."""
+    combined_ua_phase_s: float = 1.5
+    """Combined fault: UA with zero brake torque while the driver brakes (Fig. 2.8) [s]."""
+    combined_hesitation_s: float = 1.5
+    """Combined fault: the driver's hesitation, the fault still acting (Fig. 2.8) [s]."""
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.magnitude_min <= self.magnitude_max <= 1.0:
@@ -73,24 +83,32 @@ def build_fault(cfg: FaultConfig, horizon_s: float) -> Fault:
     elif cfg.kind == "ua_blocks":
         fault = ScheduledUaFault(
             BlockScheduleParams(
-                block_s=cfg.block_s, block_probability=cfg.block_probability,
-                magnitude_min=cfg.magnitude_min, magnitude_max=cfg.magnitude_max,
-                start_s=cfg.start_s, horizon_s=horizon_s,
+                block_s=cfg.block_s,
+                block_probability=cfg.block_probability,
+                magnitude_min=cfg.magnitude_min,
+                magnitude_max=cfg.magnitude_max,
+                start_s=cfg.start_s,
+                horizon_s=horizon_s,
             ),
             ua,
         )
     elif cfg.kind == "ua_square":
         fault = ScheduledUaFault(
-            square_wave_schedule(cfg.square_amplitude, cfg.square_period_s, cfg.square_on_s,
-                                 cfg.start_s, horizon_s),
+            square_wave_schedule(
+                cfg.square_amplitude, cfg.square_period_s, cfg.square_on_s, cfg.start_s, horizon_s
+            ),
             ua,
         )
     elif cfg.kind == "combined":
         fault = CombinedFault(
             CombinedFaultParams(
                 trigger_probability=cfg.combined_trigger_probability,
-                magnitude_min=cfg.magnitude_min, magnitude_max=cfg.magnitude_max,
-                start_s=cfg.start_s, ua=ua,
+                ua_phase_s=cfg.combined_ua_phase_s,
+                hesitation_s=cfg.combined_hesitation_s,
+                magnitude_min=cfg.magnitude_min,
+                magnitude_max=cfg.magnitude_max,
+                start_s=cfg.start_s,
+                ua=ua,
             )
         )
     elif cfg.kind == "weak_brake":
@@ -98,8 +116,12 @@ def build_fault(cfg: FaultConfig, horizon_s: float) -> Fault:
     else:
         fault = condition_fault(
             ConditionUaParams(
-                condition=cfg.kind, amplitude=cfg.square_amplitude, duration_s=cfg.square_on_s,
-                onset_rate_per_s=cfg.condition_onset_rate_per_s, start_s=cfg.start_s, ua=ua,
+                condition=cfg.kind,
+                amplitude=cfg.square_amplitude,
+                duration_s=cfg.square_on_s,
+                onset_rate_per_s=cfg.condition_onset_rate_per_s,
+                start_s=cfg.start_s,
+                ua=ua,
             ),
             brake_effectiveness=cfg.brake_effectiveness,
         )

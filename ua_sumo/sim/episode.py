@@ -67,6 +67,9 @@ class EpisodeParams:
     """End the episode at the first contact of the ego (the trace keeps the contact step)."""
     vehicle_log_hz: float = 10.0
     """Rate at which all vehicle boxes are kept for a Rerun recording [Hz]."""
+    gas_ramps: bool = False
+    """Ramp the gas pedal up at random times over the driver (the ramp input of the third test
+    of section 2.5.2, ``ua_sumo.drivers.gas_ramps``)."""
     keep_oversampled: bool = False
     """Also return the oversampled noisy sensor channels (for the smoothing unit, 2.4.1)."""
     competitor_answers: bool = True
@@ -168,9 +171,7 @@ class Episode:
         keep_os = params.keep_oversampled and self.sensors is not None
         os_rows: list[np.ndarray] = []
         row_sources = [
-            c.trace_row
-            for c in (self.driver, *self.responders)
-            if hasattr(c, "trace_row")
+            c.trace_row for c in (self.driver, *self.responders) if hasattr(c, "trace_row")
         ]
         t0 = time.perf_counter()
         for k in range(n_steps):
@@ -349,6 +350,13 @@ def run_episode(
             params.driver_population_seed,
             params.driver_index,
         )
+        if params.gas_ramps:
+            from ua_sumo.drivers.gas_ramps import GasRampDriver, GasRampParams
+
+            # Its own stream, so the wrapped driver draws exactly as it would without ramps.
+            driver = GasRampDriver(
+                driver, GasRampParams(), np.random.default_rng([seeds.driver, 7])
+            )
         responders = []
         if params.driver == "human" and params.competitor_answers:
             # The competitors are traffic: their aggressiveness comes from the traffic seed.
