@@ -8,7 +8,10 @@ from ua_sumo.faults.config import FaultConfig, build_fault
 from ua_sumo.signals import DriverCommand
 
 
-def labels(fault, seconds, command=DriverCommand(0.2, 0.0)):
+CRUISE = DriverCommand(0.2, 0.0)
+
+
+def labels(fault, seconds, command=CRUISE):
     fault.reset(np.random.default_rng(4))
     return [fault.step(k * 0.02, command, None, 0.0) for k in range(round(seconds / 0.02))]
 
