@@ -7,7 +7,6 @@ from ua_sumo.faults import BrakeFault, CombinedFault, CompositeFault, NoFault, S
 from ua_sumo.faults.config import FaultConfig, build_fault
 from ua_sumo.signals import DriverCommand
 
-
 CRUISE = DriverCommand(0.2, 0.0)
 
 
