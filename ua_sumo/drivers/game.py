@@ -181,27 +181,12 @@ def gaussian_cdf(z: np.ndarray | float) -> np.ndarray:
     Three times faster than scipy's ndtr on the game's 101 x 101 matrices, which matters at 50 Hz.
     """
     z = np.asarray(z, dtype=float)
-    shape = z.shape
-    z = z.reshape(-1)  # a 0-d input would give numpy scalars, which take no ``out=``
-    # In place, in the same order of operations as t (a1 + t (a2 + ...)) (same bits, a
-    # third of the temporaries).
-    x = np.abs(z)
-    x *= 1.0 / math.sqrt(2.0)
-    t = _AS_P * x
-    t += 1.0
-    np.reciprocal(t, out=t)
+    x = np.abs(z) * (1.0 / math.sqrt(2.0))
+    t = 1.0 / (1.0 + _AS_P * x)
     a1, a2, a3, a4, a5 = _AS_A
-    poly = a5 * t
-    for a in (a4, a3, a2, a1):
-        poly += a
-        poly *= t
-    np.square(x, out=x)
-    np.negative(x, out=x)
-    np.exp(x, out=x)
-    poly *= x
-    poly *= 0.5  # half erfc
-    np.subtract(1.0, poly, out=poly, where=z >= 0.0)
-    return poly.reshape(shape)
+    poly = t * (a1 + t * (a2 + t * (a3 + t * (a4 + t * a5))))
+    half_erfc = 0.5 * poly * np.exp(-x * x)
+    return np.where(z >= 0.0, 1.0 - half_erfc, half_erfc)
 
 
 def _ramp(x: np.ndarray, width: float) -> np.ndarray:

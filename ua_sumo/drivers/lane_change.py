@@ -23,7 +23,7 @@ Flow of Fig. 3.6, one call per 50 Hz step:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from numpy.random import Generator
 
@@ -80,6 +80,8 @@ class LateralParams:
     """Duty to return (section 2.3.2: no staying in the passing lane): back to the inner lane
     when it lets the driver go on for at least this long before catching up with its leader
     (assumed; the rule of thumb for keeping right is 15-20 s) [s]."""
+    leader_memory_s: float = 1.0
+    """How long the driver keeps B in mind when the snapshot loses it mid-change [s]."""
     min_inner_lane_s: float = 8.0
     """Once back in the inner lane the driver stays there at least this long before it
     starts another overtaking (no swinging between the lanes; assumed) [s]."""
@@ -112,6 +114,7 @@ class LateralParams:
             "follow_headway_s",
             "return_min_headway_s",
             "min_inner_lane_s",
+            "leader_memory_s",
             "yield_decel_mps2",
             "min_horizon_s",
             "complete_tolerance_m",
@@ -171,6 +174,10 @@ class LateralState:
     prediction: _Prediction | None = None
     lane_entered_s: float = -math.inf
     """When the driver last completed a lane change [s]."""
+    last_leader: Neighbour | None = None
+    """The own-lane leader B last seen, and when (``last_leader_s``): SUMO loses it for a
+    moment while the ego's body straddles the line."""
+    last_leader_s: float = -math.inf
 
 
 def lane_centre_m(lane: int, lane_width_m: float) -> float:
@@ -257,12 +264,15 @@ class LateralDriver:
         if not math.isfinite(desired_speed_mps):
             raise ValueError(f"desired_speed_mps must be finite, got {desired_speed_mps}")
         p = self.params
+        snapshot = self._hold_leader(snapshot)
         lw = snapshot.lane_width_m
         lane = snapshot.lane_index
         speed = snapshot.pose.speed_mps
         accel_request: float | None = None
 
         wants = self._wants_change(snapshot, desired_speed_mps)
+        if st.changing and not wants:
+            wants = self._wants_change(snapshot, desired_speed_mps, relaxed=True)
         if lane == 0 and snapshot.time_s - st.lane_entered_s < p.min_inner_lane_s:
             wants = False  # just back in the inner lane: no new overtaking yet
         disagrees = False
@@ -314,7 +324,31 @@ class LateralDriver:
 
     # ------------------------------------------------------------------ internals
 
-    def _wants_change(self, snap: WorldSnapshot, desired_speed_mps: float) -> bool:
+    def _hold_leader(self, snap: WorldSnapshot) -> WorldSnapshot:
+        """During an uncommitted change keep B for up to ``leader_memory_s`` when the
+        snapshot loses it, moved on at the speeds last seen (a driver does not forget the car
+        it is pulling out from behind)."""
+        st, p = self.state, self.params
+        assert st is not None
+        b = snap.leader
+        if b is not None:
+            st.last_leader, st.last_leader_s = b, snap.time_s
+            return snap
+        old = st.last_leader
+        age = snap.time_s - st.last_leader_s
+        if not (st.changing and old is not None and 0.0 < age <= p.leader_memory_s):
+            return snap
+        if snap.lane_index != old.lane_index:
+            return snap
+        gap = old.gap_m + (old.speed_mps - snap.pose.speed_mps) * age
+        return replace(snap, leader=replace(old, gap_m=gap))
+
+    def _wants_change(
+        self, snap: WorldSnapshot, desired_speed_mps: float, relaxed: bool = False
+    ) -> bool:
+        """The wish to change lanes; ``relaxed`` (a change under way) judges the passing
+        lane's advantage with half the margin, so a change is not given up and taken up
+        again step after step at the threshold."""
         p = self.params
         v = max(snap.pose.speed_mps, 1.0)
         if snap.lane_index == 0:
@@ -331,7 +365,7 @@ class LateralDriver:
                 or (closing > 0.0 and b.gap_m / closing < p.consider_closing_s)
             )
             a = snap.adjacent_leader
-            better = _passing_lane_better(a, b, v, p, 1.0)
+            better = _passing_lane_better(a, b, v, p, 0.5 if relaxed else 1.0)
             return too_slow and close and better
         # Passing lane: the duty to return (section 2.3.2) as soon as the inner lane is free far
         # enough ahead, or lets the driver go on for return_closing_time_s before it would
