@@ -51,8 +51,8 @@ class EpisodeParams:
     """Simulated time [s]."""
     plant: Literal["point_mass", "vehicle"] = "vehicle"
     """Ego plant: the higher-fidelity vehicle (issue 3) or the point-mass stand-in."""
-    driver: Literal["simple", "human"] = "simple"
-    """Ego driver: the stand-in IDM follower or the dissertation's human driver model."""
+    driver: Literal["simple", "human"] = "human"
+    """Ego driver: the dissertation's human driver model (issue 4) or the IDM stand-in."""
     ego_start_s_m: float = 100.0
     """Where the ego's centre starts along the road [m]."""
     ego_start_speed_mps: float = 25.0
@@ -302,17 +302,28 @@ def make_plant(name: str) -> Plant:
 
 
 def make_driver(
-    name: str, rng: np.random.Generator, population_seed: int = 0, index: int = -1
+    name: str,
+    rng: np.random.Generator,
+    population_seed: int = 0,
+    index: int = -1,
+    plant: str = "vehicle",
 ) -> Driver:
+    """The ego's driver. A human is drawn from ``rng`` (``index`` < 0) or is driver ``index``
+    of the population of ``population_seed``; it learns the brakes of the plant it drives."""
     if name == "simple":
         from ua_sumo.drivers.simple_follower import SimpleFollower
 
         return SimpleFollower()
     if name == "human":
-        from ua_sumo.drivers.human import build_human_driver
-        from ua_sumo.drivers.population import draw_humans
+        from dataclasses import replace
 
-        params = None if index < 0 else draw_humans(population_seed, index + 1)[index]
+        from ua_sumo.drivers.human import build_human_driver
+        from ua_sumo.drivers.population import draw_human, draw_humans
+
+        params = draw_human(rng) if index < 0 else draw_humans(population_seed, index + 1)[index]
+        if plant == "point_mass":
+            # The stand-in brakes linearly, 0.9 g at full pedal.
+            params = replace(params, pedals=replace(params.pedals, brake_decel_per_pedal_mps2=8.8))
         return build_human_driver(rng, params)
     raise ValueError(f"unknown driver {name!r}; known: simple, human")
 
@@ -349,6 +360,7 @@ def run_episode(
             np.random.default_rng(seeds.driver),
             params.driver_population_seed,
             params.driver_index,
+            params.plant,
         )
         if params.gas_ramps:
             from ua_sumo.drivers.gas_ramps import GasRampDriver, GasRampParams
