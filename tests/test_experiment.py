@@ -12,8 +12,17 @@ from ua_sumo.trace import COLUMN_NAMES, read_metadata
 
 pytestmark = pytest.mark.sumo
 
-SMALL = ["--episodes", "2", "--duration", "4", "--workers", "2", "--no-progress",
-         "--set", "traffic.density_veh_per_km_lane=4"]
+SMALL = [
+    "--episodes",
+    "2",
+    "--duration",
+    "4",
+    "--workers",
+    "2",
+    "--no-progress",
+    "--set",
+    "traffic.density_veh_per_km_lane=4",
+]
 
 
 def test_experiment_writes_traces_summary_and_provenance(tmp_path):
@@ -100,7 +109,33 @@ def test_config_errors_exit_2_and_help_lists_options(tmp_path, capsys):
     assert main(["run", str(bad)]) == 2
     assert "unknown key 'durration_s' in [episode]" in capsys.readouterr().err
     assert main(["--set", "traffic.truck_share=2", "--no-progress"]) == 2
-    help_text = subprocess.run([sys.executable, "-m", "ua_sumo.experiment", "run", "--help"],
-                               capture_output=True, text=True, check=True).stdout
+    help_text = subprocess.run(
+        [sys.executable, "-m", "ua_sumo.experiment", "run", "--help"],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
     for flag in ("--episodes", "--seed", "--workers", "--duration", "--record", "--set", "--out"):
         assert flag in help_text
+
+
+def test_ua_reactions_counts_events_and_notice_delays():
+    from ua_sumo.experiment import ua_reactions
+
+    t = [round(0.02 * k, 2) for k in range(1000)]  # 20 s
+    trace = pd.DataFrame(
+        {"time_s": t, "ua_active": False, "fault_event_id": -1, "driver_reaction": "normal"}
+    )
+    trace.loc[(trace.time_s >= 2.0) & (trace.time_s < 5.0), ["ua_active", "fault_event_id"]] = [
+        True,
+        0,
+    ]
+    trace.loc[(trace.time_s >= 10.0) & (trace.time_s < 13.0), ["ua_active", "fault_event_id"]] = [
+        True,
+        1,
+    ]
+    trace.loc[(trace.time_s >= 2.8) & (trace.time_s < 4.0), "driver_reaction"] = "noticed"
+    trace.loc[(trace.time_s >= 4.0) & (trace.time_s < 6.0), "driver_reaction"] = "braking"
+    out = ua_reactions(trace)
+    assert out["ua_events"] == 2 and out["ua_noticed"] == 1
+    assert out["notice_delay_s"] == pytest.approx(0.8, abs=1e-9)

@@ -367,9 +367,30 @@ def summarise(
         "lane_changes": int((trace["lane"].diff().fillna(0) != 0).sum()),
         "collisions": len({c.split(":")[1] for c in collisions}),
         "ua_steps": int(trace["ua_active"].sum()),
+        **ua_reactions(trace),
         "wall_s": wall_s,
         "loop_real_time_factor": (sim_s / loop_s) if loop_s > 0 else float("nan"),
         "seed_sumo": seeds.sumo,
+    }
+
+
+def ua_reactions(trace: pd.DataFrame, window_s: float = 3.0) -> dict:
+    """UA events of a trace and how the driver met them: an event counts as noticed when the
+    driver's reaction leaves ``normal`` between its onset and ``window_s`` after its end; the
+    delay is from the onset (the driver's side of eq. 2.30)."""
+    ua = trace[trace["ua_active"]]
+    delays = []
+    for _, event in ua.groupby("fault_event_id"):
+        onset, end = float(event["time_s"].iloc[0]), float(event["time_s"].iloc[-1])
+        after = trace[(trace["time_s"] >= onset) & (trace["time_s"] <= end + window_s)]
+        reacted = after[after["driver_reaction"].isin(["noticed", "shock", "braking"])]
+        if len(reacted):
+            delays.append(float(reacted["time_s"].iloc[0]) - onset)
+    n_events = int(ua["fault_event_id"].nunique())
+    return {
+        "ua_events": n_events,
+        "ua_noticed": len(delays),
+        "notice_delay_s": float(np.mean(delays)) if delays else float("nan"),
     }
 
 
@@ -510,6 +531,12 @@ def _print_summary(summary: pd.DataFrame, out_dir: Path, wall_s: float) -> None:
             f"  collisions {int(ok['collisions'].sum())} (episodes with one: "
             f"{int((ok['collisions'] > 0).sum())})"
         )
+        if "ua_events" in ok and ok["ua_events"].sum() > 0:
+            print(
+                f"  UA events  {int(ok['ua_events'].sum())}, noticed by the driver "
+                f"{int(ok['ua_noticed'].sum())}, mean notice delay "
+                f"{ok['notice_delay_s'].mean():.2f} s"
+            )
         print(
             f"  real-time factor of the loop {ok['loop_real_time_factor'].mean():.1f}x per worker"
         )
