@@ -31,10 +31,10 @@ from ua_sumo.faults.base import Fault, NoFault
 from ua_sumo.faults.config import FaultConfig, build_fault
 from ua_sumo.road import Road, load_road, net_path
 from ua_sumo.sensors.suite import SensorParams, SensorSuite
-from ua_sumo.signals import EgoPose, WorldSnapshot
+from ua_sumo.signals import DriverCommand, EgoPose, PlantInput, PlantOutput, WorldSnapshot
 from ua_sumo.sim.competitor import CompetitorController
 from ua_sumo.sim.pose import advance_pose
-from ua_sumo.sim.sumo_world import EgoBody, SumoParams, SumoWorld
+from ua_sumo.sim.sumo_world import Collision, EgoBody, SumoParams, SumoWorld
 from ua_sumo.sim.traffic import TrafficParams
 from ua_sumo.trace import COLUMNS, TraceBuffer
 
@@ -196,51 +196,12 @@ class Episode:
             else:
                 measured = _NO_SENSORS
             x, y, z, road_heading, _, _ = road.frame_at(pose.s_m, pose.lateral_m)
-            buf.append(
-                {
-                    "time_s": world.time_s,
-                    "step": k,
-                    "s_m": pose.s_m,
-                    "lateral_m": pose.lateral_m,
-                    "heading_rad": pose.heading_rad,
-                    "x_m": x,
-                    "y_m": y,
-                    "z_m": z,
-                    "lane": road.lane_of(pose.lateral_m),
-                    "grade": snap.grade,
-                    "curvature_1pm": snap.curvature_1pm,
-                    "speed_mps": out.speed_mps,
-                    "vx_mps": out.vx_mps,
-                    "vy_mps": out.vy_mps,
-                    "vz_mps": out.vz_mps,
-                    "accel_mps2": out.long_accel_mps2,
-                    "yaw_rate_radps": out.yaw_rate_radps,
-                    "accel_pedal_cmd": cmd.accel_pedal,
-                    "brake_pedal_cmd": cmd.brake_pedal,
-                    "steering_wheel_rad": cmd.steering_wheel_rad,
-                    "accel_pedal": inp.accel_pedal,
-                    "brake_pedal": inp.brake_pedal,
-                    "throttle": out.throttle,
-                    "engine_rpm": out.engine_rpm,
-                    "gear": out.gear,
-                    "engine_torque_nm": out.engine_torque_nm,
-                    "brake_torque_nm": out.brake_torque_nm,
-                    "leader_id": "" if snap.leader is None else snap.leader.vehicle_id,
-                    "leader_gap_m": _gap(snap.leader),
-                    "leader_speed_mps": _speed(snap.leader),
-                    "follower_gap_m": _gap(snap.follower),
-                    "follower_speed_mps": _speed(snap.follower),
-                    "adjacent_leader_gap_m": _gap(snap.adjacent_leader),
-                    "adjacent_follower_gap_m": _gap(snap.adjacent_follower),
-                    "sumo_speed_mps": snap.sumo_speed_mps,
-                    "sumo_lane": snap.sumo_lane_index,
-                    "collision": bool(hits),
-                    "collision_with": ";".join(sorted({h.other_id for h in hits})),
-                    **label.as_row(),
-                    **measured,
-                    **{k: v for source in row_sources for k, v in source().items()},
-                }
-            )
+            row = _step_row(k, world.time_s, pose, (x, y, z), road, snap, cmd, inp, out, hits)
+            row.update(label.as_row())
+            row.update(measured)
+            for source in row_sources:
+                row.update(source())
+            buf.append(row)
             if record_vehicles and k % box_every == 0:
                 t = world.time_s
                 for vid, (bx, by, bz, bh, bl, bw) in world.vehicle_boxes().items():
@@ -284,6 +245,61 @@ class Episode:
             oversampled = pd.DataFrame(np.array(os_rows), columns=names)
             oversampled.insert(0, "time_s", buf.to_frame()["time_s"].to_numpy())
         return EpisodeTrace(buf.to_frame(), vehicles, contacts, wall, oversampled)
+
+
+def _step_row(
+    k: int,
+    time_s: float,
+    pose: EgoPose,
+    xyz: tuple[float, float, float],
+    road: Road,
+    snap: WorldSnapshot,
+    cmd: DriverCommand,
+    inp: PlantInput,
+    out: PlantOutput,
+    hits: list[Collision],
+) -> dict[str, object]:
+    """The trace columns of one step that the runner itself knows (schema: ``ua_sumo.trace``)."""
+    return {
+        "time_s": time_s,
+        "step": k,
+        "s_m": pose.s_m,
+        "lateral_m": pose.lateral_m,
+        "heading_rad": pose.heading_rad,
+        "x_m": xyz[0],
+        "y_m": xyz[1],
+        "z_m": xyz[2],
+        "lane": road.lane_of(pose.lateral_m),
+        "grade": snap.grade,
+        "curvature_1pm": snap.curvature_1pm,
+        "speed_mps": out.speed_mps,
+        "vx_mps": out.vx_mps,
+        "vy_mps": out.vy_mps,
+        "vz_mps": out.vz_mps,
+        "accel_mps2": out.long_accel_mps2,
+        "yaw_rate_radps": out.yaw_rate_radps,
+        "accel_pedal_cmd": cmd.accel_pedal,
+        "brake_pedal_cmd": cmd.brake_pedal,
+        "steering_wheel_rad": cmd.steering_wheel_rad,
+        "accel_pedal": inp.accel_pedal,
+        "brake_pedal": inp.brake_pedal,
+        "throttle": out.throttle,
+        "engine_rpm": out.engine_rpm,
+        "gear": out.gear,
+        "engine_torque_nm": out.engine_torque_nm,
+        "brake_torque_nm": out.brake_torque_nm,
+        "leader_id": "" if snap.leader is None else snap.leader.vehicle_id,
+        "leader_gap_m": _gap(snap.leader),
+        "leader_speed_mps": _speed(snap.leader),
+        "follower_gap_m": _gap(snap.follower),
+        "follower_speed_mps": _speed(snap.follower),
+        "adjacent_leader_gap_m": _gap(snap.adjacent_leader),
+        "adjacent_follower_gap_m": _gap(snap.adjacent_follower),
+        "sumo_speed_mps": snap.sumo_speed_mps,
+        "sumo_lane": snap.sumo_lane_index,
+        "collision": bool(hits),
+        "collision_with": ";".join(sorted({h.other_id for h in hits})),
+    }
 
 
 _NO_SENSORS = {c.name: np.nan for c in COLUMNS if c.name.startswith("meas_") and c.dtype == "f8"}
