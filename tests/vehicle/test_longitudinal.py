@@ -176,3 +176,22 @@ def test_reset_starts_in_equilibrium_at_the_holding_pedal():
     assert car.reset(25.0, -0.06).accel_pedal == 0.0
     # Without steady, the pedal and throttle start at zero.
     assert car.reset(25.0, 0.0, steady=False).accel_pedal == 0.0
+
+
+def test_kickdown_downshift_has_no_driveline_jolt():
+    # Flooring the pedal at 25 m/s in 5th kicks down (to 3rd); the torque hole of the shifts
+    # may slow the rise of acceleration, but the car must not be jerked backwards.
+    from ua_sumo.signals import PlantInput as _In
+    from ua_sumo.vehicle import Vehicle as _Vehicle
+
+    car = _Vehicle()
+    out = car.reset(25.0, 0.0)
+    assert out.gear == 5
+    accels, gears = [], []
+    for _ in range(150):
+        out = car.step(_In(1.0, 0.0, 0.0, 0.0), 0.02)
+        accels.append(out.long_accel_mps2)
+        gears.append(out.gear)
+    assert min(gears) <= 4
+    assert min(accels) > -0.3
+    assert accels[-1] > 1.0  # full power in the lower gear

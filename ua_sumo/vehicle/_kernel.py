@@ -72,7 +72,7 @@ PARAM_NAMES = (
     "kb_f", "kb_r", "refill", "vac_use",
     "abs_on", "abs_dump", "abs_apply", "abs_tdump", "abs_tapply", "abs_vmin", "peak_slip",
     "c_carc", "d_carc", "c_slip",
-    "g",
+    "g", "tau_unlock",
 )  # fmt: skip
 P = {name: i for i, name in enumerate(PARAM_NAMES)}
 (P_MASS, P_MC, P_H, P_TWF, P_TWR, P_LF, P_LR, P_MUF, P_MUR, P_HUF, P_HUR,
@@ -87,7 +87,7 @@ P = {name: i for i, name in enumerate(PARAM_NAMES)}
  P_KBF, P_KBR, P_REFILL, P_VACUSE,
  P_ABSON, P_ABSDUMP, P_ABSAPPLY, P_ABSTDUMP, P_ABSTAPPLY, P_ABSVMIN, P_PEAKSLIP,
  P_CCARC, P_DCARC, P_CSLIP,
- P_G) = range(len(PARAM_NAMES))  # fmt: skip
+ P_G, P_TAUUNLOCK) = range(len(PARAM_NAMES))  # fmt: skip
 N_PARAM = len(PARAM_NAMES)
 
 # ---- outputs of the last sub-step
@@ -173,6 +173,7 @@ def advance(x, u, p, tp, map_thr, map_rpm, map_tq, tc_sr, tc_cap, tc_tr, ratios,
     a_e = 1.0 - math.exp(-h / p[P_TAUE])
     a_b = 1.0 - math.exp(-h / p[P_TAUB])
     a_lock = 1.0 - math.exp(-h / p[P_TAULOCK])
+    a_unlock = 1.0 - math.exp(-h / p[P_TAUUNLOCK])
     a_fill = 1.0 - math.exp(-h / p[P_REFILL])
     m = p[P_MASS]
     mc = p[P_MC]
@@ -217,6 +218,13 @@ def advance(x, u, p, tp, map_thr, map_rpm, map_tq, tc_sr, tc_cap, tc_tr, ratios,
         # ---- torque converter, lock-up clutch, gearbox with shift dip, differential
         gear = int(x[X_GEAR])
         ratio = ratios[gear - 1] * p[P_FD] if gear > 0 else 0.0
+        if gear > 0 and x[X_SHIFT_T] >= 0.0:
+            # The ratio moves smoothly from the old gear to the new over the shift (the
+            # clutches hand over while slipping), so the converter takes the speed change; a
+            # step in the ratio made the driveline jolt the car at every downshift.
+            f = x[X_SHIFT_T] / p[P_SHIFTT]
+            f = f * f * (3.0 - 2.0 * f)
+            ratio += f * (ratios[int(x[X_GEAR_TARGET]) - 1] * p[P_FD] - ratio)
         wt = ratio * 0.5 * (x[X_W0] + x[X_W0 + 1])
         tpump = 0.0
         tturb = 0.0
@@ -436,9 +444,8 @@ def advance(x, u, p, tp, map_thr, map_rpm, map_tq, tc_sr, tc_cap, tc_tr, ratios,
             x[X_SHIFT_T] = -1.0
         elif x[X_SHIFT_T] >= 0.0:
             x[X_SHIFT_T] += h
-            if x[X_SHIFT_T] >= 0.5 * p[P_SHIFTT]:
-                x[X_GEAR] = x[X_GEAR_TARGET]
             if x[X_SHIFT_T] >= p[P_SHIFTT]:
+                x[X_GEAR] = x[X_GEAR_TARGET]
                 x[X_SHIFT_T] = -1.0
         else:
             gear = int(x[X_GEAR])
@@ -459,7 +466,8 @@ def advance(x, u, p, tp, map_thr, map_rpm, map_tq, tc_sr, tc_cap, tc_tr, ratios,
             and x[X_VX] > p[P_LOCKV]
             and x[X_THR] < p[P_LOCKTHR]
         )
-        x[X_LOCK] += ((1.0 if lock_on else 0.0) - x[X_LOCK]) * a_lock
+        # The lock-up clutch lets go fast (before a shift changes the ratio), applies slowly.
+        x[X_LOCK] += ((1.0 if lock_on else 0.0) - x[X_LOCK]) * (a_lock if lock_on else a_unlock)
         aux[A_TE] = te
         aux[A_TP] = tpump
         aux[A_TT] = tturb

@@ -107,7 +107,11 @@ class TorqueConverterParams:
     lockup_slip_radps: float = 3.0
     """Slip speed at which the clutch reaches 76 % of its capacity (tanh law) [rad/s]."""
     lockup_time_s: float = 0.3
-    """Time constant of applying and releasing the lock-up clutch [s]."""
+    """Time constant of applying the lock-up clutch [s]."""
+    lockup_release_time_s: float = 0.03
+    """Time constant of releasing it: transmissions open the lock-up clutch before a shift,
+    so the ratio change is taken by the converter, not by a locked driveline (a locked clutch
+    at the ratio step of a kick-down gave a -5 m/s^2 jolt) [s]."""
     lockup_min_gear: int = 3
     """Lowest gear with lock-up."""
     lockup_min_speed_mps: float = 15.0
@@ -149,7 +153,8 @@ class GearboxParams:
     downshift_hysteresis_mps: float = 2.5
     """Downshift when the speed falls this far below the upshift speed [m/s]."""
     shift_time_s: float = 0.5
-    """Duration of a shift; the ratio changes half way [s]."""
+    """Duration of a shift; the ratio moves smoothly from the old to the new gear over it and
+    the gear reported is the old one until it ends [s]."""
     shift_torque_dip: float = 0.7
     """Largest relative loss of transmitted torque during a shift (sine-shaped) [-]."""
 
