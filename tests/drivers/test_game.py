@@ -170,3 +170,236 @@ def test_competitor_answer_from_one_row_equals_full_matrices():
         from ua_sumo.drivers.game import _matrices
 
         solve_game(_matrices(sit, GameParams(), 0.0), 0.0, 0.0)
+
+
+# --------------------------------------------------------------------------- compiled vs numpy
+# The numpy implementation the compiled kernel replaced, kept here as the reference: every
+# payoff of the 2 x 101 x 101 game at once, then the pessimistic Stackelberg search over all
+# of it (eq. 3.10-3.28, readings as in the module docstring of ``ua_sumo.drivers.game``).
+
+from ua_sumo.drivers import game as _game  # noqa: E402
+from ua_sumo.drivers.aggressiveness import beta_of_q  # noqa: E402
+
+
+def _ref_matrices(sit, params, ego_accel_mps2=None):
+    gc = params.accel_grid_mps2
+    g = gc if ego_accel_mps2 is None else gc[[int(np.argmin(np.abs(gc - ego_accel_mps2)))]]
+    t = sit.t_cl_s
+    s, c, a_car, b_car = sit.ego, sit.competitor, sit.target_leader, sit.origin_leader
+    rule = params.headway_rule_s
+    hw, gap, pred = _game._headway, _game._gap, _game._predict
+    ps, vs = pred(s, g, t)
+    leader_ok = np.broadcast_to(vs >= 0.0, (2, g.size)).copy()
+    sp_s0 = 1.0
+    if b_car is not None:
+        pb, _ = pred(b_car, b_car.accel_mps2, t)
+        h0 = hw(b_car.s_m, b_car.length_m, s.s_m, s.length_m, s.speed_mps)
+        sp_s0 = min(sp_s0, float(safety_factor(h0, rule)))
+        sp_stay = safety_factor(hw(pb, b_car.length_m, ps, s.length_m, vs), rule)
+        leader_ok[0] &= gap(pb, b_car.length_m, ps, s.length_m) >= params.min_gap_m
+    else:
+        sp_stay = np.ones_like(g)
+    sp_change = np.ones_like(g)
+    if a_car is not None:
+        pa, _ = pred(a_car, a_car.accel_mps2, t)
+        sp_change = np.minimum(
+            sp_change, safety_factor(hw(pa, a_car.length_m, ps, s.length_m, vs), rule)
+        )
+        leader_ok[1] &= gap(pa, a_car.length_m, ps, s.length_m) >= params.min_gap_m
+    w = params.jerk_penalty_m2ps2
+    fw_s = jerk_factor(g, s.accel_mps2, t, w)[None, :, None]
+    if c is None:
+        zeros = np.zeros((2, g.size, 1))
+        safety_s = 0.5 * (np.stack([sp_stay, sp_change])[:, :, None] - sp_s0)
+        return dict(fw_s=fw_s, fw_c=np.ones((1, 1, 1)), safety_s=safety_s, safety_c=zeros,
+                    space_c=zeros, leader_ok=leader_ok, follower_ok=np.ones(1, bool))  # fmt: skip
+    pc, vc = pred(c, gc, t)
+    follower_ok = vc >= 0.0
+    if a_car is not None:
+        t0 = float(hw(a_car.s_m, a_car.length_m, c.s_m, c.length_m, c.speed_mps))
+        tb_c = max(min(rule, t0), params.min_breakpoint_s)
+        sp_ca_t = safety_factor(hw(pa, a_car.length_m, pc, c.length_m, vc), tb_c)
+        sp_c0 = float(safety_factor(t0, tb_c))
+        follower_ok &= gap(pa, a_car.length_m, pc, c.length_m) >= params.min_gap_m
+    else:
+        tb_c, sp_ca_t, sp_c0 = rule, np.ones_like(gc), 1.0
+    PS, PC = ps[:, None], pc[None, :]
+    h_sc = _game._pair_headway(PS, vs[:, None], s.length_m, PC, vc[None, :], c.length_m)
+    sf_rule = safety_factor(h_sc, rule)
+    sf_c = safety_factor(h_sc, tb_c)
+    safety_s = np.stack(
+        np.broadcast_arrays(sp_stay[:, None], np.minimum(sp_change[:, None], sf_rule))
+    )
+    safety_c = np.stack(np.broadcast_arrays(sp_ca_t[None, :], np.minimum(sp_ca_t[None, :], sf_c)))
+    scale = params.space_scale_s
+    rp0 = float(space_different_lanes((c.s_m - s.s_m) / max(c.speed_mps, 0.5), scale))
+    t_cs = (PC - PS) / np.maximum(vc[None, :], 0.5)
+    space_c = np.stack([space_different_lanes(t_cs, scale), space_same_lane(t_cs, scale)])
+    return dict(
+        fw_s=fw_s, fw_c=jerk_factor(gc, c.accel_mps2, t, w)[None, None, :],
+        safety_s=(safety_s - sp_s0) * 0.5, safety_c=(safety_c - sp_c0) * 0.5,
+        space_c=(space_c - rp0) * 0.5, leader_ok=leader_ok, follower_ok=follower_ok,
+    )  # fmt: skip
+
+
+def _ref_solve(sit, q_s, q_c, params, cv=False, prefer_change=False):
+    """(change, a_s, a_c, payoff, stay payoff, change payoff, stay a_s, feasible)."""
+    m = _ref_matrices(sit, params)
+    grid = params.accel_grid_mps2
+    u_s = _game.total_payoff(m["fw_s"], m["safety_s"], -m["space_c"], beta_of_q(q_s))
+    u_s = np.where(m["safety_s"] > params.min_safety_payoff, u_s, -np.inf)
+    n_c = u_s.shape[-1]
+    if n_c == 1:
+        value, answer = u_s[..., 0], np.zeros((2, grid.size), int)
+    else:
+        if cv:
+            in_br = np.broadcast_to(np.arange(n_c) == int(np.argmin(np.abs(grid))), u_s.shape)
+        else:
+            u_c = _game.total_payoff(m["fw_c"], m["safety_c"], m["space_c"], beta_of_q(q_c))
+            ok = m["follower_ok"] if m["follower_ok"].any() else True
+            u_c = np.where(ok, u_c, -np.inf)
+            in_br = u_c >= u_c.max(axis=-1, keepdims=True) - params.best_response_tol
+        worst = np.where(in_br, u_s, np.inf)
+        answer = np.argmin(worst, axis=-1)
+        value = np.take_along_axis(worst, answer[..., None], axis=-1)[..., 0]
+    value = np.where(m["leader_ok"], value, -np.inf)
+    best_i = np.argmax(value, axis=-1)
+    stay_v, change_v = value[0, best_i[0]], value[1, best_i[1]]
+    cl = 1 if (change_v > stay_v or (prefer_change and change_v >= stay_v)) else 0
+    i_s = best_i[cl]
+    feasible = np.isfinite(value[cl, i_s])
+    ok = np.flatnonzero(m["leader_ok"][0])
+    fallback = ok[-1] if ok.size else 0
+    if not feasible:
+        cl, i_s = 0, fallback
+    stay_i = best_i[0] if np.isfinite(stay_v) else fallback
+    a_c = float(grid[answer[cl, i_s]]) if n_c > 1 else None
+    return (bool(cl), float(grid[i_s]), a_c, float(value[cl, i_s]), float(stay_v),
+            float(change_v), float(grid[stay_i]), bool(feasible))  # fmt: skip
+
+
+def _random_situation(rng):
+    """A game situation drawn over the ranges a lane change meets, with its corner cases:
+    cars missing, overlapping or close, standing, C close behind A, B blocking every stay."""
+
+    def car(s_lo, s_hi):
+        v = 0.0 if rng.random() < 0.05 else rng.uniform(0.0, 38.0)
+        return CarState(rng.uniform(s_lo, s_hi), v, rng.uniform(-4.0, 2.5), rng.uniform(3.5, 12.0))
+
+    ego = car(-0.5, 0.5)
+    comp = car(-80.0, 8.0) if rng.random() < 0.85 else None
+    a_car = car(-2.0, 150.0) if rng.random() < 0.8 else None
+    b_car = car(2.0, 120.0) if rng.random() < 0.8 else None
+    t_cl = rng.uniform(0.5, 4.5)
+    return GameSituation(ego, comp, a_car, b_car, t_cl)
+
+
+def _solution_tuple(sol):
+    fields = ("change", "ego_accel_mps2", "competitor_accel_mps2", "ego_payoff",
+              "best_stay_payoff", "best_change_payoff", "stay_accel_mps2", "feasible")  # fmt: skip
+    return tuple(getattr(sol, f) for f in fields)
+
+
+def _assert_same_solution(fast, ref):
+    assert fast[0] == ref[0] and fast[7] == ref[7]
+    for x, y in zip(fast[1:7], ref[1:7], strict=True):
+        if y is None or not np.isfinite(y):
+            assert x == y
+        else:
+            assert x == pytest.approx(y, abs=1e-12)
+
+
+def _dissertation_situations():
+    e = EGO
+    return [
+        GameSituation(e, CarState(-40.0, 34.0, 0.0), FAR_A, SLOW_B, 4.0),  # Fig. 3.8
+        GameSituation(e, CarState(-8.0, 26.0, 0.0), FAR_A, SLOW_B, 4.0),  # Fig. 3.9
+        GameSituation(e, CarState(-20.0, 26.0, 0.0), FAR_A, SLOW_B, 4.0),
+        GameSituation(e, None, None, CarState(15.0, 15.0, 0.0), 4.0),
+        # Appendix C, Fig. C-2..C-4 at the start of the encounter.
+        GameSituation(
+            CarState(0.0, 25.0),
+            CarState(-22.0, 27.0),
+            CarState(200.0, 28.0),
+            CarState(50.0, 20.0),
+            4.0,
+        ),  # fmt: skip
+    ]
+
+
+def _blocked_situations():
+    # B and A stopped just ahead: no leader action keeps the gap (the fallback of solve_game).
+    blocked = CarState(5.0, 0.0, 0.0)
+    return [
+        GameSituation(CarState(0.0, 20.0), CarState(-15.0, 22.0), blocked, blocked, 3.0),
+        GameSituation(CarState(0.0, 20.0), None, blocked, blocked, 3.0),
+    ]
+
+
+def test_compiled_matrices_equal_numpy_reference():
+    rng = np.random.default_rng(20261214)
+    p = GameParams()
+    sits = _dissertation_situations() + _blocked_situations()
+    sits += [_random_situation(rng) for _ in range(60)]
+    for sit in sits:
+        for ego_accel in (None, 0.3):
+            m = _game._matrices(sit, p, ego_accel)
+            ref = _ref_matrices(sit, p, ego_accel)
+            for name, want in ref.items():
+                got = getattr(m, name)
+                assert got.shape == want.shape, name
+                np.testing.assert_allclose(got, want, rtol=0, atol=1e-12, err_msg=name)
+
+
+def test_compiled_solution_equals_numpy_reference():
+    # Branch and bound over the leader's actions and C's answers gives the full search's
+    # solution: same strategy, same answer, same payoffs, on hundreds of seeded situations.
+    rng = np.random.default_rng(7)
+    p = GameParams()
+    sits = _dissertation_situations() + _blocked_situations()
+    sits += [_random_situation(rng) for _ in range(300)]
+    n_infeasible = n_change = 0
+    for sit in sits:
+        q_s, q_c = rng.uniform(-2.5, 2.5, 2)
+        for cv, pref in ((False, False), (False, True), (True, False)):
+            fast = _solution_tuple(
+                solve_game(sit, q_s, q_c, p, assume_constant_velocity=cv, prefer_change=pref)
+            )
+            ref = _ref_solve(sit, q_s, q_c, p, cv, pref)
+            _assert_same_solution(fast, ref)
+            n_infeasible += not ref[7]
+            n_change += ref[0]
+    # The draw covers both decisions and the no-feasible-action fallback.
+    assert n_infeasible >= 8 and n_change >= 50
+
+
+def test_competitor_terms_equal_numpy_reference():
+    rng = np.random.default_rng(11)
+    p = GameParams()
+    grid = p.accel_grid_mps2
+    for _ in range(100):
+        sit = _random_situation(rng)
+        if sit.competitor is None:
+            continue
+        a_s, q_c = rng.uniform(-6.0, 4.0), rng.uniform(-2.5, 2.5)
+        i_s = int(np.argmin(np.abs(grid - a_s)))
+        ref = _ref_matrices(sit, p)
+        m = _game.build_matrices(sit, p)
+        for changing in (False, True):
+            cl = int(changing)
+            u = _game.total_payoff(
+                ref["fw_c"][0, 0], ref["safety_c"][cl, i_s], ref["space_c"][cl, i_s],
+                beta_of_q(q_c),
+            )  # fmt: skip
+            if ref["follower_ok"].any():
+                u = np.where(ref["follower_ok"], u, -np.inf)
+            cand = np.flatnonzero(u >= u.max() - p.best_response_tol)
+            want = grid[cand[np.argmin(np.abs(grid[cand] - sit.competitor.accel_mps2))]]
+            for src in (sit, m):
+                got = competitor_answer(src, a_s, changing, q_c, p, sit.competitor.accel_mps2)
+                assert got == want
+            j = int(rng.integers(grid.size))
+            terms = _game.competitor_payoff_terms(m, a_s, changing, grid[j], p)
+            assert terms.jerk_factor == pytest.approx(ref["fw_c"][0, 0, j], abs=1e-12)
+            assert terms.safety == pytest.approx(ref["safety_c"][cl, i_s, j], abs=1e-12)
+            assert terms.space == pytest.approx(ref["space_c"][cl, i_s, j], abs=1e-12)

@@ -4,7 +4,12 @@ Players: the ego S (leader, wants to change lanes) and the follower C in the tar
 ahead in the target lane (A) and the car ahead in the ego's lane (B) are constraints only. S picks
 (a_s, c_l) (acceleration, change or stay), C answers with a_c; both accelerations are searched
 on the grid [-6, 4] m/s^2 at 0.1 m/s^2 (Table 3.1, "one decimal place is accurate enough").
-Every payoff of the 2 x 101 x 101 matrix is computed at once with numpy.
+
+The driver solves the game every 50 Hz step while it negotiates, so the search is compiled
+(``_game_kernel``): the vectors of each player's actions are built once, and only the cells of
+the 2 x 101 x 101 game that can decide the solution are evaluated, by branch and bound over the
+leader's actions and the follower's answers with rigorous payoff bounds. The solution is the
+full search's (same tie rules); the numpy payoff functions below are the reference forms.
 
 Readings of equations that the PDF extraction garbled or left open, written down here:
 
@@ -34,11 +39,13 @@ Readings of equations that the PDF extraction garbled or left open, written down
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from ua_sumo.drivers import _game_kernel as _K
 from ua_sumo.drivers.aggressiveness import AggressivenessParams, PayoffTerms, beta_of_q
 
 SAFETY_SIGMA_PER_BREAKPOINT = 0.4187
@@ -303,148 +310,93 @@ def stackelberg(
     return tuple(int(i) for i in idx), answer, float(value[idx])
 
 
+def _grid(params: GameParams) -> np.ndarray:
+    return _grid_cached(params.accel_min_mps2, params.accel_max_mps2, params.accel_step_mps2)
+
+
+@functools.lru_cache(maxsize=16)
+def _grid_cached(lo: float, hi: float, step: float) -> np.ndarray:
+    g = GameParams(lo, hi, step).accel_grid_mps2
+    g.setflags(write=False)
+    return g
+
+
 @dataclass(frozen=True, slots=True)
 class _Matrices:
-    """Payoff pieces of the whole game: axes (c_l, a_s, a_c); c_l 0 = stay, 1 = change."""
+    """The game at one instant, as the vectors that the payoff of every cell (c_l, a_s, a_c)
+    is computed from (c_l 0 = stay, 1 = change); layout in ``_game_kernel``. The full
+    2 x n x n_c arrays are properties, computed on demand (for tests and inspection)."""
 
     grid: np.ndarray
     """C's accelerations (the full grid) [m/s^2]."""
     ego_grid: np.ndarray
     """S's accelerations: the full grid, or the one action C answers to [m/s^2]."""
-    fw_s: np.ndarray
-    fw_c: np.ndarray
-    safety_s: np.ndarray
-    safety_c: np.ndarray
-    space_c: np.ndarray
-    leader_ok: np.ndarray
-    """(2, n) kinematic/ordering constraints of S."""
-    follower_ok: np.ndarray
-    """(n,) constraints of C."""
+    ego: np.ndarray
+    """Per S action: position and speed at T_cl, f_w, safety against B and A, constraints."""
+    comp: np.ndarray
+    """Per C action: position and speed at T_cl, f_w, safety against A, constraints."""
+    scalars: np.ndarray
+    has_competitor: bool
+
+    @property
+    def fw_s(self) -> np.ndarray:
+        return self.ego[_K.E_FW][None, :, None]
+
+    @property
+    def fw_c(self) -> np.ndarray:
+        return self.comp[_K.C_FW][None, None, :] if self.has_competitor else np.ones((1, 1, 1))
+
+    @property
+    def leader_ok(self) -> np.ndarray:
+        """(2, n) kinematic/ordering constraints of S."""
+        return self.ego[[_K.E_OK_STAY, _K.E_OK_CHANGE]] != 0.0
+
+    @property
+    def follower_ok(self) -> np.ndarray:
+        """(n_c,) constraints of C."""
+        return self.comp[_K.C_OK] != 0.0 if self.has_competitor else np.ones(1, bool)
+
+    @property
+    def safety_s(self) -> np.ndarray:
+        return self._full()[0]
+
+    @property
+    def safety_c(self) -> np.ndarray:
+        return self._full()[1]
+
+    @property
+    def space_c(self) -> np.ndarray:
+        return self._full()[2]
+
+    def _full(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        if self.has_competitor:
+            return _K.full_matrices(self.ego, self.comp, self.scalars)
+        sp = self.ego[[_K.E_SP_STAY, _K.E_SP_CHANGE]]
+        zeros = np.zeros((2, self.ego_grid.size, 1))
+        return 0.5 * (sp[:, :, None] - self.scalars[_K.S_SP_S0]), zeros, zeros
 
 
 def _matrices(
     sit: GameSituation, params: GameParams, ego_accel_mps2: float | None = None
 ) -> _Matrices:
-    """The payoff pieces; with ``ego_accel_mps2`` only for that ego action (rounded to the
-    grid), which is all C's answer needs (101 x 101 -> 1 x 101)."""
-    gc = params.accel_grid_mps2
+    """The game's vectors; with ``ego_accel_mps2`` only for that ego action (rounded to the
+    grid), which is all C's answer needs."""
+    gc = _grid(params)
     g = gc
     if ego_accel_mps2 is not None:
         g = gc[[int(np.argmin(np.abs(gc - ego_accel_mps2)))]]
-    t = sit.t_cl_s
-    s, c, a_car, b_car = sit.ego, sit.competitor, sit.target_leader, sit.origin_leader
-    rule = params.headway_rule_s
-    ps, vs = _predict(s, g, t)  # (n,)
-    leader_ok = np.broadcast_to(vs >= 0.0, (2, g.size)).copy()
-
-    # --- S's safety, stay row (only B counts) and the baseline at t = 0.
-    sp_s0 = 1.0
-    if b_car is not None:
-        pb, _ = _predict(b_car, b_car.accel_mps2, t)
-        h0 = _headway(b_car.s_m, b_car.length_m, s.s_m, s.length_m, s.speed_mps)
-        sp_s0 = min(sp_s0, float(safety_factor(h0, rule)))
-        sp_stay = safety_factor(_headway(pb, b_car.length_m, ps, s.length_m, vs), rule)
-        leader_ok[0] &= _gap(pb, b_car.length_m, ps, s.length_m) >= params.min_gap_m
-    else:
-        sp_stay = np.ones_like(g)
-    sp_change = np.ones_like(g)
-    if a_car is not None:
-        pa, _ = _predict(a_car, a_car.accel_mps2, t)
-        sp_change = np.minimum(
-            sp_change, safety_factor(_headway(pa, a_car.length_m, ps, s.length_m, vs), rule)
-        )
-        leader_ok[1] &= _gap(pa, a_car.length_m, ps, s.length_m) >= params.min_gap_m
-
-    if c is None:
-        n1 = 1
-        fw_s = jerk_factor(g, s.accel_mps2, t, params.jerk_penalty_m2ps2)[None, :, None]
-        safety_s = 0.5 * (np.stack([sp_stay, sp_change])[:, :, None] - sp_s0)
-        zeros = np.zeros((2, g.size, n1))
-        return _Matrices(
-            gc, g, fw_s, np.ones((1, 1, n1)), safety_s, zeros, zeros, leader_ok, np.ones(n1, bool)
-        )
-
-    pc, vc = _predict(c, gc, t)  # (n_c,) over a_c
-    follower_ok = vc >= 0.0
-    # C's breakpoint, eq. 3.13.
-    if a_car is not None:
-        t0 = float(_headway(a_car.s_m, a_car.length_m, c.s_m, c.length_m, c.speed_mps))
-        tb_c = max(min(rule, t0), params.min_breakpoint_s)
-        h_ca = _headway(pa, a_car.length_m, pc, c.length_m, vc)  # (n_c,)
-        sp_ca_t = safety_factor(h_ca, tb_c)
-        sp_ca_0 = float(safety_factor(t0, tb_c))
-        follower_ok &= _gap(pa, a_car.length_m, pc, c.length_m) >= params.min_gap_m
-    else:
-        tb_c = rule
-        sp_ca_t = np.ones_like(gc)
-        sp_ca_0 = 1.0
-
-    # S-C headway now (3.14) and after T_cl (3.15), axes (a_s, a_c).
-    PS, PC = ps[:, None], pc[None, :]
-    h_sc = _pair_headway(PS, vs[:, None], s.length_m, PC, vc[None, :], c.length_m)
-    # Baselines at t = 0: each car against the leader in its own lane only. Counting the S-C
-    # headway here as well would make a C alongside S drive both baselines to -1, and no
-    # outcome could then look less safe than the start.
-    sp_c0 = sp_ca_0
-
-    n, nc = g.size, gc.size
-    sf_rule = safety_factor(h_sc, rule)
-    # C's breakpoint is the rule's unless C starts close behind A: no second exp then.
-    sf_c = sf_rule if tb_c == rule else safety_factor(h_sc, tb_c)
-    safety_s = np.empty((2, n, nc))
-    safety_s[0] = sp_stay[:, None]
-    np.minimum(sp_change[:, None], sf_rule, out=safety_s[1])
-    safety_s -= sp_s0
-    safety_s *= 0.5  # eq. 3.10
-    safety_c = np.empty((2, n, nc))
-    safety_c[0] = sp_ca_t[None, :]
-    np.minimum(sp_ca_t[None, :], sf_c, out=safety_c[1])
-    safety_c -= sp_c0
-    safety_c *= 0.5
-
-    # Space payoff of C (3.18-3.23); S's is its negative (3.22).
-    scale = params.space_scale_s
-    t_cs0 = (c.s_m - s.s_m) / max(c.speed_mps, _MIN_SPEED_FOR_TIME_MPS)
-    rp0 = float(space_different_lanes(t_cs0, scale))
-    t_cs = (PC - PS) / np.maximum(vc[None, :], _MIN_SPEED_FOR_TIME_MPS)
-    space_c = np.empty((2, n, nc))
-    space_c[0] = space_different_lanes(t_cs, scale)
-    space_c[1] = space_same_lane(t_cs, scale)
-    space_c -= rp0
-    space_c *= 0.5
-
-    w = params.jerk_penalty_m2ps2
-    fw_s = jerk_factor(g, s.accel_mps2, t, w)[None, :, None]
-    fw_c = jerk_factor(gc, c.accel_mps2, t, w)[None, None, :]
-    return _Matrices(gc, g, fw_s, fw_c, safety_s, safety_c, space_c, leader_ok, follower_ok)
-
-
-def _leader_values(m: _Matrices, q_s: float, q_c: float, params: GameParams, force_c: int | None):
-    """Per leader action (c_l, a_s): guaranteed value and the pessimistic answer index of C."""
-    beta_s = beta_of_q(q_s, params.aggressiveness)
-    u_s = total_payoff(m.fw_s, m.safety_s, -m.space_c, beta_s)
-    # S's safety constraint (U_safety(S) > K) must hold against C's answer.
-    u_s = np.where(m.safety_s > params.min_safety_payoff, u_s, -np.inf)
-    n_c = u_s.shape[-1]
-    if n_c == 1:
-        value = u_s[..., 0]
-        answer = np.zeros(value.shape, dtype=int)
-    else:
-        if force_c is not None:
-            in_br = np.zeros(n_c, dtype=bool)
-            in_br[force_c] = True
-            in_br = np.broadcast_to(in_br, u_s.shape)
-        else:
-            beta_c = beta_of_q(q_c, params.aggressiveness)
-            u_c = total_payoff(m.fw_c, m.safety_c, m.space_c, beta_c)
-            ok = m.follower_ok if m.follower_ok.any() else np.ones_like(m.follower_ok)
-            u_c = np.where(ok, u_c, -np.inf)
-            in_br = u_c >= u_c.max(axis=-1, keepdims=True) - params.best_response_tol
-        worst = np.where(in_br, u_s, np.inf)
-        answer = np.argmin(worst, axis=-1)
-        value = np.take_along_axis(worst, answer[..., None], axis=-1)[..., 0]
-    value = np.where(m.leader_ok, value, -np.inf)
-    return value, answer
+    cars = np.zeros((4, 4))
+    has = np.zeros(4, dtype=np.bool_)
+    for k, car in enumerate((sit.ego, sit.competitor, sit.target_leader, sit.origin_leader)):
+        if car is not None:
+            cars[k] = (car.s_m, car.speed_mps, car.accel_mps2, car.length_m)
+            has[k] = True
+    ego, comp, sc = _K.game_vectors(
+        gc, g, sit.t_cl_s, cars, has, params.headway_rule_s, params.min_breakpoint_s,
+        params.min_gap_m, params.jerk_penalty_m2ps2, params.space_scale_s,
+        SAFETY_SIGMA_PER_BREAKPOINT, RAMP_SIGMA_PER_WIDTH, _MIN_SPEED_FOR_TIME_MPS,
+    )  # fmt: skip
+    return _Matrices(gc, g, ego, comp, sc, sit.competitor is not None)
 
 
 def build_matrices(sit: GameSituation, params: GameParams = GameParams()) -> _Matrices:
@@ -471,29 +423,28 @@ def solve_game(
     m = sit if isinstance(sit, _Matrices) else _matrices(sit, params)
     if m.ego_grid.size != m.grid.size:
         raise ValueError("solve_game needs the matrices of every ego action (build_matrices)")
-    force = int(np.argmin(np.abs(m.grid))) if assume_constant_velocity else None
-    value, answer = _leader_values(m, q_s, q_c, params, force)
-    best_i = np.argmax(value, axis=-1)  # (2,)
-    best_v = value[np.arange(2), best_i]
+    has_c = m.has_competitor
+    force = int(np.argmin(np.abs(m.grid))) if assume_constant_velocity else -1
+    beta_s = beta_of_q(q_s, params.aggressiveness)
+    # C's weight matters only where C chooses its answer.
+    beta_c = beta_of_q(q_c, params.aggressiveness) if has_c and force < 0 else 0.0
+    args = (m.ego, m.comp, m.scalars, has_c, beta_s, beta_c, params.min_safety_payoff,
+            params.best_response_tol, force)  # fmt: skip
+    best_v, best_i, best_a, fallback, fallback_a = _K.solve(*args)
     stay_v, change_v = float(best_v[0]), float(best_v[1])
     cl = 1 if (change_v > stay_v or (prefer_change and change_v >= stay_v)) else 0
-    i_s = int(best_i[cl])
+    i_s, i_c = int(best_i[cl]), int(best_a[cl])
     feasible = math.isfinite(best_v[cl])
     if not feasible:
-        # Nothing meets the constraints: stay and brake as little as keeps behind B.
-        cl = 0
-        ok = np.flatnonzero(m.leader_ok[0])
-        i_s = int(ok[-1]) if ok.size else 0
-    stay_i = int(best_i[0])
-    if not math.isfinite(stay_v):
-        ok = np.flatnonzero(m.leader_ok[0])
-        stay_i = int(ok[-1]) if ok.size else 0
-    has_c = m.fw_c.shape[-1] > 1
+        # Nothing meets the constraints: stay and brake as little as keeps behind B (then no
+        # stay action is feasible, so the solver has C's answer to that one).
+        cl, i_s, i_c = 0, int(fallback), int(fallback_a)
+    stay_i = int(best_i[0]) if math.isfinite(stay_v) else int(fallback)
     return GameSolution(
         change=bool(cl == 1),
         ego_accel_mps2=float(m.ego_grid[i_s]),
-        competitor_accel_mps2=float(m.grid[answer[cl, i_s]]) if has_c else None,
-        ego_payoff=float(value[cl, i_s]),
+        competitor_accel_mps2=float(m.grid[i_c]) if has_c else None,
+        ego_payoff=float(best_v[cl]) if feasible else -math.inf,
         best_stay_payoff=stay_v,
         best_change_payoff=change_v,
         stay_accel_mps2=float(m.ego_grid[stay_i]),
@@ -514,19 +465,21 @@ def competitor_answer(
     Of several equally good answers, the one closest to C's current acceleration is taken.
     """
     m = sit if isinstance(sit, _Matrices) else _matrices(sit, params, ego_accel_mps2)
-    if m.fw_c.shape[-1] == 1:
+    if not m.has_competitor:
         raise ValueError("competitor_answer needs a competitor in the situation")
     i_s = int(np.argmin(np.abs(m.ego_grid - ego_accel_mps2)))
     fw, saf, spc = _follower_terms(m, int(ego_changing), i_s)
     u = total_payoff(fw, saf, spc, beta_of_q(q_c, params.aggressiveness))
-    ok = m.follower_ok if m.follower_ok.any() else np.ones_like(m.follower_ok)
-    u = np.where(ok, u, -np.inf)
+    ok = m.follower_ok
+    if ok.any():
+        u = np.where(ok, u, -np.inf)
     cand = np.flatnonzero(u >= u.max() - params.best_response_tol)
     return float(m.grid[cand[np.argmin(np.abs(m.grid[cand] - competitor_accel_mps2))]])
 
 
 def _follower_terms(m: _Matrices, cl: int, i_s: int):
-    return m.fw_c[0, 0], m.safety_c[cl, i_s], m.space_c[cl, i_s]
+    saf, spc = _K.follower_row(cl, i_s, m.ego, m.comp, m.scalars)
+    return m.comp[_K.C_FW], saf, spc
 
 
 def competitor_payoff_terms(
@@ -541,7 +494,7 @@ def competitor_payoff_terms(
     The acceleration is rounded to the search grid, as the game sees it.
     """
     m = sit if isinstance(sit, _Matrices) else _matrices(sit, params, ego_accel_mps2)
-    if m.fw_c.shape[-1] == 1:
+    if not m.has_competitor:
         raise ValueError("competitor_payoff_terms needs a competitor in the situation")
     i_s = int(np.argmin(np.abs(m.ego_grid - ego_accel_mps2)))
     i_c = int(np.argmin(np.abs(m.grid - competitor_accel_mps2)))

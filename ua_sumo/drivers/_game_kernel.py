@@ -1,0 +1,482 @@
+"""Compiled kernels of the lane-change game (``ua_sumo.drivers.game``), section 3.3.2.
+
+The payoffs of eq. 3.10-3.26 and the pessimistic Stackelberg search of eq. 3.27-3.28 in scalar
+loops for numba: no 2 x 101 x 101 temporaries, and only the payoff cells the solution needs.
+Every formula repeats the numpy reference of ``game.py`` operation by operation, in the same
+order, so the results agree to rounding of ``exp`` (numpy's and libm's may differ in the last
+bit). Without numba the same code runs as plain Python (slow, same results).
+
+Layout of the per-situation vectors (built by :func:`game_vectors`):
+
+* ``ego``  (EGO_ROWS, n): per ego acceleration a_s of the ego grid.
+* ``comp`` (COMP_ROWS, n_c): per competitor acceleration a_c of the full grid.
+* ``sc``   (SCALARS,): scalars of the situation.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ua_sumo.vehicle._jit import njit
+
+# Rows of ``ego``.
+E_POS, E_SPEED, E_FW, E_SP_STAY, E_SP_CHANGE, E_OK_STAY, E_OK_CHANGE = range(7)
+EGO_ROWS = 7
+# Rows of ``comp``.
+C_POS, C_SPEED, C_FW, C_SP_A, C_OK, C_H_A = range(6)
+COMP_ROWS = 6
+# Entries of ``sc``.
+(S_SP_S0, S_SP_C0, S_SIGMA_RULE, S_SIGMA_C, S_RP0, S_SCALE, S_RAMP_SIGMA, S_LEN_S, S_LEN_C,
+ S_MIN_V) = range(10)  # fmt: skip
+SCALARS = 10
+# Rows of ``cars`` given to :func:`game_vectors`: S, C, A, B; columns s, v, a, length.
+CAR_S, CAR_C, CAR_A, CAR_B = range(4)
+
+_INV_SQRT2 = 1.0 / math.sqrt(2.0)
+_AS_P = 0.3275911
+_A1, _A2, _A3, _A4, _A5 = 0.254829592, -0.284496736, 1.421413741, -1.453152027, 1.061405429
+
+
+@njit
+def cdf(z):
+    """Standard normal CDF by Abramowitz & Stegun 7.1.26 (as ``game.gaussian_cdf``)."""
+    x = abs(z) * _INV_SQRT2
+    t = 1.0 / (1.0 + _AS_P * x)
+    poly = t * (_A1 + t * (_A2 + t * (_A3 + t * (_A4 + t * _A5))))
+    half_erfc = 0.5 * poly * math.exp(-x * x)
+    return 1.0 - half_erfc if z >= 0.0 else half_erfc
+
+
+@njit
+def safety(h, sigma):
+    """Smoothed safety factor of eq. 3.12 for a headway ``h`` and Gaussian width ``sigma``."""
+    r = h / sigma
+    return 1.0 - 2.0 * math.exp(-0.5 * (r * r))
+
+
+@njit
+def ramp(x, width, ramp_sigma):
+    """Smoothed unit ramp over ``width`` (3.19, 3.23 smoothing)."""
+    return cdf((x - 0.5 * width) / (ramp_sigma * width))
+
+
+@njit
+def space_same(t, scale, ramp_sigma):
+    """Eq. 3.23 smoothed (same lane)."""
+    return 2.0 * ramp(t + scale, 2.0 * scale, ramp_sigma) - 1.0
+
+
+@njit
+def space_diff(t, scale, ramp_sigma):
+    """Eq. 3.19 smoothed (different lanes, tent reading)."""
+    return ramp(t + scale, scale, ramp_sigma) - ramp(t, scale, ramp_sigma)
+
+
+@njit
+def predict(s, v, a, t):
+    """Position (stopping at v = 0) and unclipped speed after ``t`` (eq. 3.16-3.17)."""
+    v_end = v + a * t
+    te = t
+    if a < 0.0:
+        t_stop = v / (-a)
+        if t_stop < t:
+            te = t_stop
+    return s + v * te + 0.5 * a * (te * te), v_end
+
+
+@njit
+def headway(lead_pos, lead_len, fol_pos, fol_len, fol_speed, min_speed):
+    """Time headway of a follower (bumper gap, overlap = 0) by its speed (3.14-3.15)."""
+    gap = max(lead_pos - fol_pos - 0.5 * (lead_len + fol_len), 0.0)
+    return gap / max(fol_speed, min_speed)
+
+
+@njit
+def pair_headway(ps, vs, ls, pc, vc, lc, min_speed):
+    """S-C headway whichever leads, divided by the follower's speed (3.14-3.15)."""
+    gap = max(abs(ps - pc) - 0.5 * (ls + lc), 0.0)
+    v_fol = vc if ps >= pc else vs
+    return gap / max(v_fol, min_speed)
+
+
+@njit
+def jerk(a, a0, t, w):
+    """Jerk factor f_w of eq. 3.26."""
+    d = a - a0
+    return math.exp(-(t * t) * (d * d) / w)
+
+
+@njit
+def game_vectors(
+    grid, ego_grid, t, cars, has, rule, min_breakpoint, min_gap, w, scale, sigma_per_tb,
+    ramp_sigma, min_speed,
+):  # fmt: skip
+    """Everything of the game that depends on one player's action only (see module doc)."""
+    n, nc = ego_grid.size, grid.size
+    ego = np.empty((EGO_ROWS, n))
+    comp = np.zeros((COMP_ROWS, nc))
+    sc = np.zeros(SCALARS)
+    s_s, s_v, s_a, s_l = cars[CAR_S, 0], cars[CAR_S, 1], cars[CAR_S, 2], cars[CAR_S, 3]
+    sigma_rule = sigma_per_tb * rule
+    pa = 0.0
+    pb = 0.0
+    if has[CAR_A]:
+        pa = predict(cars[CAR_A, 0], cars[CAR_A, 1], cars[CAR_A, 2], t)[0]
+    if has[CAR_B]:
+        pb = predict(cars[CAR_B, 0], cars[CAR_B, 1], cars[CAR_B, 2], t)[0]
+    sp_s0 = 1.0
+    if has[CAR_B]:
+        h0 = headway(cars[CAR_B, 0], cars[CAR_B, 3], s_s, s_l, s_v, min_speed)
+        sp_s0 = min(sp_s0, safety(h0, sigma_rule))
+    for i in range(n):
+        ps, vs = predict(s_s, s_v, ego_grid[i], t)
+        ego[E_POS, i] = ps
+        ego[E_SPEED, i] = vs
+        ego[E_FW, i] = jerk(ego_grid[i], s_a, t, w)
+        ok = vs >= 0.0
+        ok_stay = ok
+        ok_change = ok
+        sp_stay = 1.0
+        if has[CAR_B]:
+            lb = cars[CAR_B, 3]
+            sp_stay = safety(headway(pb, lb, ps, s_l, vs, min_speed), sigma_rule)
+            ok_stay = ok_stay and (pb - ps - 0.5 * (lb + s_l) >= min_gap)
+        sp_change = 1.0
+        if has[CAR_A]:
+            la = cars[CAR_A, 3]
+            sp_change = min(1.0, safety(headway(pa, la, ps, s_l, vs, min_speed), sigma_rule))
+            ok_change = ok_change and (pa - ps - 0.5 * (la + s_l) >= min_gap)
+        ego[E_SP_STAY, i] = sp_stay
+        ego[E_SP_CHANGE, i] = sp_change
+        ego[E_OK_STAY, i] = 1.0 if ok_stay else 0.0
+        ego[E_OK_CHANGE, i] = 1.0 if ok_change else 0.0
+    sc[S_SP_S0] = sp_s0
+    sc[S_SIGMA_RULE] = sigma_rule
+    sc[S_SCALE] = scale
+    sc[S_RAMP_SIGMA] = ramp_sigma
+    sc[S_LEN_S] = s_l
+    sc[S_MIN_V] = min_speed
+    if not has[CAR_C]:
+        return ego, comp, sc
+    c_s, c_v, c_a, c_l = cars[CAR_C, 0], cars[CAR_C, 1], cars[CAR_C, 2], cars[CAR_C, 3]
+    sp_c0 = 1.0
+    tb_c = rule
+    if has[CAR_A]:
+        la = cars[CAR_A, 3]
+        t0 = headway(cars[CAR_A, 0], la, c_s, c_l, c_v, min_speed)
+        tb_c = max(min(rule, t0), min_breakpoint)
+        sp_c0 = safety(t0, sigma_per_tb * tb_c)
+    sigma_c = sigma_per_tb * tb_c
+    for j in range(nc):
+        pc, vc = predict(c_s, c_v, grid[j], t)
+        comp[C_POS, j] = pc
+        comp[C_SPEED, j] = vc
+        comp[C_FW, j] = jerk(grid[j], c_a, t, w)
+        ok = vc >= 0.0
+        if has[CAR_A]:
+            la = cars[CAR_A, 3]
+            h = headway(pa, la, pc, c_l, vc, min_speed)
+            comp[C_H_A, j] = h
+            comp[C_SP_A, j] = safety(h, sigma_c)
+            ok = ok and (pa - pc - 0.5 * (la + c_l) >= min_gap)
+        else:
+            comp[C_H_A, j] = np.inf
+            comp[C_SP_A, j] = 1.0
+        comp[C_OK, j] = 1.0 if ok else 0.0
+    sc[S_SP_C0] = sp_c0
+    sc[S_SIGMA_C] = sigma_c
+    t_cs0 = (c_s - s_s) / max(c_v, min_speed)
+    sc[S_RP0] = space_diff(t_cs0, scale, ramp_sigma)
+    sc[S_LEN_C] = c_l
+    return ego, comp, sc
+
+
+@njit
+def follower_cell(cl, i, j, ego, comp, sc):
+    """C's safety and space payoffs (3.10, 3.18-3.23) at the cell (cl, a_s[i], a_c[j]), and the
+    S-C headway after T_cl (3.15) that S's own safety needs when it changes (0 when it stays)."""
+    ps, vs = ego[E_POS, i], ego[E_SPEED, i]
+    pc, vc = comp[C_POS, j], comp[C_SPEED, j]
+    min_v, scale, rs = sc[S_MIN_V], sc[S_SCALE], sc[S_RAMP_SIGMA]
+    t_cs = (pc - ps) / max(vc, min_v)
+    sp_a = comp[C_SP_A, j]
+    if cl == 0:
+        space = (space_diff(t_cs, scale, rs) - sc[S_RP0]) * 0.5
+        return (sp_a - sc[S_SP_C0]) * 0.5, space, 0.0
+    h = pair_headway(ps, vs, sc[S_LEN_S], pc, vc, sc[S_LEN_C], min_v)
+    # The safety factor grows with the headway: from C's headway to A on, A decides the
+    # minimum without a second exp; at zero headway it is -1 exactly.
+    if h >= comp[C_H_A, j]:
+        sp = sp_a
+    elif h == 0.0:
+        sp = min(sp_a, -1.0)
+    else:
+        sp = min(sp_a, safety(h, sc[S_SIGMA_C]))
+    space = (space_same(t_cs, scale, rs) - sc[S_RP0]) * 0.5
+    return (sp - sc[S_SP_C0]) * 0.5, space, h
+
+
+@njit
+def leader_safety(cl, i, ego, sc, h):
+    """S's safety payoff (3.10) for the leader action (cl, i) against an S-C headway ``h``."""
+    if cl == 0:
+        return (ego[E_SP_STAY, i] - sc[S_SP_S0]) * 0.5
+    sp_change = ego[E_SP_CHANGE, i]
+    if h == 0.0:
+        sf = -1.0
+    else:
+        sf = safety(h, sc[S_SIGMA_RULE])
+    return (min(sp_change, sf) - sc[S_SP_S0]) * 0.5
+
+
+@njit
+def total(fw, safety_term, space_term, beta):
+    """Total payoff, eq. 3.24."""
+    return fw * ((1.0 - beta) * safety_term + beta * space_term + 1.0) - 1.0
+
+
+_BOUND_MARGIN = 1e-12
+"""Slack on every upper bound against rounding (payoffs are O(1); rounding is ~1e-15)."""
+
+
+BLOCK = 8
+"""Competitor accelerations per block of the best-response search."""
+# Rows of the per-block summary of C's actions (``blocks``).
+B_FW_LO, B_FW_HI, B_SAF_HI, B_POS_LO, B_POS_HI, B_V_LO, B_V_HI, B_ANY_OK = range(8)
+BLOCK_ROWS = 8
+
+
+@njit
+def competitor_blocks(comp, sc, any_ok):
+    """Per block of C's accelerations: ranges of f_w, C's own safety against A, position and
+    speed after T_cl, and whether any of its answers is allowed."""
+    nc = comp.shape[1]
+    nb = (nc + BLOCK - 1) // BLOCK
+    out = np.empty((BLOCK_ROWS, nb))
+    sp_c0 = sc[S_SP_C0]
+    for b in range(nb):
+        j0, j1 = b * BLOCK, min((b + 1) * BLOCK, nc)
+        fw_lo, fw_hi, saf_hi = np.inf, -np.inf, -np.inf
+        p_lo, p_hi, v_lo, v_hi = np.inf, -np.inf, np.inf, -np.inf
+        ok = 0.0
+        for j in range(j0, j1):
+            fw_lo = min(fw_lo, comp[C_FW, j])
+            fw_hi = max(fw_hi, comp[C_FW, j])
+            saf_hi = max(saf_hi, (comp[C_SP_A, j] - sp_c0) * 0.5)
+            p_lo = min(p_lo, comp[C_POS, j])
+            p_hi = max(p_hi, comp[C_POS, j])
+            v_lo = min(v_lo, comp[C_SPEED, j])
+            v_hi = max(v_hi, comp[C_SPEED, j])
+            if comp[C_OK, j] != 0.0 or not any_ok:
+                ok = 1.0
+        out[B_FW_LO, b], out[B_FW_HI, b], out[B_SAF_HI, b] = fw_lo, fw_hi, saf_hi
+        out[B_POS_LO, b], out[B_POS_HI, b] = p_lo, p_hi
+        out[B_V_LO, b], out[B_V_HI, b], out[B_ANY_OK, b] = v_lo, v_hi, ok
+    return out
+
+
+@njit
+def _block_bound(cl, i, b, ego, sc, blocks, beta_c):
+    """An upper bound of C's payoff over the block ``b`` of its answers to (cl, i)."""
+    if blocks[B_ANY_OK, b] == 0.0:
+        return -np.inf
+    ps, vs = ego[E_POS, i], ego[E_SPEED, i]
+    min_v = sc[S_MIN_V]
+    p_lo, p_hi = blocks[B_POS_LO, b], blocks[B_POS_HI, b]
+    d_lo, d_hi = max(blocks[B_V_LO, b], min_v), max(blocks[B_V_HI, b], min_v)
+    n_lo, n_hi = p_lo - ps, p_hi - ps
+    t_lo = n_lo / d_lo if n_lo < 0.0 else n_lo / d_hi
+    t_hi = n_hi / d_hi if n_hi < 0.0 else n_hi / d_lo
+    scale, rs = sc[S_SCALE], sc[S_RAMP_SIGMA]
+    saf_hi = blocks[B_SAF_HI, b]
+    if cl == 0:
+        # The tent of 3.19 peaks at t_cs = 0.
+        if t_lo <= 0.0 <= t_hi:
+            s_hi = space_diff(0.0, scale, rs)
+        else:
+            s_hi = max(space_diff(t_lo, scale, rs), space_diff(t_hi, scale, rs))
+    else:
+        s_hi = space_same(t_hi, scale, rs)
+        # C's safety against S: at most that of the largest S-C headway in the block.
+        gap = max(max(abs(ps - p_lo), abs(ps - p_hi)) - 0.5 * (sc[S_LEN_S] + sc[S_LEN_C]), 0.0)
+        h_hi = gap / max(min(vs, blocks[B_V_LO, b]), min_v)
+        sf = -1.0 if h_hi == 0.0 else safety(h_hi, sc[S_SIGMA_C])
+        saf_hi = min(saf_hi, (sf - sc[S_SP_C0]) * 0.5)
+    bracket = (1.0 - beta_c) * saf_hi + beta_c * (s_hi - sc[S_RP0]) * 0.5 + 1.0
+    fw = blocks[B_FW_HI, b] if bracket >= 0.0 else blocks[B_FW_LO, b]
+    return fw * bracket - 1.0 + _BOUND_MARGIN
+
+
+@njit
+def row_value(cl, i, ego, comp, sc, has_c, beta_s, beta_c, k_min, tol, force_c, ws):
+    """S's guaranteed payoff for the leader action (cl, i) and C's pessimistic answer.
+
+    C's best-response set (3.28) holds the answers within ``tol`` of C's best payoff; S counts
+    on the worst of them for itself (3.27; the first such answer among equals). C's answers
+    are searched block by block from the highest payoff bound down: a block whose bound is
+    below C's best payoff found, less the tolerance, holds no best response and is skipped.
+    S's own action constraints are not applied here. ``ws`` is the scratch of :func:`solve`.
+    """
+    fw_s = ego[E_FW, i]
+    if not has_c:
+        sp = ego[E_SP_STAY, i] if cl == 0 else ego[E_SP_CHANGE, i]
+        saf = (sp - sc[S_SP_S0]) * 0.5
+        return (total(fw_s, saf, -0.0, beta_s) if saf > k_min else -np.inf), 0
+    if force_c >= 0:
+        _, spc, h = follower_cell(cl, i, force_c, ego, comp, sc)
+        saf = leader_safety(cl, i, ego, sc, h)
+        return (total(fw_s, saf, -spc, beta_s) if saf > k_min else -np.inf), force_c
+    blocks, any_ok, space_c, h_sc, u_c, done, bub = ws
+    nc, nb = comp.shape[1], blocks.shape[1]
+    for b in range(nb):
+        bub[b] = _block_bound(cl, i, b, ego, sc, blocks, beta_c)
+    done[:] = False
+    best = -np.inf
+    for _ in range(nb):
+        b_next = -1
+        ub_next = -np.inf
+        for b in range(nb):
+            if bub[b] > ub_next:
+                ub_next = bub[b]
+                b_next = b
+        if b_next < 0 or ub_next < best - tol:
+            break
+        bub[b_next] = -np.inf
+        for j in range(b_next * BLOCK, min((b_next + 1) * BLOCK, nc)):
+            saf_c, spc, h = follower_cell(cl, i, j, ego, comp, sc)
+            space_c[j] = spc
+            h_sc[j] = h
+            u = (
+                -np.inf
+                if any_ok and comp[C_OK, j] == 0.0
+                else total(comp[C_FW, j], saf_c, spc, beta_c)
+            )
+            u_c[j] = u
+            done[j] = True
+            best = max(best, u)
+    cut = best - tol
+    worst = np.inf
+    answer = 0
+    for j in range(nc):
+        if done[j] and u_c[j] >= cut:
+            saf = leader_safety(cl, i, ego, sc, h_sc[j])
+            v = total(fw_s, saf, -space_c[j], beta_s) if saf > k_min else -np.inf
+            if v < worst:
+                worst = v
+                answer = j
+    return worst, answer
+
+
+@njit
+def _space_lower_bound(cl, i, ego, sc, pc_lo, pc_hi, d_lo, d_hi):
+    """A lower bound of C's space payoff over all a_c for the leader action (cl, i).
+
+    The relative time t_cs = (p_c - p_s) / v_c lies between the quotients of the extreme
+    positions and speeds of C; 3.23 grows with t_cs and the tent of 3.19 is unimodal, so the
+    ends of that interval bound the payoff from below."""
+    ps = ego[E_POS, i]
+    n_lo, n_hi = pc_lo - ps, pc_hi - ps
+    t_lo = n_lo / d_lo if n_lo < 0.0 else n_lo / d_hi
+    t_hi = n_hi / d_hi if n_hi < 0.0 else n_hi / d_lo
+    scale, rs = sc[S_SCALE], sc[S_RAMP_SIGMA]
+    if cl == 0:
+        s_min = min(space_diff(t_lo, scale, rs), space_diff(t_hi, scale, rs))
+    else:
+        s_min = space_same(t_lo, scale, rs)
+    return (s_min - sc[S_RP0]) * 0.5
+
+
+@njit
+def solve(ego, comp, sc, has_c, beta_s, beta_c, k_min, tol, force_c):
+    """Best leader action per c_l (stay, change) by eq. 3.27-3.28, branch and bound.
+
+    Returns (value[2], index[2], answer[2], fallback, fallback_answer), exactly as the full
+    search over every leader action: the first index among equal values; value -inf and
+    index 0 where no action is feasible. ``fallback`` is the highest stay action that keeps
+    behind B (0 if none) and ``fallback_answer`` C's answer to it (computed only when no stay
+    action is feasible, else 0). An action's value is at most S's payoff with its safety at
+    its best and C's space payoff at its worst; actions are tried from the highest such bound
+    down, and the search of one c_l stops once the bound falls below the best value found.
+    """
+    n, nc = ego.shape[1], comp.shape[1]
+    best_v = np.full(2, -np.inf)
+    best_i = np.zeros(2, dtype=np.int64)
+    best_a = np.zeros(2, dtype=np.int64)
+    any_ok = False
+    for j in range(nc):
+        any_ok = any_ok or comp[C_OK, j] != 0.0
+    blocks = competitor_blocks(comp, sc, any_ok)
+    scratch = np.empty((3, nc))
+    ws = (blocks, any_ok, scratch[0], scratch[1], scratch[2], np.zeros(nc, dtype=np.bool_),
+          np.empty(blocks.shape[1]))  # fmt: skip
+    pc_lo, pc_hi, d_lo, d_hi = 0.0, 0.0, 1.0, 1.0
+    if has_c:
+        min_v = sc[S_MIN_V]
+        pc_lo, pc_hi = comp[C_POS].min(), comp[C_POS].max()
+        d_lo, d_hi = max(comp[C_SPEED].min(), min_v), max(comp[C_SPEED].max(), min_v)
+    ub = np.empty(n)
+    for cl in range(2):
+        ok_row = E_OK_STAY if cl == 0 else E_OK_CHANGE
+        sp_row = E_SP_STAY if cl == 0 else E_SP_CHANGE
+        for i in range(n):
+            saf = (ego[sp_row, i] - sc[S_SP_S0]) * 0.5
+            if ego[ok_row, i] == 0.0 or (cl == 0 and not saf > k_min):
+                ub[i] = -np.inf  # infeasible, or S's stay safety fails for every answer
+                continue
+            neg_space = 0.0
+            if has_c:
+                neg_space = -_space_lower_bound(cl, i, ego, sc, pc_lo, pc_hi, d_lo, d_hi)
+            ub[i] = total(ego[E_FW, i], saf, neg_space, beta_s) + _BOUND_MARGIN
+        order = np.argsort(-ub, kind="mergesort")
+        v_best, i_best, a_best = -np.inf, n, 0
+        for k in range(n):
+            i = order[k]
+            if ub[i] == -np.inf or ub[i] < v_best:
+                break
+            v, a = row_value(cl, i, ego, comp, sc, has_c, beta_s, beta_c, k_min, tol, force_c, ws)
+            if v > v_best or (v == v_best and i < i_best):
+                v_best, i_best, a_best = v, i, a
+        if v_best == -np.inf:
+            i_best, a_best = 0, 0
+        best_v[cl], best_i[cl], best_a[cl] = v_best, i_best, a_best
+    fallback = 0
+    for i in range(n):
+        if ego[E_OK_STAY, i] != 0.0:
+            fallback = i
+    fallback_a = 0
+    if best_v[0] == -np.inf:
+        fallback_a = row_value(
+            0, fallback, ego, comp, sc, has_c, beta_s, beta_c, k_min, tol, force_c, ws
+        )[1]
+    return best_v, best_i, best_a, fallback, fallback_a
+
+
+@njit
+def follower_row(cl, i, ego, comp, sc):
+    """C's safety and space payoffs over every a_c for the leader action (cl, i)."""
+    nc = comp.shape[1]
+    saf = np.empty(nc)
+    spc = np.empty(nc)
+    for j in range(nc):
+        saf[j], spc[j], _ = follower_cell(cl, i, j, ego, comp, sc)
+    return saf, spc
+
+
+@njit
+def full_matrices(ego, comp, sc):
+    """Every payoff piece with a competitor, axes (c_l, a_s, a_c): S's and C's safety (3.10)
+    and C's space payoff (3.18; S's is its negative, 3.22)."""
+    n, nc = ego.shape[1], comp.shape[1]
+    safety_s = np.empty((2, n, nc))
+    safety_c = np.empty((2, n, nc))
+    space_c = np.empty((2, n, nc))
+    for cl in range(2):
+        for i in range(n):
+            for j in range(nc):
+                saf_c, spc, h = follower_cell(cl, i, j, ego, comp, sc)
+                safety_s[cl, i, j] = leader_safety(cl, i, ego, sc, h)
+                safety_c[cl, i, j] = saf_c
+                space_c[cl, i, j] = spc
+    return safety_s, safety_c, space_c
