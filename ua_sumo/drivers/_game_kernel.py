@@ -454,17 +454,6 @@ def solve(ego, comp, sc, has_c, beta_s, beta_c, k_min, tol, force_c):
 
 
 @njit
-def follower_row(cl, i, ego, comp, sc):
-    """C's safety and space payoffs over every a_c for the leader action (cl, i)."""
-    nc = comp.shape[1]
-    saf = np.empty(nc)
-    spc = np.empty(nc)
-    for j in range(nc):
-        saf[j], spc[j], _ = follower_cell(cl, i, j, ego, comp, sc)
-    return saf, spc
-
-
-@njit
 def full_matrices(ego, comp, sc):
     """Every payoff piece with a competitor, axes (c_l, a_s, a_c): S's and C's safety (3.10)
     and C's space payoff (3.18; S's is its negative, 3.22)."""
@@ -480,3 +469,27 @@ def full_matrices(ego, comp, sc):
                 safety_c[cl, i, j] = saf_c
                 space_c[cl, i, j] = spc
     return safety_s, safety_c, space_c
+
+
+@njit
+def competitor_best(cl, i, ego, comp, sc, grid, beta_c, tol, accel_now):
+    """C's best answer (3.28) to the leader action (cl, i): of its best responses, the one
+    closest to its current acceleration ``accel_now`` (the first among equals)."""
+    nc = comp.shape[1]
+    any_ok = False
+    for j in range(nc):
+        any_ok = any_ok or comp[C_OK, j] != 0.0
+    u_c = np.empty(nc)
+    best = -np.inf
+    for j in range(nc):
+        saf_c, spc, _ = follower_cell(cl, i, j, ego, comp, sc)
+        u = -np.inf if any_ok and comp[C_OK, j] == 0.0 else total(comp[C_FW, j], saf_c, spc, beta_c)
+        u_c[j] = u
+        best = max(best, u)
+    pick = 0
+    dist = np.inf
+    for j in range(nc):
+        if u_c[j] >= best - tol and abs(grid[j] - accel_now) < dist:
+            dist = abs(grid[j] - accel_now)
+            pick = j
+    return pick

@@ -468,18 +468,12 @@ def competitor_answer(
     if not m.has_competitor:
         raise ValueError("competitor_answer needs a competitor in the situation")
     i_s = int(np.argmin(np.abs(m.ego_grid - ego_accel_mps2)))
-    fw, saf, spc = _follower_terms(m, int(ego_changing), i_s)
-    u = total_payoff(fw, saf, spc, beta_of_q(q_c, params.aggressiveness))
-    ok = m.follower_ok
-    if ok.any():
-        u = np.where(ok, u, -np.inf)
-    cand = np.flatnonzero(u >= u.max() - params.best_response_tol)
-    return float(m.grid[cand[np.argmin(np.abs(m.grid[cand] - competitor_accel_mps2))]])
-
-
-def _follower_terms(m: _Matrices, cl: int, i_s: int):
-    saf, spc = _K.follower_row(cl, i_s, m.ego, m.comp, m.scalars)
-    return m.comp[_K.C_FW], saf, spc
+    beta_c = beta_of_q(q_c, params.aggressiveness)
+    j = _K.competitor_best(
+        int(ego_changing), i_s, m.ego, m.comp, m.scalars, m.grid, beta_c,
+        params.best_response_tol, float(competitor_accel_mps2),
+    )  # fmt: skip
+    return float(m.grid[j])
 
 
 def competitor_payoff_terms(
@@ -498,5 +492,5 @@ def competitor_payoff_terms(
         raise ValueError("competitor_payoff_terms needs a competitor in the situation")
     i_s = int(np.argmin(np.abs(m.ego_grid - ego_accel_mps2)))
     i_c = int(np.argmin(np.abs(m.grid - competitor_accel_mps2)))
-    fw, saf, spc = _follower_terms(m, int(ego_changing), i_s)
-    return PayoffTerms(float(fw[i_c]), float(saf[i_c]), float(spc[i_c]))
+    saf, spc, _ = _K.follower_cell(int(ego_changing), i_s, i_c, m.ego, m.comp, m.scalars)
+    return PayoffTerms(float(m.comp[_K.C_FW, i_c]), float(saf), float(spc))
