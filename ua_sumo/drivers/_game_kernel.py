@@ -244,8 +244,8 @@ _BOUND_MARGIN = 1e-12
 BLOCK = 8
 """Competitor accelerations per block of the best-response search."""
 # Rows of the per-block summary of C's actions (``blocks``).
-B_FW_LO, B_FW_HI, B_SAF_HI, B_POS_LO, B_POS_HI, B_V_LO, B_V_HI, B_ANY_OK = range(8)
-BLOCK_ROWS = 8
+B_FW_LO, B_FW_HI, B_SAF_HI, B_POS_LO, B_POS_HI, B_V_LO, B_V_HI, B_ANY_OK, B_HA_HI = range(9)
+BLOCK_ROWS = 9
 
 
 @njit
@@ -259,7 +259,7 @@ def competitor_blocks(comp, sc, any_ok):
     for b in range(nb):
         j0, j1 = b * BLOCK, min((b + 1) * BLOCK, nc)
         fw_lo, fw_hi, saf_hi = np.inf, -np.inf, -np.inf
-        p_lo, p_hi, v_lo, v_hi = np.inf, -np.inf, np.inf, -np.inf
+        p_lo, p_hi, v_lo, v_hi, ha_hi = np.inf, -np.inf, np.inf, -np.inf, -np.inf
         ok = 0.0
         for j in range(j0, j1):
             fw_lo = min(fw_lo, comp[C_FW, j])
@@ -269,11 +269,13 @@ def competitor_blocks(comp, sc, any_ok):
             p_hi = max(p_hi, comp[C_POS, j])
             v_lo = min(v_lo, comp[C_SPEED, j])
             v_hi = max(v_hi, comp[C_SPEED, j])
+            ha_hi = max(ha_hi, comp[C_H_A, j])
             if comp[C_OK, j] != 0.0 or not any_ok:
                 ok = 1.0
         out[B_FW_LO, b], out[B_FW_HI, b], out[B_SAF_HI, b] = fw_lo, fw_hi, saf_hi
         out[B_POS_LO, b], out[B_POS_HI, b] = p_lo, p_hi
         out[B_V_LO, b], out[B_V_HI, b], out[B_ANY_OK, b] = v_lo, v_hi, ok
+        out[B_HA_HI, b] = ha_hi
     return out
 
 
@@ -292,18 +294,18 @@ def _block_bound(cl, i, b, ego, sc, blocks, beta_c):
     scale, rs = sc[S_SCALE], sc[S_RAMP_SIGMA]
     saf_hi = blocks[B_SAF_HI, b]
     if cl == 0:
-        # The tent of 3.19 peaks at t_cs = 0.
-        if t_lo <= 0.0 <= t_hi:
-            s_hi = space_diff(0.0, scale, rs)
-        else:
-            s_hi = max(space_diff(t_lo, scale, rs), space_diff(t_hi, scale, rs))
+        # The tent of 3.19 peaks at t_cs = 0 and falls off to either side.
+        t_max = 0.0 if t_lo <= 0.0 <= t_hi else (t_hi if t_hi < 0.0 else t_lo)
+        s_hi = space_diff(t_max, scale, rs)
     else:
         s_hi = space_same(t_hi, scale, rs)
-        # C's safety against S: at most that of the largest S-C headway in the block.
+        # C's safety against S: at most that at the largest S-C headway in the block, which
+        # tightens the bound only below the largest headway to A (the safety factor grows).
         gap = max(max(abs(ps - p_lo), abs(ps - p_hi)) - 0.5 * (sc[S_LEN_S] + sc[S_LEN_C]), 0.0)
         h_hi = gap / max(min(vs, blocks[B_V_LO, b]), min_v)
-        sf = -1.0 if h_hi == 0.0 else safety(h_hi, sc[S_SIGMA_C])
-        saf_hi = min(saf_hi, (sf - sc[S_SP_C0]) * 0.5)
+        if h_hi < blocks[B_HA_HI, b]:
+            sf = -1.0 if h_hi == 0.0 else safety(h_hi, sc[S_SIGMA_C])
+            saf_hi = min(saf_hi, (sf - sc[S_SP_C0]) * 0.5)
     bracket = (1.0 - beta_c) * saf_hi + beta_c * (s_hi - sc[S_RP0]) * 0.5 + 1.0
     fw = blocks[B_FW_HI, b] if bracket >= 0.0 else blocks[B_FW_LO, b]
     return fw * bracket - 1.0 + _BOUND_MARGIN
@@ -382,7 +384,13 @@ def _space_lower_bound(cl, i, ego, sc, pc_lo, pc_hi, d_lo, d_hi):
     t_hi = n_hi / d_hi if n_hi < 0.0 else n_hi / d_lo
     scale, rs = sc[S_SCALE], sc[S_RAMP_SIGMA]
     if cl == 0:
-        s_min = min(space_diff(t_lo, scale, rs), space_diff(t_hi, scale, rs))
+        # The tent is lowest at the end of the interval farther from its peak at t_cs = 0.
+        if t_hi <= 0.0:
+            s_min = space_diff(t_lo, scale, rs)
+        elif t_lo >= 0.0:
+            s_min = space_diff(t_hi, scale, rs)
+        else:
+            s_min = min(space_diff(t_lo, scale, rs), space_diff(t_hi, scale, rs))
     else:
         s_min = space_same(t_lo, scale, rs)
     return (s_min - sc[S_RP0]) * 0.5
