@@ -403,3 +403,42 @@ def test_competitor_terms_equal_numpy_reference():
             assert terms.jerk_factor == pytest.approx(ref["fw_c"][0, 0, j], abs=1e-12)
             assert terms.safety == pytest.approx(ref["safety_c"][cl, i_s, j], abs=1e-12)
             assert terms.space == pytest.approx(ref["space_c"][cl, i_s, j], abs=1e-12)
+
+
+def test_kernel_bounds_hold_over_every_cell():
+    # The branch and bound is exact only if its bounds are: every block bound is at least C's
+    # payoff in each cell of the block, every leader bound at least S's payoff in its row.
+    from ua_sumo.drivers import _game_kernel as K
+
+    rng = np.random.default_rng(3)
+    p = GameParams()
+    checked = 0
+    for _ in range(40):
+        sit = _random_situation(rng)
+        if sit.competitor is None:
+            continue
+        m = _game.build_matrices(sit, p)
+        beta_s, beta_c = beta_of_q(rng.uniform(-2, 2)), beta_of_q(rng.uniform(-2, 2))
+        ok = m.follower_ok
+        blocks = K.competitor_blocks(m.comp, m.scalars, bool(ok.any()))
+        u_c = _game.total_payoff(m.fw_c, m.safety_c, m.space_c, beta_c)
+        u_c = np.where(ok, u_c, -np.inf) if ok.any() else u_c
+        u_s = _game.total_payoff(m.fw_s, m.safety_s, -m.space_c, beta_s)
+        comp, sc = m.comp, m.scalars
+        span = (comp[K.C_POS].min(), comp[K.C_POS].max())
+        speeds = np.maximum(comp[K.C_SPEED], sc[K.S_MIN_V])
+        for cl in range(2):
+            for i in rng.integers(0, m.grid.size, 10):
+                for b in range(blocks.shape[1]):
+                    cells = u_c[cl, i, b * K.BLOCK : (b + 1) * K.BLOCK]
+                    assert K._block_bound(cl, i, b, m.ego, sc, blocks, beta_c) >= cells.max()
+                low = K._space_lower_bound(cl, i, m.ego, sc, *span, speeds.min(), speeds.max())
+                assert low <= m.space_c[cl, i].min() + 1e-15
+                sp = m.ego[K.E_SP_STAY if cl == 0 else K.E_SP_CHANGE, i]
+                assert (sp - sc[K.S_SP_S0]) * 0.5 >= m.safety_s[cl, i].max()
+                bound = _game.total_payoff(
+                    m.ego[K.E_FW, i], (sp - sc[K.S_SP_S0]) * 0.5, -low, beta_s
+                )
+                assert bound >= u_s[cl, i].max() - 1e-15
+                checked += 1
+    assert checked >= 300
