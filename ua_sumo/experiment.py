@@ -427,6 +427,19 @@ def _already_done(config: ExperimentConfig, out_dir: Path, index: int) -> dict |
 # ---------------------------------------------------------------------- the experiment
 
 
+def warm_compiled_kernels() -> None:
+    """Run the numba kernels (vehicle plant, lane-change game) once so that their on-disk cache
+    exists before worker processes start; a fresh checkout compiles them in about 15 s."""
+    from ua_sumo.drivers.game import CarState, GameSituation, solve_game
+    from ua_sumo.vehicle import Vehicle
+
+    Vehicle().reset(20.0, 0.0)  # the steady start steps the plant
+    ego, lead = CarState(0.0, 25.0), CarState(40.0, 20.0)
+    solve_game(
+        GameSituation(ego, CarState(-20.0, 27.0), CarState(120.0, 28.0), lead, 4.0), 0.0, 0.0
+    )
+
+
 def git_revision() -> str:
     try:
         rev = subprocess.run(
@@ -499,6 +512,7 @@ def run_experiment(config: ExperimentConfig, out_dir: Path, progress: bool = Tru
             rows.append(run_one(config, i, out_dir))
             bar.update()
     elif todo:
+        warm_compiled_kernels()  # compile once here, not in every worker at once
         # "spawn": every worker starts a clean interpreter with its own libsumo.
         with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
             futures = {pool.submit(run_one, config, i, out_dir): i for i in todo}
