@@ -10,6 +10,7 @@ against bare SUMO in the same run, not the absolute rates.
 from __future__ import annotations
 
 import argparse
+import statistics
 import time
 from concurrent.futures import ProcessPoolExecutor
 from multiprocessing import get_context
@@ -22,8 +23,9 @@ CASES = {
 }
 
 
-def run_case(case: tuple[str, str] | None, road_name: str, duration_s: float,
-             density: float, seed: int) -> tuple[int, float]:
+def run_case(
+    case: tuple[str, str] | None, road_name: str, duration_s: float, density: float, seed: int
+) -> tuple[int, float]:
     import numpy as np
 
     from ua_sumo.road import load_road, net_path
@@ -31,11 +33,15 @@ def run_case(case: tuple[str, str] | None, road_name: str, duration_s: float,
     from ua_sumo.sim.sumo_world import SumoParams, SumoWorld
     from ua_sumo.sim.traffic import TrafficParams
 
+    from ua_sumo.experiment import warm_compiled_kernels
+
+    warm_compiled_kernels()  # load the numba kernels outside the timed loop, as a pool worker has
     road = load_road(road_name)
     traffic = TrafficParams(density_veh_per_km_lane=density)
     params = EpisodeParams(road=road_name, duration_s=duration_s, stop_on_collision=False)
-    world = SumoWorld(road, net_path(road_name), traffic, seed, np.random.default_rng(seed),
-                      SumoParams())
+    world = SumoWorld(
+        road, net_path(road_name), traffic, seed, np.random.default_rng(seed), SumoParams()
+    )
     with world:
         world.start(ego_s_m=params.ego_start_s_m, duration_s=duration_s)
         n = round(duration_s / world.params.step_s)
@@ -45,8 +51,9 @@ def run_case(case: tuple[str, str] | None, road_name: str, duration_s: float,
                 world.step()
             return n, time.perf_counter() - t0
         plant, driver = case
-        episode = Episode(world, make_plant(plant), make_driver(driver,
-                                                                np.random.default_rng(seed)))
+        episode = Episode(
+            world, make_plant(plant), make_driver(driver, np.random.default_rng(seed))
+        )
         trace = episode.run(params)
         return len(trace.trace), trace.wall_s
 
@@ -57,24 +64,33 @@ def main() -> None:
     ap.add_argument("--density", type=float, default=8.0, help="vehicles per km per lane")
     ap.add_argument("--road", default="oval_climb")
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument(
+        "--rounds",
+        type=int,
+        default=3,
+        help="rounds of all cases, interleaved; medians are reported",
+    )
     args = ap.parse_args()
-    rows = []
-    for name, case in CASES.items():
-        with ProcessPoolExecutor(1, mp_context=get_context("spawn")) as pool:
-            try:
-                n, wall = pool.submit(run_case, case, args.road, args.duration, args.density,
-                                      args.seed).result()
-            except Exception as e:  # a component not available yet
-                print(f"{name:42s} skipped: {e!r}")
-                continue
-        rows.append((name, n, wall))
-    bare = rows[0][2] / rows[0][1]
-    print(f"\nroad {args.road}, {args.density:g} veh/km/lane, {args.duration:g} s simulated, "
-          "step 0.02 s, sublane model")
+    # Interleaved rounds: the machine's speed drifts, so each round's ratios compare cases run
+    # back to back, and the median over rounds damps the drift.
+    per_step: dict[str, list[float]] = {name: [] for name in CASES}
+    for _ in range(args.rounds):
+        for name, case in CASES.items():
+            with ProcessPoolExecutor(1, mp_context=get_context("spawn")) as pool:
+                n, wall = pool.submit(
+                    run_case, case, args.road, args.duration, args.density, args.seed
+                ).result()
+            per_step[name].append(wall / n)
+    bare = per_step[next(iter(CASES))]
+    print(
+        f"\nroad {args.road}, {args.density:g} veh/km/lane, {args.duration:g} s simulated, "
+        f"step 0.02 s, sublane model, median of {args.rounds} interleaved rounds"
+    )
     print(f"{'case':42s} {'steps/s':>9s} {'x real time':>11s} {'cost vs bare':>13s}")
-    for name, n, wall in rows:
-        per = wall / n
-        print(f"{name:42s} {1 / per:9.0f} {0.02 / per:11.1f} {per / bare:12.2f}x")
+    for name, times in per_step.items():
+        per = statistics.median(times)
+        ratio = statistics.median(t / b for t, b in zip(times, bare, strict=True))
+        print(f"{name:42s} {1 / per:9.0f} {0.02 / per:11.1f} {ratio:12.2f}x")
 
 
 if __name__ == "__main__":
