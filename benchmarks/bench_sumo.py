@@ -28,12 +28,12 @@ def run_case(
 ) -> tuple[int, float]:
     import numpy as np
 
+    from ua_sumo.experiment import warm_compiled_kernels
     from ua_sumo.road import load_road, net_path
-    from ua_sumo.sim.episode import Episode, EpisodeParams, make_driver, make_plant
+    from ua_sumo.sim.episode import Episode, EpisodeParams, make_driver
     from ua_sumo.sim.sumo_world import SumoParams, SumoWorld
     from ua_sumo.sim.traffic import TrafficParams
-
-    from ua_sumo.experiment import warm_compiled_kernels
+    from ua_sumo.vehicle import make_plant
 
     warm_compiled_kernels()  # load the numba kernels outside the timed loop, as a pool worker has
     road = load_road(road_name)

@@ -32,7 +32,6 @@ from typing import Literal
 import numpy as np
 import pandas as pd
 
-from ua_sumo.components import Plant
 from ua_sumo.constants import STEP_S
 from ua_sumo.drivers.gipps import GippsParams, GippsTrack, advance_track, equilibrium_gap_m
 from ua_sumo.drivers.lead_traces import EPA_CYCLES, LeadTrace, epa_cycle, synthetic_freeway_trace
@@ -52,6 +51,7 @@ from ua_sumo.faults.labels import CombinedPhase
 from ua_sumo.sensors.suite import SensorParams, SensorSuite
 from ua_sumo.signals import DriverCommand
 from ua_sumo.trace import Column, column
+from ua_sumo.vehicle import make_plant
 
 LEAD_SOURCES = (*EPA_CYCLES, "synthetic")
 """Lead-trace sources a car can take."""
@@ -283,18 +283,6 @@ class CarResult:
     """Steps with a gap <= 0."""
 
 
-def _make_plant(name: str) -> Plant:
-    if name == "vehicle":
-        from ua_sumo.vehicle import Vehicle
-
-        return Vehicle()
-    if name == "point_mass":
-        from ua_sumo.vehicle.point_mass import PointMassPlant
-
-        return PointMassPlant()
-    raise ValueError(f"unknown plant {name!r}; known: vehicle, point_mass")
-
-
 def run_car(
     params: CarFollowingParams,
     faults: FaultConfig,
@@ -327,7 +315,7 @@ def run_car(
     fault.reset(fault_rng)
     suite = SensorSuite(sensors)
     suite.reset(sensor_rng)
-    plant = _make_plant(p.plant)
+    plant = make_plant(p.plant)
     v0 = float(lead_v_prev[0])
     out = plant.reset(v0, 0.0)
     x, v = 0.0, v0

@@ -37,6 +37,7 @@ from ua_sumo.sim.pose import advance_pose
 from ua_sumo.sim.sumo_world import Collision, EgoBody, SumoParams, SumoWorld
 from ua_sumo.sim.traffic import TrafficParams
 from ua_sumo.trace import COLUMNS, TraceBuffer
+from ua_sumo.vehicle import make_plant
 
 EGO_ID = "ego"
 
@@ -303,18 +304,6 @@ def _step_row(
 
 
 _NO_SENSORS = {c.name: np.nan for c in COLUMNS if c.name.startswith("meas_") and c.dtype == "f8"}
-
-
-def make_plant(name: str) -> Plant:
-    if name == "point_mass":
-        from ua_sumo.vehicle.point_mass import PointMassPlant
-
-        return PointMassPlant()
-    if name == "vehicle":
-        from ua_sumo.vehicle import Vehicle  # the higher-fidelity plant (issue 3)
-
-        return Vehicle()
-    raise ValueError(f"unknown plant {name!r}; known: point_mass, vehicle")
 
 
 def make_driver(
