@@ -106,6 +106,13 @@ COLUMNS: tuple[Column, ...] = (
 )
 
 COLUMN_NAMES = tuple(c.name for c in COLUMNS)
+
+VEHICLE_COLUMNS: tuple[str, ...] = (
+    "time_s", "vehicle_id", "x_m", "y_m", "z_m", "heading_rad", "length_m", "width_m",
+    "height_m", "is_ego",
+)  # fmt: skip
+"""The vehicle-box table of a recorded episode (long form, one row per vehicle and time): box
+centre x, y [m], road height at it z [m], heading ccw from +x [rad], size [m], the ego flag."""
 _BY_NAME = {c.name: c for c in COLUMNS}
 
 

@@ -36,7 +36,7 @@ from ua_sumo.sim.competitor import CompetitorController
 from ua_sumo.sim.pose import advance_pose
 from ua_sumo.sim.sumo_world import Collision, EgoBody, SumoParams, SumoWorld
 from ua_sumo.sim.traffic import TrafficParams
-from ua_sumo.trace import COLUMNS, TraceBuffer
+from ua_sumo.trace import COLUMNS, VEHICLE_COLUMNS, TraceBuffer
 from ua_sumo.vehicle import make_plant
 
 EGO_ID = "ego"
@@ -222,21 +222,9 @@ class Episode:
         wall = time.perf_counter() - t0
         vehicles = None
         if record_vehicles:
-            vehicles = pd.DataFrame(
-                boxes,
-                columns=[
-                    "time_s",
-                    "vehicle_id",
-                    "x_m",
-                    "y_m",
-                    "z_m",
-                    "heading_rad",
-                    "length_m",
-                    "width_m",
-                    "is_ego",
-                ],
-            )
-            vehicles["height_m"] = np.where(vehicles["length_m"] > 8.0, 3.5, 1.5)
+            vehicles = pd.DataFrame(boxes, columns=[c for c in VEHICLE_COLUMNS if c != "height_m"])
+            vehicles["height_m"] = np.where(vehicles["length_m"] > 8.0, 3.5, 1.5)  # truck / car
+            vehicles = vehicles[list(VEHICLE_COLUMNS)]
         oversampled = None
         if keep_os:
             sp = self.sensors.params
@@ -244,8 +232,10 @@ class Episode:
                 f"{c}_os{k}" for c in sp.oversampled_channels for k in range(sp.oversample_factor)
             ]
             oversampled = pd.DataFrame(np.array(os_rows), columns=names)
-            oversampled.insert(0, "time_s", buf.to_frame()["time_s"].to_numpy())
-        return EpisodeTrace(buf.to_frame(), vehicles, contacts, wall, oversampled)
+        trace = buf.to_frame()
+        if oversampled is not None:
+            oversampled.insert(0, "time_s", trace["time_s"].to_numpy())
+        return EpisodeTrace(trace, vehicles, contacts, wall, oversampled)
 
 
 def _step_row(

@@ -61,6 +61,8 @@ import rerun.blueprint as rrb
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
+from ua_sumo.trace import VEHICLE_COLUMNS
+
 FloatArray = NDArray[np.float64]
 ArrayLikeFloat = Sequence[float] | FloatArray | pd.Series
 
@@ -109,19 +111,6 @@ LANE_COLOUR = (240, 240, 240, 255)
 DIVIDER_COLOUR = (250, 210, 60, 255)
 EDGE_COLOUR = (30, 30, 30, 255)
 
-VEHICLE_COLUMNS = (
-    "time_s",
-    "vehicle_id",
-    "x_m",
-    "y_m",
-    "z_m",
-    "heading_rad",
-    "length_m",
-    "width_m",
-    "height_m",
-    "is_ego",
-)
-"""Columns the vehicle table must have."""
 
 TRACE_REQUIRED_COLUMNS = ("time_s",)
 """Columns the trace must have; every other numeric column is logged when present."""
