@@ -181,8 +181,28 @@ def read_metadata(path: Path) -> dict[str, object]:
     return json.loads(meta.get(b"ua_sumo", b"{}"))
 
 
+def columns(*names: str) -> tuple[Column, ...]:
+    """The schema's columns of these names."""
+    return tuple(column(n) for n in names)
+
+
 def column(name: str) -> Column:
     try:
         return _BY_NAME[name]
     except KeyError:
         raise KeyError(f"no trace column named {name!r}") from None
+
+
+COMPETITOR_COLUMNS = columns("competitor_id", "competitor_q", "competitor_accel_cmd_mps2")
+"""The lane-change competitor's state (``CompetitorController.trace_row``)."""
+
+
+DRIVER_COLUMNS = columns(
+    "driver_reaction",
+    "driver_mode",
+    "driver_desired_speed_mps",
+    "driver_target_lane",
+    "driver_lane_changing",
+    "competitor_q_hat",
+)
+"""The driver's own state (``HumanDriver.trace_row`` fills them, the IDM stand-in some)."""

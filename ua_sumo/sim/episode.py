@@ -1,42 +1,34 @@
-"""The episode runner: the fixed 50 Hz loop that wires every component, in one place.
+"""SUMO episodes: the components of every ego built from a config, run through the one loop.
 
-One step, in the order of DESIGN.md (every component decides on the same snapshot before
-anything integrates):
-
-    1. world snapshot      SumoWorld.snapshot(ego)          ego, neighbours, grade
-    2. driver              Driver.step(snapshot, plant)      -> DriverCommand
-    3. faults              Faults.step(...)                  -> PlantInput + ground truth
-    4. mitigation          Mitigation.step(...)              -> PlantInput (brake assist)
-    5. plant               Plant.step(input, dt)             -> PlantOutput
-    6. pose back to SUMO   advance_pose + set_ego_pose, SumoWorld.step()
-    7. sensors, detectors  (their issues plug in here)
-    8. logger              one trace row; vehicle boxes for Rerun when recording
-
-An episode is a function of (config, seed): ``run_episode`` starts and closes its own SUMO.
+``run_episode`` starts its own SUMO world, builds one ``EgoStack`` per ego (plant, driver,
+faults, mitigation, sensors, detectors, the lane-change competitor as responder), runs
+``ua_sumo.sim.loop.run_loop`` with the trace, oversample and vehicle-box observers, and closes
+SUMO. An episode is a function of (config, seed): identical arguments give identical traces.
 """
 
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Literal, Protocol
+from typing import Literal
 
 import numpy as np
 import pandas as pd
 
-from ua_sumo.components import Driver, Plant
-from ua_sumo.faults.base import Fault, NoFault
+from ua_sumo.components import Detector, Driver, Mitigation, Plant
+from ua_sumo.faults.base import Fault
 from ua_sumo.faults.config import FaultConfig, build_fault
 from ua_sumo.road import Road, load_road, net_path
 from ua_sumo.sensors.suite import SensorParams, SensorSuite
-from ua_sumo.signals import DriverCommand, EgoPose, PlantInput, PlantOutput, WorldSnapshot
+from ua_sumo.signals import EgoPose
 from ua_sumo.sim.competitor import CompetitorController
-from ua_sumo.sim.pose import advance_pose
-from ua_sumo.sim.sumo_world import Collision, EgoBody, SumoParams, SumoWorld
+from ua_sumo.sim.loop import EgoStack, NullMitigation, Responder, TraceSource, run_loop, start_egos
+from ua_sumo.sim.observers import OversampleRecorder, TraceRecorder, VehicleBoxRecorder
+from ua_sumo.sim.sumo_world import SumoParams, SumoWorld
 from ua_sumo.sim.traffic import TrafficParams
-from ua_sumo.trace import COLUMNS, VEHICLE_COLUMNS, TraceBuffer
+from ua_sumo.sim.world import EgoBody, World
+from ua_sumo.trace import COMPETITOR_COLUMNS, DRIVER_COLUMNS
 from ua_sumo.vehicle import make_plant
 
 EGO_ID = "ego"
@@ -76,14 +68,40 @@ class EpisodeParams:
     competitor_answers: bool = True
     """With the human driver, the SUMO follower in its target lane answers a lane change by
     the game (section 3.3.2; ``ua_sumo.sim.competitor``); False leaves it to SUMO."""
+    egos: int = 1
+    """Instrumented egos in the world. Ego 0 (``ego``) starts at ``ego_start_s_m``; ego j
+    (``ego<j>``) starts ``j * ego_spacing_m`` ahead of it in the same lane, with its own
+    driver, faults, sensors and seeds; all see each other through SUMO."""
+    ego_spacing_m: float = 60.0
+    """Distance between the start positions of neighbouring egos, centre to centre [m]."""
 
     def __post_init__(self) -> None:
         if not self.duration_s > 0:
             raise ValueError(f"episode.duration_s must be > 0, got {self.duration_s}")
         if self.ego_start_lane not in (0, 1):
             raise ValueError(f"episode.ego_start_lane must be 0 or 1, got {self.ego_start_lane}")
-        if self.ego_start_speed_mps < 0:
+        if not (math.isfinite(self.ego_start_speed_mps) and self.ego_start_speed_mps >= 0):
             raise ValueError("episode.ego_start_speed_mps must be >= 0")
+        if not math.isfinite(self.ego_start_s_m):
+            raise ValueError("episode.ego_start_s_m must be finite")
+        if not math.isfinite(self.duration_s):
+            raise ValueError(f"episode.duration_s must be finite, got {self.duration_s}")
+        if self.egos < 1:
+            raise ValueError(f"episode.egos must be >= 1, got {self.egos}")
+        if not (math.isfinite(self.ego_spacing_m) and self.ego_spacing_m >= 10.0):
+            raise ValueError(f"episode.ego_spacing_m must be >= 10 m, got {self.ego_spacing_m}")
+        if not (math.isfinite(self.vehicle_log_hz) and self.vehicle_log_hz > 0):
+            raise ValueError("episode.vehicle_log_hz must be > 0")
+        from ua_sumo.road import ROAD_NAMES
+
+        if self.road not in ROAD_NAMES:
+            raise ValueError(
+                f"unknown road {self.road!r} in episode.road; known: {', '.join(ROAD_NAMES)}"
+            )
+
+    def ego_id(self, j: int) -> str:
+        """Id of ego ``j`` (``ego``, ``ego1``, ``ego2``, ...)."""
+        return EGO_ID if j == 0 else f"{EGO_ID}{j}"
 
 
 @dataclass(frozen=True, slots=True)
@@ -102,198 +120,127 @@ class EpisodeSeeds:
         ints = [int(c.generate_state(1, dtype=np.uint32)[0] & 0x7FFFFFFF) for c in children]
         return EpisodeSeeds(*ints)
 
+    @staticmethod
+    def of_episode(experiment_seed: int, index: int) -> EpisodeSeeds:
+        """Episode ``index``'s seeds in O(1): the ``index``-th child of the experiment's
+        ``SeedSequence`` (equal to ``SeedSequence(seed).spawn(n)[index]`` for any n > index)."""
+        if experiment_seed < 0 or index < 0:
+            raise ValueError("seeds and episode indices must be >= 0")
+        child = np.random.SeedSequence(experiment_seed, spawn_key=(index,))
+        return EpisodeSeeds.spawn(child)
+
+    def for_ego(self, j: int) -> EpisodeSeeds:
+        """Ego ``j``'s own seeds (ego 0 keeps the episode's; the world's stay shared)."""
+        if j == 0:
+            return self
+        return EpisodeSeeds(
+            sumo=self.sumo,
+            traffic=self.traffic,
+            driver=_mix(self.driver, j),
+            faults=_mix(self.faults, j),
+            sensors=_mix(self.sensors, j),
+        )
+
+
+def _mix(seed: int, j: int) -> int:
+    return int(np.random.SeedSequence([seed, j]).generate_state(1, dtype=np.uint32)[0] & 0x7FFFFFFF)
+
 
 @dataclass(slots=True)
 class EpisodeTrace:
     """What an episode produced."""
 
     trace: pd.DataFrame
+    """Ego 0's trace."""
     vehicles: pd.DataFrame | None
     """Long-form vehicle boxes for Rerun (only when recording)."""
     collisions: list[str] = field(default_factory=list)
+    """Ego 0's contacts as ``time:other:source``."""
     wall_s: float = 0.0
     oversampled: pd.DataFrame | None = None
-    """Per step, the oversampled channels as columns ``<channel>_os<k>`` (oldest k first)."""
+    """Per step, ego 0's oversampled channels as columns ``<channel>_os<k>`` (oldest first)."""
+    other_egos: dict[str, pd.DataFrame] = field(default_factory=dict)
+    """Traces of egos 1, 2, ... by id."""
+    phase_s: dict[str, float] = field(default_factory=dict)
+    """With profiling: wall time per loop phase [s]."""
 
 
-def _gap(n) -> float:
-    return math.nan if n is None else n.gap_m
+def _contacts(hits) -> list[str]:
+    return [f"{h.time_s:.2f}:{h.other_id}:{h.source}" for h in hits]
 
 
-def _speed(n) -> float:
-    return math.nan if n is None else n.speed_mps
-
-
-class Responder(Protocol):
-    """Acts on SUMO vehicles in answer to the ego, after the driver has decided (for example
-    the lane-change competitor of section 3.3.2, which plays the same game as the ego)."""
-
-    def step(self, world: SumoWorld, snapshot: WorldSnapshot, driver: Driver) -> None: ...
+def run_stacks(
+    world: World,
+    stacks: Sequence[EgoStack],
+    params: EpisodeParams,
+    record_vehicles: bool = False,
+    profile: bool = False,
+) -> EpisodeTrace:
+    """Place the egos of ``stacks`` in ``world`` and run ``params.duration_s`` of the loop."""
+    n_steps = round(params.duration_s / world.step_s)
+    start_egos(world, stacks)
+    trace_obs = TraceRecorder(n_steps)
+    observers: list = [trace_obs]
+    os_obs = None
+    if params.keep_oversampled and all(s.sensors is not None for s in stacks):
+        os_obs = OversampleRecorder()
+        observers.append(os_obs)
+    box_obs = VehicleBoxRecorder(params.vehicle_log_hz) if record_vehicles else None
+    if box_obs is not None:
+        observers.append(box_obs)
+    result = run_loop(world, stacks, n_steps, observers, params.stop_on_collision, profile)
+    first = stacks[0].ego_id
+    return EpisodeTrace(
+        trace=trace_obs.frame(first),
+        vehicles=box_obs.frame() if box_obs is not None else None,
+        collisions=_contacts(result.collisions[first]),
+        wall_s=result.wall_s,
+        oversampled=os_obs.frame(first) if os_obs is not None else None,
+        other_egos={s.ego_id: trace_obs.frame(s.ego_id) for s in stacks[1:]},
+        phase_s=result.phase_s,
+    )
 
 
 class Episode:
-    """The components of one ego's loop (a fleet study runs several against one world)."""
+    """One ego in a world, for tests and scripted studies: its stack run by the loop."""
 
     def __init__(
         self,
-        world: SumoWorld,
+        world: World,
         plant: Plant,
         driver: Driver,
         fault: Fault | None = None,
         sensors: SensorSuite | None = None,
         responders: Sequence[Responder] = (),
         ego_id: str = EGO_ID,
+        mitigation: Mitigation | None = None,
+        detectors: Sequence[Detector] = (),
+        sources: Sequence[TraceSource] = (),
     ) -> None:
         self.world = world
-        self.plant = plant
-        self.driver = driver
-        self.fault = fault or NoFault()
-        self.sensors = sensors
-        self.responders = tuple(responders)
-        self.ego_id = ego_id
+        self.stack_parts = dict(
+            ego_id=ego_id,
+            plant=plant,
+            driver=driver,
+            responders=tuple(responders),
+            sensors=sensors,
+            detectors=tuple(detectors),
+            sources=tuple(sources),
+        )
+        if fault is not None:
+            self.stack_parts["fault"] = fault
+        self.stack_parts["mitigation"] = mitigation or NullMitigation()
 
     def run(self, params: EpisodeParams, record_vehicles: bool = False) -> EpisodeTrace:
-        world, road, dt = self.world, self.world.road, self.world.params.step_s
-        n_steps = round(params.duration_s / dt)
-        pose = EgoPose(
-            s_m=params.ego_start_s_m,
-            lateral_m=road.lane_lateral_m(params.ego_start_lane),
-            heading_rad=0.0,
-            speed_mps=params.ego_start_speed_mps,
+        road = self.world.road
+        start = EgoPose(
+            params.ego_start_s_m,
+            road.lane_lateral_m(params.ego_start_lane),
+            0.0,
+            params.ego_start_speed_mps,
         )
-        out = self.plant.reset(pose.speed_mps, road.at(pose.s_m).grade)
-        world.add_ego(self.ego_id, pose)
-        world.step()  # SUMO inserts the ego
-        self.driver.reset(world.snapshot(self.ego_id), out)
-        buf = TraceBuffer(n_steps)
-        boxes: list[tuple] = []
-        box_every = max(1, round(1.0 / (params.vehicle_log_hz * dt)))
-        contacts: list[str] = []
-        keep_os = params.keep_oversampled and self.sensors is not None
-        os_rows: list[np.ndarray] = []
-        row_sources = [
-            c.trace_row for c in (self.driver, *self.responders) if hasattr(c, "trace_row")
-        ]
-        t0 = time.perf_counter()
-        for k in range(n_steps):
-            snap = world.snapshot(self.ego_id)
-            cmd = self.driver.step(snap, out)
-            for responder in self.responders:
-                responder.step(world, snap, self.driver)
-            inp, label = self.fault.step(snap.time_s, cmd, out, snap.grade)
-            out = self.plant.step(inp, dt)
-            pose = advance_pose(
-                pose, out.vx_mps, out.vy_mps, out.yaw_rate_radps, snap.curvature_1pm, dt
-            )
-            world.set_ego_pose(self.ego_id, pose, out.long_accel_mps2)
-            world.step()
-            hits = world.collisions(self.ego_id)
-            # The pedal sensors read the driver's pedals (GP_d), not what the ECU received.
-            if self.sensors is not None:
-                reading = self.sensors.step(world.time_s, out, cmd)
-                measured = reading.as_row()
-                if keep_os:
-                    os_rows.append(reading.oversampled.ravel())
-            else:
-                measured = _NO_SENSORS
-            x, y, z, road_heading, _, _ = road.frame_at(pose.s_m, pose.lateral_m)
-            row = _step_row(k, world.time_s, pose, (x, y, z), road, snap, cmd, inp, out, hits)
-            row.update(label.as_row())
-            row.update(measured)
-            for source in row_sources:
-                row.update(source())
-            buf.append(row)
-            if record_vehicles and k % box_every == 0:
-                t = world.time_s
-                for vid, (bx, by, bz, bh, bl, bw) in world.vehicle_boxes().items():
-                    if vid == self.ego_id:
-                        continue
-                    boxes.append((t, vid, bx, by, bz, bh, bl, bw, False))
-            if record_vehicles:
-                body = world.egos[self.ego_id].body
-                heading = road_heading + pose.heading_rad
-                boxes.append(
-                    (world.time_s, self.ego_id, x, y, z, heading, body.length_m, body.width_m, True)
-                )
-            if hits:
-                contacts.extend(f"{world.time_s:.2f}:{h.other_id}:{h.source}" for h in hits)
-                if params.stop_on_collision:
-                    break
-        wall = time.perf_counter() - t0
-        vehicles = None
-        if record_vehicles:
-            vehicles = pd.DataFrame(boxes, columns=[c for c in VEHICLE_COLUMNS if c != "height_m"])
-            vehicles["height_m"] = np.where(vehicles["length_m"] > 8.0, 3.5, 1.5)  # truck / car
-            vehicles = vehicles[list(VEHICLE_COLUMNS)]
-        oversampled = None
-        if keep_os:
-            sp = self.sensors.params
-            names = [
-                f"{c}_os{k}" for c in sp.oversampled_channels for k in range(sp.oversample_factor)
-            ]
-            oversampled = pd.DataFrame(np.array(os_rows), columns=names)
-        trace = buf.to_frame()
-        if oversampled is not None:
-            oversampled.insert(0, "time_s", trace["time_s"].to_numpy())
-        return EpisodeTrace(trace, vehicles, contacts, wall, oversampled)
-
-
-def _step_row(
-    k: int,
-    time_s: float,
-    pose: EgoPose,
-    xyz: tuple[float, float, float],
-    road: Road,
-    snap: WorldSnapshot,
-    cmd: DriverCommand,
-    inp: PlantInput,
-    out: PlantOutput,
-    hits: list[Collision],
-) -> dict[str, object]:
-    """The trace columns of one step that the runner itself knows (schema: ``ua_sumo.trace``)."""
-    return {
-        "time_s": time_s,
-        "step": k,
-        "s_m": pose.s_m,
-        "lateral_m": pose.lateral_m,
-        "heading_rad": pose.heading_rad,
-        "x_m": xyz[0],
-        "y_m": xyz[1],
-        "z_m": xyz[2],
-        "lane": road.lane_of(pose.lateral_m),
-        "grade": snap.grade,
-        "curvature_1pm": snap.curvature_1pm,
-        "speed_mps": out.speed_mps,
-        "vx_mps": out.vx_mps,
-        "vy_mps": out.vy_mps,
-        "vz_mps": out.vz_mps,
-        "accel_mps2": out.long_accel_mps2,
-        "yaw_rate_radps": out.yaw_rate_radps,
-        "accel_pedal_cmd": cmd.accel_pedal,
-        "brake_pedal_cmd": cmd.brake_pedal,
-        "steering_wheel_rad": cmd.steering_wheel_rad,
-        "accel_pedal": inp.accel_pedal,
-        "brake_pedal": inp.brake_pedal,
-        "throttle": out.throttle,
-        "engine_rpm": out.engine_rpm,
-        "gear": out.gear,
-        "engine_torque_nm": out.engine_torque_nm,
-        "brake_torque_nm": out.brake_torque_nm,
-        "leader_id": "" if snap.leader is None else snap.leader.vehicle_id,
-        "leader_gap_m": _gap(snap.leader),
-        "leader_speed_mps": _speed(snap.leader),
-        "follower_gap_m": _gap(snap.follower),
-        "follower_speed_mps": _speed(snap.follower),
-        "adjacent_leader_gap_m": _gap(snap.adjacent_leader),
-        "adjacent_follower_gap_m": _gap(snap.adjacent_follower),
-        "sumo_speed_mps": snap.sumo_speed_mps,
-        "sumo_lane": snap.sumo_lane_index,
-        "collision": bool(hits),
-        "collision_with": ";".join(sorted({h.other_id for h in hits})),
-    }
-
-
-_NO_SENSORS = {c.name: np.nan for c in COLUMNS if c.name.startswith("meas_") and c.dtype == "f8"}
+        stack = EgoStack(start=start, **self.stack_parts)
+        return run_stacks(self.world, [stack], params, record_vehicles)
 
 
 def make_driver(
@@ -323,6 +270,75 @@ def make_driver(
     raise ValueError(f"unknown driver {name!r}; known: simple, human")
 
 
+def driver_sources(driver: Driver, responders: Sequence[Responder]) -> tuple[TraceSource, ...]:
+    """The trace columns the built driver and responders fill (the human driver's reaction,
+    the competitor's answer)."""
+    from ua_sumo.drivers.gas_ramps import GasRampDriver
+
+    inner = driver.inner if isinstance(driver, GasRampDriver) else driver
+    sources = [TraceSource(DRIVER_COLUMNS, inner.trace_row)]
+    sources += [
+        TraceSource(COMPETITOR_COLUMNS, r.trace_row)
+        for r in responders
+        if isinstance(r, CompetitorController)
+    ]
+    return tuple(sources)
+
+
+def build_stack(
+    params: EpisodeParams,
+    road: Road,
+    seeds: EpisodeSeeds,
+    j: int,
+    faults: FaultConfig,
+    sensors: SensorParams | None,
+    detectors: Sequence[Detector] = (),
+    mitigation: Mitigation | None = None,
+) -> EgoStack:
+    """Ego ``j``'s stack, every component seeded from the ego's own seeds."""
+    s = seeds.for_ego(j)
+    fault = build_fault(faults, horizon_s=params.duration_s)
+    fault.reset(np.random.default_rng(s.faults))
+    suite = SensorSuite(sensors)
+    suite.reset(np.random.default_rng(s.sensors))
+    driver = make_driver(
+        params.driver,
+        np.random.default_rng(s.driver),
+        params.driver_population_seed,
+        params.driver_index,
+        params.plant,
+    )
+    if params.gas_ramps:
+        from ua_sumo.drivers.gas_ramps import GasRampDriver, GasRampParams
+
+        # Its own stream, so the wrapped driver draws exactly as it would without ramps.
+        driver = GasRampDriver(driver, GasRampParams(), np.random.default_rng([s.driver, 7]))
+    responders = []
+    if params.driver == "human" and params.competitor_answers:
+        # The competitors are traffic: their aggressiveness comes from the traffic seed.
+        key = [s.traffic, 1] if j == 0 else [s.traffic, 1, j]
+        responders.append(CompetitorController(np.random.default_rng(key)))
+    start = EgoPose(
+        s_m=params.ego_start_s_m + j * params.ego_spacing_m,
+        lateral_m=road.lane_lateral_m(params.ego_start_lane),
+        heading_rad=0.0,
+        speed_mps=params.ego_start_speed_mps,
+    )
+    return EgoStack(
+        ego_id=params.ego_id(j),
+        plant=make_plant(params.plant),
+        driver=driver,
+        start=start,
+        body=EgoBody(),
+        fault=fault,
+        mitigation=mitigation or NullMitigation(),
+        sensors=suite,
+        detectors=tuple(detectors),
+        responders=tuple(responders),
+        sources=driver_sources(driver, responders),
+    )
+
+
 def run_episode(
     params: EpisodeParams,
     traffic: TrafficParams,
@@ -333,13 +349,10 @@ def run_episode(
     sensors: SensorParams | None = None,
     record_vehicles: bool = False,
     road: Road | None = None,
+    profile: bool = False,
 ) -> EpisodeTrace:
     """Run one episode in its own SUMO; identical arguments give identical traces."""
     road = road or load_road(params.road)
-    fault = build_fault(faults or FaultConfig(), horizon_s=params.duration_s)
-    fault.reset(np.random.default_rng(seeds.faults))
-    suite = SensorSuite(sensors)
-    suite.reset(np.random.default_rng(seeds.sensors))
     world = SumoWorld(
         road,
         net_path(params.road),
@@ -350,26 +363,11 @@ def run_episode(
     )
     with world:
         world.start(ego_s_m=params.ego_start_s_m, duration_s=params.duration_s)
-        driver = make_driver(
-            params.driver,
-            np.random.default_rng(seeds.driver),
-            params.driver_population_seed,
-            params.driver_index,
-            params.plant,
-        )
-        if params.gas_ramps:
-            from ua_sumo.drivers.gas_ramps import GasRampDriver, GasRampParams
-
-            # Its own stream, so the wrapped driver draws exactly as it would without ramps.
-            driver = GasRampDriver(
-                driver, GasRampParams(), np.random.default_rng([seeds.driver, 7])
-            )
-        responders = []
-        if params.driver == "human" and params.competitor_answers:
-            # The competitors are traffic: their aggressiveness comes from the traffic seed.
-            responders.append(CompetitorController(np.random.default_rng([seeds.traffic, 1])))
-        episode = Episode(world, make_plant(params.plant), driver, fault, suite, responders)
-        return episode.run(params, record_vehicles=record_vehicles)
+        stacks = [
+            build_stack(params, road, seeds, j, faults or FaultConfig(), sensors)
+            for j in range(params.egos)
+        ]
+        return run_stacks(world, stacks, params, record_vehicles, profile)
 
 
 __all__ = [
@@ -379,5 +377,8 @@ __all__ = [
     "EpisodeSeeds",
     "EpisodeTrace",
     "EgoBody",
+    "build_stack",
+    "make_driver",
     "run_episode",
+    "run_stacks",
 ]

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import math
 import tempfile
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
@@ -42,6 +43,7 @@ from ua_sumo.sim.traffic import (
     drift_speed_factors,
     plan_vehicles,
 )
+from ua_sumo.sim.world import Collision, EgoBody, VehicleBox
 
 _STRADDLE_OFFSET_M = 0.02
 _CLASSES = {"car": CAR, "truck": TRUCK}
@@ -64,19 +66,6 @@ def sumo_version() -> str:
     from importlib.metadata import version
 
     return version("eclipse-sumo")
-
-
-@dataclass(frozen=True, slots=True)
-class EgoBody:
-    """What SUMO needs to know of an ego vehicle."""
-
-    length_m: float = 4.8
-    """Overall length (Table 2.1 wheelbase 2.675 m plus overhangs) [m]."""
-    width_m: float = 1.8
-    """Overall width [m]."""
-    max_decel_mps2: float = 9.0
-    """The ego's real maximum braking: followers keep their distance based on it [m/s^2]."""
-    min_gap_m: float = 2.5
 
 
 @dataclass(frozen=True, slots=True)
@@ -111,19 +100,9 @@ class _Ego:
     route_edges: list[str] = field(default_factory=list)
 
 
-@dataclass(frozen=True, slots=True)
-class Collision:
-    """A contact between two vehicles, from SUMO or from our footprint check."""
-
-    time_s: float
-    ego_id: str
-    other_id: str
-    source: str
-    """``sumo`` (SUMO's collision list) or ``footprint`` (our true-pose overlap check)."""
-
-
 class SumoWorld:
-    """One SUMO simulation with background traffic and externally driven egos."""
+    """One SUMO simulation with background traffic and externally driven egos (implements
+    ``ua_sumo.sim.world.World``)."""
 
     def __init__(
         self,
@@ -413,6 +392,16 @@ class SumoWorld:
         k = self._edge_index[edge]
         return [edges[(k + i) % len(edges)] for i in range(_ROUTE_AHEAD_EDGES)]
 
+    @property
+    def step_s(self) -> float:
+        """Length of one SUMO step [s]."""
+        return self.params.step_s
+
+    def set_poses(self, poses: Mapping[str, tuple[EgoPose, float]]) -> None:
+        """Write every ego's new pose and acceleration (effective with the next ``step``)."""
+        for ego_id, (pose, accel_mps2) in poses.items():
+            self.set_ego_pose(ego_id, pose, accel_mps2)
+
     def set_ego_pose(self, ego_id: str, pose: EgoPose, accel_mps2: float) -> None:
         """Write the plant's new pose into SUMO (takes effect with the next ``step``)."""
         ego = self._ego(ego_id)
@@ -546,7 +535,15 @@ class SumoWorld:
             sumo_lane_index=sumo_lane,
         )
 
-    def vehicle_boxes(self) -> dict[str, tuple[float, float, float, float, float, float]]:
+    def begin(self) -> None:
+        """SUMO inserts the added egos with one step."""
+        self.step()
+
+    def snapshots(self) -> dict[str, WorldSnapshot]:
+        """Every ego's snapshot, all read before anything moves."""
+        return {ego_id: self.snapshot(ego_id) for ego_id in self.egos}
+
+    def vehicle_boxes(self) -> dict[str, VehicleBox]:
         """Centre (x, y, z), heading [rad, ccw from east], length and width of every vehicle."""
         v = self._lib.vehicle
         out = {}

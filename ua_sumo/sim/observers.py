@@ -1,0 +1,174 @@
+"""Observers of the loop: what is kept of each tick, outside the loop body.
+
+``TraceRecorder`` builds one trace row per ego and tick (schema: ``ua_sumo.trace``; detector and
+mitigation columns appended as their slots declare them), ``VehicleBoxRecorder`` the vehicle
+boxes of a Rerun recording, ``OversampleRecorder`` the oversampled noisy channels of the
+smoothing unit (section 2.4.1).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+import pandas as pd
+
+from ua_sumo.sim.loop import EgoStack, EgoStep
+from ua_sumo.sim.world import World
+from ua_sumo.trace import COLUMN_NAMES, COLUMNS, VEHICLE_COLUMNS, TraceBuffer
+
+_NO_SENSORS = {c.name: np.nan for c in COLUMNS if c.name.startswith("meas_") and c.dtype == "f8"}
+
+
+def _gap(n) -> float:
+    return math.nan if n is None else n.gap_m
+
+
+def _speed(n) -> float:
+    return math.nan if n is None else n.speed_mps
+
+
+class TraceRecorder:
+    """One trace per ego: a row per tick with the columns of ``ua_sumo.trace.COLUMNS``, then
+    the columns the ego's mitigation and detectors declare (``<detector>_warning``,
+    ``<detector>_score`` and their own)."""
+
+    def __init__(self, n_steps: int) -> None:
+        self.n_steps = n_steps
+        self._buffers: dict[str, TraceBuffer] = {}
+        self._stacks: dict[str, EgoStack] = {}
+
+    def start(self, world: World, stacks: Sequence[EgoStack]) -> None:
+        self._road = world.road
+        for s in stacks:
+            extra = [c for src in s.sources for c in src.columns if c.name not in COLUMN_NAMES]
+            extra += list(s.columns)
+            names = [c.name for c in extra]
+            if len(set(names)) != len(names) or set(names) & set(COLUMN_NAMES):
+                raise ValueError(f"ego {s.ego_id!r}: trace columns declared twice: {names}")
+            self._buffers[s.ego_id] = TraceBuffer(self.n_steps, tuple(extra))
+            self._stacks[s.ego_id] = s
+
+    def step(self, steps: Mapping[str, EgoStep]) -> None:
+        road = self._road
+        for ego_id, e in steps.items():
+            pose, snap, cmd, inp, out = e.pose, e.snapshot, e.command, e.faulted, e.output
+            x, y, z, _, _, _ = road.frame_at(pose.s_m, pose.lateral_m)
+            hits = e.collisions
+            row = {
+                "time_s": e.time_s,
+                "step": e.step,
+                "s_m": pose.s_m,
+                "lateral_m": pose.lateral_m,
+                "heading_rad": pose.heading_rad,
+                "x_m": x,
+                "y_m": y,
+                "z_m": z,
+                "lane": road.lane_of(pose.lateral_m),
+                "grade": snap.grade,
+                "curvature_1pm": snap.curvature_1pm,
+                "speed_mps": out.speed_mps,
+                "vx_mps": out.vx_mps,
+                "vy_mps": out.vy_mps,
+                "vz_mps": out.vz_mps,
+                "accel_mps2": out.long_accel_mps2,
+                "yaw_rate_radps": out.yaw_rate_radps,
+                "accel_pedal_cmd": cmd.accel_pedal,
+                "brake_pedal_cmd": cmd.brake_pedal,
+                "steering_wheel_rad": cmd.steering_wheel_rad,
+                "accel_pedal": inp.accel_pedal,
+                "brake_pedal": inp.brake_pedal,
+                "throttle": out.throttle,
+                "engine_rpm": out.engine_rpm,
+                "gear": out.gear,
+                "engine_torque_nm": out.engine_torque_nm,
+                "brake_torque_nm": out.brake_torque_nm,
+                "leader_id": "" if snap.leader is None else snap.leader.vehicle_id,
+                "leader_gap_m": _gap(snap.leader),
+                "leader_speed_mps": _speed(snap.leader),
+                "follower_gap_m": _gap(snap.follower),
+                "follower_speed_mps": _speed(snap.follower),
+                "adjacent_leader_gap_m": _gap(snap.adjacent_leader),
+                "adjacent_follower_gap_m": _gap(snap.adjacent_follower),
+                "sumo_speed_mps": snap.sumo_speed_mps,
+                "sumo_lane": snap.sumo_lane_index,
+                "collision": bool(hits),
+                "collision_with": ";".join(sorted({h.other_id for h in hits})),
+            }
+            row.update(e.label.as_row())
+            row.update(e.reading.as_row() if e.reading is not None else _NO_SENSORS)
+            for source in self._stacks[ego_id].sources:
+                row.update(source.values())
+            row.update(e.mitigation_values)
+            for name, det in e.detections.items():
+                row[f"{name}_warning"] = det.warning
+                row[f"{name}_score"] = det.score
+                row.update(det.values)
+            self._buffers[ego_id].append(row)
+
+    def frame(self, ego_id: str) -> pd.DataFrame:
+        return self._buffers[ego_id].to_frame()
+
+
+class VehicleBoxRecorder:
+    """The vehicle-box table of a Rerun recording: every ego at every tick, the other
+    vehicles at ``log_hz``."""
+
+    def __init__(self, log_hz: float) -> None:
+        self.log_hz = log_hz
+        self._rows: list[tuple] = []
+
+    def start(self, world: World, stacks: Sequence[EgoStack]) -> None:
+        self._world = world
+        self._every = max(1, round(1.0 / (self.log_hz * world.step_s)))
+        self._bodies = {s.ego_id: s.body for s in stacks}
+        self._road = world.road
+
+    def step(self, steps: Mapping[str, EgoStep]) -> None:
+        t = self._world.time_s
+        k = next(iter(steps.values())).step
+        if k % self._every == 0:
+            for vid, (bx, by, bz, bh, bl, bw) in self._world.vehicle_boxes().items():
+                if vid not in self._bodies:
+                    self._rows.append((t, vid, bx, by, bz, bh, bl, bw, False))
+        for ego_id, e in steps.items():
+            body = self._bodies[ego_id]
+            x, y, z, road_heading, _, _ = self._road.frame_at(e.pose.s_m, e.pose.lateral_m)
+            heading = road_heading + e.pose.heading_rad
+            self._rows.append((t, ego_id, x, y, z, heading, body.length_m, body.width_m, True))
+
+    def frame(self) -> pd.DataFrame:
+        v = pd.DataFrame(self._rows, columns=[c for c in VEHICLE_COLUMNS if c != "height_m"])
+        v["height_m"] = np.where(v["length_m"] > 8.0, 3.5, 1.5)  # truck / car
+        return v[list(VEHICLE_COLUMNS)]
+
+
+class OversampleRecorder:
+    """Per ego and tick, the oversampled noisy channels as columns ``<channel>_os<k>``
+    (oldest sample first)."""
+
+    def __init__(self) -> None:
+        self._rows: dict[str, list[np.ndarray]] = {}
+        self._times: dict[str, list[float]] = {}
+
+    def start(self, world: World, stacks: Sequence[EgoStack]) -> None:
+        self._params = {}
+        for s in stacks:
+            if s.sensors is None:
+                raise ValueError(f"ego {s.ego_id!r} has no sensors to oversample")
+            self._params[s.ego_id] = s.sensors.params
+            self._rows[s.ego_id] = []
+            self._times[s.ego_id] = []
+
+    def step(self, steps: Mapping[str, EgoStep]) -> None:
+        for ego_id, e in steps.items():
+            self._rows[ego_id].append(e.reading.oversampled.ravel())
+            self._times[ego_id].append(e.time_s)
+
+    def frame(self, ego_id: str) -> pd.DataFrame:
+        sp = self._params[ego_id]
+        names = [f"{c}_os{k}" for c in sp.oversampled_channels for k in range(sp.oversample_factor)]
+        frame = pd.DataFrame(np.array(self._rows[ego_id]).reshape(-1, len(names)), columns=names)
+        frame.insert(0, "time_s", np.array(self._times[ego_id], dtype=float))
+        return frame
