@@ -26,6 +26,7 @@ while the fault is in its hesitation phase, the automatic driver presses neither
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -49,7 +50,7 @@ from ua_sumo.drivers.pedals import (
 from ua_sumo.faults.config import FaultConfig, build_fault
 from ua_sumo.faults.labels import CombinedPhase
 from ua_sumo.sensors.suite import SensorParams, SensorSuite
-from ua_sumo.signals import DriverCommand
+from ua_sumo.signals import DriverCommand, EgoPose, PlantOutput, WorldSnapshot
 from ua_sumo.trace import Column, column
 from ua_sumo.vehicle import make_plant
 
@@ -283,121 +284,133 @@ class CarResult:
     """Steps with a gap <= 0."""
 
 
-def run_car(
-    params: CarFollowingParams,
-    faults: FaultConfig,
-    sensors: SensorParams,
-    index: int,
-    lead_rng: np.random.Generator,
-    fault_rng: np.random.Generator,
-    sensor_rng: np.random.Generator,
-) -> CarResult:
-    """Simulate car ``index`` of the set; the same arguments give the same result."""
-    p = params
-    dt, n_per = STEP_S, p.steps_per_point
-    n_steps = p.points * n_per
-    source = p.lead_traces[index % len(p.lead_traces)]
-    lead = lead_segment(source, p.duration_s, lead_rng)
-    t_start = np.arange(n_steps) * dt  # start time of each step
-    gap0 = p.start_gap_margin_m + max(
-        equilibrium_gap_m(float(lead.speed_mps(np.array(0.0))), p.gipps),
-        safe_distance_m(
-            float(lead.speed_mps(np.array(0.0))), p.pedals.car_length_m, p.pedals.standstill_gap_m
-        ),
-    )
-    # The lead is known ahead (a replayed trace): positions at every step end.
-    lead_x = gap0 + p.lead_length_m + lead.position_m(t_start + dt)
-    lead_v = lead.speed_mps(t_start + dt)
-    lead_x_prev = gap0 + p.lead_length_m + lead.position_m(t_start)
-    lead_v_prev = lead.speed_mps(t_start)
+class AutomaticFollower:
+    """The automatic driver of section 2.2.5 as a loop ``Driver`` (``follower_step`` each tick).
 
-    fault = build_fault(faults, horizon_s=p.duration_s)
-    fault.reset(fault_rng)
-    suite = SensorSuite(sensors)
-    suite.reset(sensor_rng)
-    plant = make_plant(p.plant)
-    v0 = float(lead_v_prev[0])
-    out = plant.reset(v0, 0.0)
-    x, v = 0.0, v0
-    state = FollowerState(GippsTrack(0.0, v0), initial_state(0.0))
-    os_names = tuple(sensors.oversampled_channels)
+    It works in front-bumper positions: its own is the pose's centre plus half the body,
+    the lead's follows from the snapshot's gap. ``hesitating`` tells it that the combined fault
+    of Fig. 2.8 is in its hesitation phase: the dissertation scripts that reaction (neither
+    pedal pressed) from the fault itself, so the data set builder hands it the fault's label of
+    the previous tick."""
 
-    rows: list[dict] = []
-    os_block = np.empty((p.points, len(os_names), n_per))
-    ua_steps = np.zeros(n_per, dtype=bool)
-    brake_steps = np.zeros(n_per, dtype=bool)
-    event_ids = np.full(n_per, -1, dtype=np.int64)
-    hit_steps = np.zeros(n_per, dtype=bool)
-    active_label: dict | None = None
-    collisions = 0
-    hesitate = False
-    for k in range(n_steps):
+    def __init__(
+        self,
+        params: CarFollowingParams,
+        half_length_m: float,
+        hesitating: Callable[[], bool] = lambda: False,
+    ) -> None:
+        self.params = params
+        self.half_length_m = half_length_m
+        self.hesitating = hesitating
+        self.state: FollowerState | None = None
+
+    def reset(self, snapshot: WorldSnapshot, plant: PlantOutput) -> None:
+        front = snapshot.pose.s_m + self.half_length_m
+        self.state = FollowerState(GippsTrack(front, plant.vx_mps), initial_state(0.0))
+
+    def step(self, snapshot: WorldSnapshot, plant: PlantOutput) -> DriverCommand:
+        if self.state is None:
+            raise RuntimeError("AutomaticFollower.reset must be called first")
+        lead = snapshot.leader
+        if lead is None:
+            raise ValueError("the automatic follower needs a leader")
+        p = self.params
+        front = snapshot.pose.s_m + self.half_length_m
+        self.state = follower_step(
+            self.state,
+            p,
+            STEP_S,
+            front,
+            plant.vx_mps,
+            front + lead.gap_m + p.lead_length_m,
+            lead.speed_mps,
+            self.hesitating(),
+        )
+        return DriverCommand(self.state.pedals.accel_pedal, self.state.pedals.brake_pedal, 0.0)
+
+
+class PointRecorder:
+    """Observer that keeps one data-set point per ``steps_per_point`` ticks: the plant's and
+    the sensors' values at its instant, the labels of its interval (``ua_active``: UA acted in
+    some step of it), and the 50 Hz noisy channels of the interval (the oversampled block)."""
+
+    def __init__(
+        self,
+        params: CarFollowingParams,
+        index: int,
+        lead: LeadSegment,
+        driver: AutomaticFollower,
+        origin_m: float,
+        os_names: tuple[str, ...],
+    ) -> None:
+        self.p, self.index, self.lead, self.driver = params, index, lead, driver
+        self.origin_m = origin_m
+        self.os_names = os_names
+        n_per = params.steps_per_point
+        self.rows: list[dict] = []
+        self.os_block = np.empty((params.points, len(os_names), n_per))
+        self._ua = np.zeros(n_per, dtype=bool)
+        self._brake = np.zeros(n_per, dtype=bool)
+        self._events = np.full(n_per, -1, dtype=np.int64)
+        self._hits = np.zeros(n_per, dtype=bool)
+        self._active: dict | None = None
+        self.collision_steps = 0
+
+    def start(self, world, stacks) -> None:
+        self.world = world
+        (self.stack,) = stacks
+
+    def step(self, steps) -> None:
+        n_per = self.p.steps_per_point
+        e = steps[self.stack.ego_id]
+        k = e.step
         j = k % n_per
         if j == 0:
-            ua_steps[:] = False
-            brake_steps[:] = False
-            event_ids[:] = -1
-            hit_steps[:] = False
-            active_label = None
-        state = follower_step(
-            state, p, dt, x, v, float(lead_x_prev[k]), float(lead_v_prev[k]), hesitate
-        )
-        cmd = DriverCommand(state.pedals.accel_pedal, state.pedals.brake_pedal, 0.0)
-        inp, label = fault.step(float(t_start[k]), cmd, out, 0.0)
-        out = plant.step(inp, dt)
-        x += 0.5 * (v + out.vx_mps) * dt
-        v = out.vx_mps
-        hesitate = label.combined_phase is CombinedPhase.HESITATION
-        reading = suite.step(float(t_start[k] + dt), out, cmd)
-        gap = float(lead_x[k]) - p.lead_length_m - x
-        hit_steps[j] = gap <= 0.0
-        collisions += int(gap <= 0.0)
-        ua_steps[j] = label.ua_active
-        brake_steps[j] = label.brake_fault_active
-        event_ids[j] = label.ua_event_id
+            self._ua[:] = False
+            self._brake[:] = False
+            self._events[:] = -1
+            self._hits[:] = False
+            self._active = None
+        label, out, reading = e.label, e.output, e.reading
+        self._hits[j] = bool(e.collisions)
+        self.collision_steps += int(bool(e.collisions))
+        self._ua[j] = label.ua_active
+        self._brake[j] = label.brake_fault_active
+        self._events[j] = label.ua_event_id
         row_label = label.as_row()
-        if label.ua_active and active_label is None:
-            active_label = row_label
-        for c, name in enumerate(os_names):
-            os_block[k // n_per, c, j] = getattr(reading, name)
+        if label.ua_active and self._active is None:
+            self._active = row_label
+        for c, name in enumerate(self.os_names):
+            self.os_block[k // n_per, c, j] = getattr(reading, name)
         if j < n_per - 1:
-            continue
-        # The point: values at its instant, labels of its interval.
+            return
         labels = dict(row_label)
-        if active_label is not None:
-            labels.update(
-                {
-                    key: active_label[key]
-                    for key in (
-                        "fault_kind",
-                        "fault_magnitude",
-                        "ua_gp_error",
-                        "ua_engine_torque_offset_nm",
-                        "ua_drive_wheel_speed_offset_mps",
-                    )
-                }
-            )
-            active_ids = event_ids[ua_steps]
-            labels["fault_event_id"] = int(active_ids[0])
-        labels["ua_active"] = bool(ua_steps.any())
-        labels["brake_fault_active"] = bool(brake_steps.any())
-        rows.append(
+        if self._active is not None:
+            labels.update({key: self._active[key] for key in _LABEL_OF_EVENT})
+            labels["fault_event_id"] = int(self._events[self._ua][0])
+        labels["ua_active"] = bool(self._ua.any())
+        labels["brake_fault_active"] = bool(self._brake.any())
+        front = e.pose.s_m + self.driver.half_length_m
+        lead_front = float(self.world.lead_front_m[self.world.k])
+        track = self.driver.state.track
+        cmd, inp = e.command, e.faulted
+        self.rows.append(
             {
-                "time_s": round(float(t_start[k] + dt), 9),
+                "time_s": round(e.time_s, 9),
                 "point": k // n_per,
-                "trial_id": index,
-                "driver_id": index,
-                "lead_source": source,
-                "lead_offset_s": lead.offset_s,
-                "lead_position_m": float(lead_x[k]),
-                "lead_speed_mps": float(lead_v[k]),
-                "position_m": x,
-                "gap_m": gap,
-                "gipps_position_m": state.track.position_m,
-                "gipps_speed_mps": state.track.speed_mps,
+                "trial_id": self.index,
+                "driver_id": self.index,
+                "lead_source": self.lead.source,
+                "lead_offset_s": self.lead.offset_s,
+                "lead_position_m": lead_front - self.origin_m,
+                "lead_speed_mps": float(self.world.lead_speed_mps[self.world.k]),
+                "position_m": front - self.origin_m,
+                "gap_m": lead_front - self.p.lead_length_m - front,
+                "gipps_position_m": track.position_m - self.origin_m,
+                "gipps_speed_mps": track.speed_mps,
                 "speed_mps": out.speed_mps,
                 "accel_mps2": out.long_accel_mps2,
-                "grade": 0.0,
+                "grade": e.snapshot.grade,
                 "accel_pedal_cmd": cmd.accel_pedal,
                 "brake_pedal_cmd": cmd.brake_pedal,
                 "accel_pedal": inp.accel_pedal,
@@ -407,13 +420,76 @@ def run_car(
                 "gear": out.gear,
                 "engine_torque_nm": out.engine_torque_nm,
                 "brake_torque_nm": out.brake_torque_nm,
-                "collision": bool(hit_steps.any()),
-                "ua_active_fraction": float(ua_steps.mean()),
+                "collision": bool(self._hits.any()),
+                "ua_active_fraction": float(self._ua.mean()),
                 **labels,
                 **reading.as_row(),
             }
         )
-    frame = pd.DataFrame(rows)
+
+
+_LABEL_OF_EVENT = (
+    "fault_kind",
+    "fault_magnitude",
+    "ua_gp_error",
+    "ua_engine_torque_offset_nm",
+    "ua_drive_wheel_speed_offset_mps",
+)
+"""Label columns a point takes from the first UA step of its interval."""
+
+ORIGIN_M = 50.0
+"""Where the follower's front bumper starts on the scripted world's straight road [m]; the
+data set's positions count from it."""
+
+
+def run_car(
+    params: CarFollowingParams,
+    faults: FaultConfig,
+    sensors: SensorParams,
+    index: int,
+    lead_rng: np.random.Generator,
+    fault_rng: np.random.Generator,
+    sensor_rng: np.random.Generator,
+) -> CarResult:
+    """Simulate car ``index`` of the set through the loop (``ua_sumo.sim.loop``) behind its
+    lead in a ``LeadTraceWorld``; the same arguments give the same result."""
+    from ua_sumo.sim.loop import EgoStack, run_loop, start_egos
+    from ua_sumo.sim.scripted import LeadTraceWorld
+    from ua_sumo.sim.world import EgoBody
+
+    p = params
+    dt = STEP_S
+    n_steps = p.points * p.steps_per_point
+    source = p.lead_traces[index % len(p.lead_traces)]
+    lead = lead_segment(source, p.duration_s, lead_rng)
+    v0 = float(lead.speed_mps(np.array(0.0)))
+    gap0 = p.start_gap_margin_m + max(
+        equilibrium_gap_m(v0, p.gipps),
+        safe_distance_m(v0, p.pedals.car_length_m, p.pedals.standstill_gap_m),
+    )
+    # The lead is known ahead (a replayed trace): its front bumper at every tick.
+    t = np.arange(n_steps + 1) * dt
+    lead_front = ORIGIN_M + gap0 + p.lead_length_m + lead.position_m(t)
+    world = LeadTraceWorld(lead_front, lead.speed_mps(t), p.lead_length_m, dt)
+
+    fault = build_fault(faults, horizon_s=p.duration_s)
+    fault.reset(fault_rng)
+    suite = SensorSuite(sensors)
+    suite.reset(sensor_rng)
+    body = EgoBody()
+    half = 0.5 * body.length_m
+
+    def hesitating() -> bool:
+        last = stack.last
+        return last is not None and last.label.combined_phase is CombinedPhase.HESITATION
+
+    driver = AutomaticFollower(p, half, hesitating)
+    start = EgoPose(ORIGIN_M - half, world.road.lane_lateral_m(0), 0.0, v0)
+    stack = EgoStack("ego", make_plant(p.plant), driver, start, body, fault=fault, sensors=suite)
+    recorder = PointRecorder(p, index, lead, driver, ORIGIN_M, tuple(sensors.oversampled_channels))
+    start_egos(world, [stack])
+    run_loop(world, [stack], n_steps, [recorder], stop_on_collision=False)
+    frame = pd.DataFrame(recorder.rows)
     frame = frame.astype(
         {
             "point": "int32",
@@ -423,9 +499,10 @@ def run_car(
             "fault_event_id": "int32",
         }
     )
+    n_per = p.steps_per_point
     os_frame = pd.DataFrame(
-        os_block.reshape(p.points, -1),
-        columns=[f"{c}_os{k}" for c in os_names for k in range(n_per)],
+        recorder.os_block.reshape(p.points, -1),
+        columns=[f"{c}_os{k}" for c in recorder.os_names for k in range(n_per)],
     )
     os_frame.insert(0, "time_s", frame["time_s"].to_numpy())
-    return CarResult(frame, os_frame, lead, collisions)
+    return CarResult(frame, os_frame, lead, recorder.collision_steps)
