@@ -55,21 +55,16 @@ def test_traffic_overtakes_on_the_passing_lane_and_returns():
     assert 0.6 * road.speed_limit_mps < np.median(speeds) < 1.2 * road.speed_limit_mps
 
 
-def test_insertion_speed_is_capped_by_the_slowest_vehicle(monkeypatch):
+def test_insertion_speed_is_capped_by_the_slowest_vehicle():
     # twisty_rolling's limit is 29 m/s: a 0.6 speed factor allows only 17.4 m/s, below the
     # default insertion speed of 20 m/s, and SUMO refuses a vehicle inserted faster than that.
-    import ua_sumo.sim.sumo_world as sumo_world
-    from ua_sumo.sim.traffic import PlannedVehicle
-
     road = load_road("twisty_rolling")
-    plan = [PlannedVehicle(f"v{i}", "car", 300.0 + 150.0 * i, i % 2, 1.0) for i in range(20)]
-    plan[7] = PlannedVehicle("slow", "car", plan[7].s_m, plan[7].lane_index, 0.6)
-    monkeypatch.setattr(sumo_world, "plan_vehicles", lambda *args: plan)
+    params = TrafficParams(density_veh_per_km_lane=1.0, min_speed_factor=0.6, max_speed_factor=0.6)
     world = SumoWorld(
-        road, net_path("twisty_rolling"), TrafficParams(), seed=1, rng=np.random.default_rng(1)
+        road, net_path("twisty_rolling"), params, seed=1, rng=np.random.default_rng(1)
     )
     with world:
-        world.start(ego_s_m=0.0, duration_s=10.0)
+        plan = world.start(ego_s_m=0.0, duration_s=10.0)
         states = world.background_states()
-    assert len(states) == 20
+    assert len(states) == len(plan) == 22
     assert max(s for _, s, _ in states.values()) <= 0.6 * road.speed_limit_mps

@@ -37,6 +37,7 @@ from ua_sumo.sim.pose import boxes_overlap, lanes_covered, rectangle_corners
 from ua_sumo.sim.traffic import (
     CAR,
     TRUCK,
+    EgoSlot,
     PlannedVehicle,
     TrafficParams,
     VehicleClassParams,
@@ -59,6 +60,17 @@ def sumo_binary(name: str = "sumo") -> str:
     if not path.exists():
         raise FileNotFoundError(f"eclipse-sumo has no {name} binary at its SUMO_HOME")
     return str(path)
+
+
+def _lane_lengths_m(net_file: Path) -> dict[str, float]:
+    """Length of lane 0 of every normal edge of a SUMO network [m] (lanes of an edge share it)."""
+    from xml.etree import ElementTree
+
+    out = {}
+    for edge in ElementTree.parse(net_file).getroot().iter("edge"):
+        if edge.get("function") is None:
+            out[edge.get("id")] = float(edge.find("lane").get("length"))
+    return out
 
 
 def sumo_version() -> str:
@@ -148,7 +160,15 @@ class SumoWorld:
                 f"road {self.road.name!r} is an open road; background traffic and episodes "
                 "need a circuit (one of ua_sumo.road.CIRCUIT_NAMES)"
             )
-        plan = plan_vehicles(self.traffic, self.road.length_m, ego_s_m, self.rng)
+        body = EgoBody()
+        plan = plan_vehicles(
+            self.traffic,
+            self.road.length_m,
+            ego_s_m,
+            self.rng,
+            speed_limit_mps=self.road.speed_limit_mps,
+            ego=EgoSlot(body.length_m, body.min_gap_m, body.max_decel_mps2),
+        )
         routes = self.workdir / "traffic.rou.xml"
         # SUMO expands a route's repeats when it loads it: repeat only as often as needed.
         loops = math.ceil(duration_s * max(CAR.max_speed_mps, 60.0) / self.road.length_m) + 2
@@ -225,7 +245,7 @@ class SumoWorld:
             f'width="{c.width_m}" accel="{c.max_accel_mps2}" decel="{c.comfort_decel_mps2}" '
             f'emergencyDecel="{c.emergency_decel_mps2}" maxSpeed="{c.max_speed_mps}" '
             f'minGap="{c.min_gap_m}" tau="{c.reaction_time_s}" speedFactor="1" speedDev="0" '
-            f'carFollowModel="KraussPS" lcKeepRight="{c.keep_right}"/>\n'
+            f'carFollowModel="{self.traffic.car_follow_model}" lcKeepRight="{c.keep_right}"/>\n'
         )
 
     def _route_xml(self, plan: list[PlannedVehicle], loops: int) -> str:
@@ -233,27 +253,20 @@ class SumoWorld:
         edges = list(self.road.edge_ids)
         used: set[int] = set()
         rows = []
-        # One insertion speed for all (SUMO refuses a vehicle that would force the one behind it
-        # to brake, and on a ring every vehicle has one behind it), and no faster than the
-        # slowest vehicle may drive on this road, or SUMO refuses that one.
-        slowest = min(
-            (
-                min(v.speed_factor * self.road.speed_limit_mps, _CLASSES[v.vclass].max_speed_mps)
-                for v in plan
-            ),
-            default=math.inf,
-        )
-        insert_speed = min(self.traffic.insert_speed_mps, 0.98 * slowest)
+        lane_lengths = _lane_lengths_m(self.net_file)
         for v in sorted(plan, key=lambda v: v.s_m):
             edge, pos = self.road.edge_pos_3d(v.s_m)
             k = self._edge_index[edge]
             used.add(k)
-            # SUMO lane positions are 3-D lengths; netconvert trims the edge ends a little.
-            pos = min(max(pos, 0.5), self.road.edges[k].length_3d_m - 1.0)
+            # SUMO lane positions are 3-D lengths, but netconvert trims up to 0.3 m off an edge's
+            # end for the junction: scale into the lane, so gaps within an edge shrink by at
+            # most 0.2 % and gaps across a junction grow by its length (a jam needs all of it).
+            lane_m = lane_lengths[edge]
+            pos = min(max(pos * lane_m / self.road.edges[k].length_3d_m, 0.01), lane_m - 0.01)
             rows.append(
                 f'  <vehicle id={quoteattr(v.vehicle_id)} type="{v.vclass}" route="loop{k}" '
                 f'depart="0" departLane="{v.lane_index}" departPos="{pos:.2f}" '
-                f'departSpeed="{insert_speed:.2f}" '
+                f'departSpeed="{math.floor(v.speed_mps * 100) / 100:.2f}" '
                 f'speedFactor="{v.speed_factor:.4f}"/>\n'
             )
         for k in sorted(used):
