@@ -59,7 +59,49 @@ def test_equilibrium_is_one_car_length_per_ten_mph():
 
 def test_unsafe_spacing_brakes_fully_and_never_goes_negative():
     assert braking_speed_mps(30.0, 1.0, 0.0, P) == 0.0
-    assert target_accel_mps2(30.0, 30.0, P, gap_m=1.0, leader_speed_mps=0.0) == -P.max_decel_mps2
+    assert target_accel_mps2(30.0, 30.0, P, gap_m=1.0, leader_speed_mps=0.0) == pytest.approx(
+        -P.emergency_decel_mps2
+    )
+
+
+def test_free_road_slowing_stays_within_the_comfortable_b():
+    # Far above the desired speed with no leader: the free-road branch asks for more than B, and
+    # only a leader (the braking branch) may take the car beyond it.
+    assert target_accel_mps2(30.0, 10.0, P) == pytest.approx(-P.max_decel_mps2)
+    assert target_accel_mps2(30.0, 10.0, P, gap_m=1e4, leader_speed_mps=30.0) == pytest.approx(
+        -P.max_decel_mps2
+    )
+
+
+def test_emergency_limit_below_b_is_refused():
+    with pytest.raises(ValueError, match="emergency_decel_mps2"):
+        GippsParams(max_decel_mps2=5.0, emergency_decel_mps2=4.0)
+
+
+@pytest.mark.parametrize(("lead_decel", "lowest_follower_accel"), [(5.0, -4.2), (8.0, -6.2)])
+def test_follower_brakes_harder_than_b_behind_a_harder_braking_leader(
+    lead_decel, lowest_follower_accel
+):
+    """From equilibrium at 19 m/s the leader brakes at 5 or 8 m/s^2 (above B_hat = 3.4) to a
+    stop. The braking branch then asks for more than B; clipped at B the follower ran into the
+    leader (min gap -1.5 m and -12.7 m at 50 Hz). Unclipped it stops at its standstill margin,
+    braking at 4.2 / 6.2 m/s^2 at most (a reaction time after the leader: softer than it)."""
+    dt, length, v0 = 0.02, 4.5, 19.0
+    track = GippsTrack(0.0, v0)
+    lead_x, lead_v = equilibrium_gap_m(v0, P) + length, v0
+    min_gap, lowest = math.inf, 0.0
+    for k in range(int(20.0 / dt)):
+        lead_a = -lead_decel if k * dt >= 1.0 else 0.0
+        new_lead_v = max(lead_v + lead_a * dt, 0.0)
+        lead_x += 0.5 * (lead_v + new_lead_v) * dt
+        lead_v = new_lead_v
+        new = advance_track(track, dt, 30.0, P, lead_x, lead_v, length)
+        lowest = min(lowest, (new.speed_mps - track.speed_mps) / dt)
+        track = new
+        min_gap = min(min_gap, lead_x - length - track.position_m)
+    assert min_gap == pytest.approx(P.standstill_margin_m, abs=0.05)
+    assert lowest == pytest.approx(lowest_follower_accel, abs=0.1)
+    assert -P.emergency_decel_mps2 <= lowest < -P.max_decel_mps2
 
 
 @pytest.mark.parametrize("bad", [math.nan, math.inf])

@@ -25,8 +25,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numpy as np
-
 
 @dataclass(frozen=True, slots=True)
 class GippsParams:
@@ -43,8 +41,19 @@ class GippsParams:
     of one car length per 10 mph of section 2.2.5 a)."""
     standstill_margin_m: float = 2.0
     """s_{n-1} minus the leader's length: the gap kept at standstill [m]."""
+    emergency_decel_mps2: float = 9.0
+    """Hardest deceleration the braking branch may ask for, a magnitude [m/s^2]: about what
+    the tyres give on dry asphalt (the full vehicle reaches 9.5-9.8 under ABS). ``B`` is the
+    deceleration the driver *plans* with; when the leader brakes harder than ``B_hat`` the
+    safe-braking branch asks for more than ``B``, and a driver then brakes harder rather than
+    run into the leader."""
 
     def __post_init__(self) -> None:
+        if not self.emergency_decel_mps2 >= self.max_decel_mps2:
+            raise ValueError(
+                f"emergency_decel_mps2 ({self.emergency_decel_mps2}) must be >= max_decel_mps2 "
+                f"({self.max_decel_mps2})"
+            )
         for name in ("max_accel_mps2", "max_decel_mps2", "leader_decel_estimate_mps2"):
             _require_positive(name, getattr(self, name))
         _require_positive("reaction_time_s", self.reaction_time_s)
@@ -126,11 +135,22 @@ def target_accel_mps2(
     """The acceleration that reaches the eq. 1.1 target speed in one reaction time [m/s^2].
 
     This is how the model runs at 50 Hz: the target is re-evaluated every step and approached at
-    ``(V(t+tau) - v) / tau``, bounded by the driver's limits ``[-B, a]``.
+    ``(V(t+tau) - v) / tau``. The free-road branch is bounded by the driver's limits ``[-B, a]``;
+    when the safe-braking branch is the smaller one, its deceleration is bounded only by
+    ``emergency_decel_mps2`` (what the tyres give). Clipping that branch at the comfortable
+    ``B`` as well made a follower at equilibrium run into a leader braking at 5 or 8 m/s^2.
     """
-    target = target_speed_mps(speed_mps, desired_speed_mps, p, gap_m, leader_speed_mps)
+    free = max(free_road_speed_mps(speed_mps, desired_speed_mps, p), 0.0)
+    floor = -p.max_decel_mps2
+    target = free
+    if gap_m is not None:
+        if leader_speed_mps is None:
+            raise ValueError("leader_speed_mps is required when gap_m is given")
+        braking = braking_speed_mps(speed_mps, gap_m, leader_speed_mps, p)
+        if braking < free:
+            target, floor = braking, -p.emergency_decel_mps2
     accel = (target - speed_mps) / p.reaction_time_s
-    return float(np.clip(accel, -p.max_decel_mps2, p.max_accel_mps2))
+    return float(min(max(accel, floor), p.max_accel_mps2))
 
 
 def equilibrium_gap_m(speed_mps: float, p: GippsParams) -> float:
