@@ -1,0 +1,311 @@
+"""Features of section 2.4.2 (eq. 2.20-2.24) on the detector's time points.
+
+* Modified acceleration (2.20): MA = a_x - V_y omega + g sin(theta_slope). Our accelerometer
+  channel already reports dV_x/dt - V_y omega (``PlantOutput.long_accel_mps2``: the body's
+  longitudinal acceleration without a gravity component), i.e. the first two terms together, so
+  MA = meas_long_accel + g sin(theta) with theta the GPS grade estimate of eq. 2.21 that the
+  sensors give (``meas_grade_est_rad``, uphill positive). Reading of the garbled 2.21: theta =
+  atan(V_z / sqrt(V_x^2 + V_y^2)) with V_z up positive, so that a climb has a positive slope and
+  MA is the acceleration the tyre forces would give on a flat road.
+* V^2, proportional to the aerodynamic drag (2.22), no wind.
+* The driver's pedals delayed by the engine lag tau_e and the brake lag tau_b (2.24); the delays
+  are in seconds and fall between points in general: linear interpolation between the two
+  neighbouring points (online from the stored past points, the same arithmetic).
+* The gear ratio GR = RPM / V (2.23), with the speed floored at ``gear_ratio_min_speed_mps`` so
+  that a standstill does not give an infinite ratio.
+
+The feature vector of point t (2.24), tau the time between two successive points:
+GP_d(t - tau_e - j tau) and BP_d(t - tau_b - j tau), j = 0..2; V^2(t - j tau), j = 0..2;
+MA(t - j tau), j = 0..3; then (``gear_ratio_taps``, our addition for the shift-shock classifier of
+2.4.4) GR(t - j tau).
+
+Default lags: ``ua_sumo.detect.lags.estimate_lags`` on the full ``Vehicle`` (step responses of the
+gas and brake pedal at 15 m/s: the time to 63 % of the acceleration change) gives the values
+below; the tests re-measure them.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+
+from ua_sumo.constants import GRAVITY_MPS2
+from ua_sumo.detect.smoothing import SmoothingParams, smooth_sections
+
+OVERSAMPLED_CHANNELS = ("speed_mps", "long_accel_mps2")
+"""Oversampled channels the features use (smoothed by section 2.4.1)."""
+
+
+@dataclass(frozen=True, slots=True)
+class FeatureParams:
+    """Delays and taps of the feature vector (2.24)."""
+
+    point_interval_s: float = 1.0
+    """tau: time between two successive points [s] (1 s in the car-following set)."""
+    engine_lag_s: float = 0.16
+    """tau_e: engine time lag [s] (``estimate_lags`` on the full vehicle: 0.14-0.20 s over three
+    gas steps at 15 m/s, mean 0.16 s)."""
+    brake_lag_s: float = 0.1
+    """tau_b: brake time lag [s] (``estimate_lags`` on the full vehicle: 0.100-0.109 s)."""
+    pedal_taps: int = 3
+    """Delayed values of each pedal (2.24: 3) [-]."""
+    speed_taps: int = 3
+    """Values of V^2 (2.24: 3) [-]."""
+    ma_taps: int = 4
+    """Values of MA (2.24: 4; the FNN test of Fig. 2.13 asks for >= 3) [-]."""
+    gear_ratio_taps: int = 2
+    """Values of GR (2.23), 0 for the plain set of 2.24 [-]."""
+    gear_ratio_min_speed_mps: float = 1.0
+    """Speed floor in GR = RPM / V [m/s]."""
+    smoothing: SmoothingParams = field(default_factory=SmoothingParams)
+    """The smoothing unit of the oversampled channels."""
+
+    def __post_init__(self) -> None:
+        for name in ("point_interval_s", "gear_ratio_min_speed_mps"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"FeatureParams.{name} must be > 0")
+        for name in ("engine_lag_s", "brake_lag_s"):
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"FeatureParams.{name} must be >= 0")
+        if min(self.pedal_taps, self.speed_taps, self.ma_taps) < 1 or self.gear_ratio_taps < 0:
+            raise ValueError("feature taps must be >= 1 (gear_ratio_taps >= 0)")
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Feature names in vector order."""
+        out = [f"gp_d_lag{j}" for j in range(self.pedal_taps)]
+        out += [f"bp_d_lag{j}" for j in range(self.pedal_taps)]
+        out += [f"v2_lag{j}" for j in range(self.speed_taps)]
+        out += [f"ma_lag{j}" for j in range(self.ma_taps)]
+        out += [f"gr_lag{j}" for j in range(self.gear_ratio_taps)]
+        return tuple(out)
+
+    def history_points(self) -> int:
+        """Past points (besides the current) the vector reaches back to [-]."""
+        tau = self.point_interval_s
+        reach = [
+            self.engine_lag_s / tau + self.pedal_taps - 1,
+            self.brake_lag_s / tau + self.pedal_taps - 1,
+            self.speed_taps - 1,
+            self.ma_taps - 1,
+            max(self.gear_ratio_taps - 1, 0),
+        ]
+        return math.floor(max(reach)) + 1
+
+
+def modified_acceleration(long_accel_mps2: float, grade_rad: float) -> float:
+    """MA of eq. 2.20 from the accelerometer channel (which holds a_x - V_y omega) [m/s^2]."""
+    return long_accel_mps2 + GRAVITY_MPS2 * math.sin(grade_rad)
+
+
+def gear_ratio(engine_rpm: float, speed_mps: float, min_speed_mps: float) -> float:
+    """GR of eq. 2.23 [rpm / (m/s)]."""
+    return engine_rpm / max(speed_mps, min_speed_mps)
+
+
+def _split_delay(lag_s: float, tau_s: float) -> tuple[int, float]:
+    """A delay in points as whole points k and the fraction f between point k and k + 1."""
+    d = lag_s / tau_s
+    k = math.floor(d + 1e-12)
+    return k, max(d - k, 0.0)
+
+
+def _interp(near: float, far: float, frac: float) -> float:
+    """Value a fraction ``frac`` of the way from the nearer to the farther past point."""
+    return near + frac * (far - near)
+
+
+# ------------------------------------------------------------------------- points of a trace
+
+
+@dataclass(frozen=True, slots=True)
+class PointSeries:
+    """One trial at the detector's time points (arrays of one length)."""
+
+    time_s: np.ndarray
+    gp: np.ndarray
+    """Driver's gas pedal GP_d (zero where the engine was cut) [0, 1]."""
+    bp: np.ndarray
+    """Driver's brake pedal BP_d [0, 1]."""
+    engine_rpm: np.ndarray
+    speed_mps: np.ndarray
+    """Smoothed speed (section 2.4.1; the value of the section's centre) [m/s]."""
+    long_accel_mps2: np.ndarray
+    """Smoothed accelerometer channel [m/s^2]."""
+    grade_rad: np.ndarray
+    """GPS grade estimate (2.21) [rad]."""
+    ua: np.ndarray
+    """Label: UA acted in the point's interval (False when unknown)."""
+    magnitude: np.ndarray
+    """Fault magnitude of the point (0 when none)."""
+
+    def __len__(self) -> int:
+        return len(self.time_s)
+
+    @property
+    def ma(self) -> np.ndarray:
+        """Modified acceleration (2.20) [m/s^2]."""
+        return np.array(
+            [
+                modified_acceleration(a, g)
+                for a, g in zip(self.long_accel_mps2, self.grade_rad, strict=True)
+            ]
+        )
+
+
+def oversampled_block(oversampled: pd.DataFrame, channel: str) -> np.ndarray:
+    """The ``<channel>_os<k>`` columns of an oversampled table as (rows, samples)."""
+    cols = [c for c in oversampled.columns if c.startswith(f"{channel}_os")]
+    if not cols:
+        raise ValueError(f"no oversampled columns for {channel!r}")
+    cols.sort(key=lambda c: int(c.rsplit("_os", 1)[1]))
+    return oversampled[cols].to_numpy(dtype=float)
+
+
+def point_rows(n_rows: int, rows_per_point: int) -> np.ndarray:
+    """Row index of each point: the last row of every complete group of ``rows_per_point``."""
+    return np.arange(rows_per_point - 1, n_rows, rows_per_point)
+
+
+def point_series(
+    frame: pd.DataFrame,
+    oversampled: pd.DataFrame,
+    rows_per_point: int = 1,
+    smoothing: SmoothingParams | None = None,
+) -> PointSeries:
+    """The points of one trace: every ``rows_per_point``-th row, with the oversampled samples of
+    the rows since the previous point as its section, smoothed (2.4.1)."""
+    if len(frame) != len(oversampled):
+        raise ValueError("frame and oversampled table must have one row per step")
+    rows = point_rows(len(frame), rows_per_point)
+    n_pts = len(rows)
+
+    def sections(channel: str) -> np.ndarray:
+        block = oversampled_block(oversampled, channel)[: n_pts * rows_per_point]
+        return block.reshape(n_pts, -1)
+
+    speed = smooth_sections(sections("speed_mps"), smoothing)
+    accel = smooth_sections(sections("long_accel_mps2"), smoothing)
+    gp = frame["meas_accel_pedal"].to_numpy(float)[rows]
+    if "engine_cut" in frame:
+        gp = np.where(frame["engine_cut"].to_numpy(bool)[rows], 0.0, gp)
+    ua_rows = frame["ua_active"].to_numpy(bool) if "ua_active" in frame else None
+    if ua_rows is not None:
+        ua = ua_rows[: n_pts * rows_per_point].reshape(n_pts, -1).any(axis=1)
+    else:
+        ua = np.zeros(n_pts, dtype=bool)
+    mag = (
+        frame["fault_magnitude"].to_numpy(float)[: n_pts * rows_per_point].reshape(n_pts, -1)
+        if "fault_magnitude" in frame
+        else np.zeros((n_pts, 1))
+    )
+    return PointSeries(
+        time_s=frame["time_s"].to_numpy(float)[rows],
+        gp=gp,
+        bp=frame["meas_brake_pedal"].to_numpy(float)[rows],
+        engine_rpm=frame["meas_engine_rpm"].to_numpy(float)[rows],
+        speed_mps=speed,
+        long_accel_mps2=accel,
+        grade_rad=frame["meas_grade_est_rad"].to_numpy(float)[rows],
+        ua=ua,
+        magnitude=np.nanmax(np.where(np.isfinite(mag), mag, 0.0), axis=1),
+    )
+
+
+# ------------------------------------------------------------------------------ the vector
+
+
+def _delayed(x: np.ndarray, lag_s: float, tau_s: float) -> np.ndarray:
+    """x(t - lag) at every point by linear interpolation between points; NaN before the start."""
+    k, f = _split_delay(lag_s, tau_s)
+    out = np.full(len(x), np.nan)
+    for i in range(k + 1, len(x)):
+        out[i] = _interp(x[i - k], x[i - k - 1], f)
+    if f == 0.0 and k < len(x):
+        out[k] = x[0]
+    return out
+
+
+def _shift(x: np.ndarray, j: int) -> np.ndarray:
+    out = np.full(len(x), np.nan)
+    out[j:] = x[: len(x) - j] if j else x
+    return out
+
+
+def feature_matrix(series: PointSeries, params: FeatureParams) -> np.ndarray:
+    """Feature vectors (2.24) of every point, shape (points, features); NaN rows where the
+    history is too short or a value is invalid."""
+    p = params
+    tau = p.point_interval_s
+    cols: list[np.ndarray] = []
+    for x, lag in ((series.gp, p.engine_lag_s), (series.bp, p.brake_lag_s)):
+        for j in range(p.pedal_taps):
+            cols.append(_delayed(x, lag + j * tau, tau))
+    v2 = series.speed_mps * series.speed_mps
+    cols += [_shift(v2, j) for j in range(p.speed_taps)]
+    ma = series.ma
+    cols += [_shift(ma, j) for j in range(p.ma_taps)]
+    floor = p.gear_ratio_min_speed_mps
+    gr = np.array(
+        [gear_ratio(r, v, floor) for r, v in zip(series.engine_rpm, series.speed_mps, strict=True)]
+    )
+    cols += [_shift(gr, j) for j in range(p.gear_ratio_taps)]
+    return np.column_stack(cols)
+
+
+class OnlineFeatures:
+    """The same vector point by point from the stored past points (state: the last points)."""
+
+    def __init__(self, params: FeatureParams) -> None:
+        self.params = params
+        self._keep = params.history_points() + 2
+        self._hist: dict[str, list[float]] = {}
+        self.reset()
+
+    def reset(self) -> None:
+        self._hist = {k: [] for k in ("gp", "bp", "v2", "ma", "gr")}
+
+    @property
+    def last_ma(self) -> float:
+        """MA of the last pushed point [m/s^2]."""
+        return self._hist["ma"][-1]
+
+    @property
+    def last_gear_ratio(self) -> float:
+        """GR of the last pushed point [rpm / (m/s)]."""
+        return self._hist["gr"][-1]
+
+    def push(
+        self, gp: float, bp: float, engine_rpm: float, speed_mps: float, long_accel: float,
+        grade_rad: float,
+    ) -> np.ndarray:  # fmt: skip
+        """Add one point (its smoothed values); its feature vector (NaN where too early)."""
+        p = self.params
+        h = self._hist
+        h["gp"].append(gp)
+        h["bp"].append(bp)
+        h["v2"].append(speed_mps * speed_mps)
+        h["ma"].append(modified_acceleration(long_accel, grade_rad))
+        h["gr"].append(gear_ratio(engine_rpm, speed_mps, p.gear_ratio_min_speed_mps))
+        for values in h.values():
+            if len(values) > self._keep:
+                del values[0]
+        tau = p.point_interval_s
+        out: list[float] = []
+        for key, lag in (("gp", p.engine_lag_s), ("bp", p.brake_lag_s)):
+            x = h[key]
+            for j in range(p.pedal_taps):
+                k, f = _split_delay(lag + j * tau, tau)
+                if len(x) > k + 1:
+                    out.append(_interp(x[-1 - k], x[-2 - k], f))
+                elif len(x) == k + 1 and f == 0.0:
+                    out.append(x[0])
+                else:
+                    out.append(math.nan)
+        for key, taps in (("v2", p.speed_taps), ("ma", p.ma_taps), ("gr", p.gear_ratio_taps)):
+            x = h[key]
+            out += [x[-1 - j] if len(x) > j else math.nan for j in range(taps)]
+        return np.array(out)
