@@ -67,6 +67,23 @@ class PopulationParams:
     """Hesitation with no pedal (Fig. 2.8) [s]."""
     hard_brake_probability: float = 0.6
     """Share of drivers who answer UA with hard braking [-]."""
+    max_brake_force_n: Spread = Spread(800.0, 250.0, 300.0, 1500.0)
+    """Most force a driver's right foot puts on the brake pedal [N]. Seated pedal-force
+    studies (Mortimer, "Foot brake pedal force capability of drivers", Ergonomics 17(4),
+    1974; Mortimer et al., "Brake force requirement study", HSRI report HuF-6, 1970) found
+    maximum forces from a few hundred newtons for the weakest drivers to well over 1000 N for
+    the strongest; NHTSA's Camry tests (section 1.3.2, the dissertation's [38]) needed 175 lbf
+    (778 N) on average to hold the car at wide-open throttle with the vacuum gone, and the
+    NHTSA/NASA UA investigation (NHTSA, "Technical assessment of Toyota electronic throttle
+    control systems", 2011, with NASA's NESC report) weighs such forces against what drivers
+    can press. The mean, spread and bounds here are chosen to span that range (an assumption,
+    not a fit to the studies' tables); the 500 N that brake regulations (FMVSS 135) take for
+    a test driver is below the mean. With ``panic_force_factor`` the median panicking driver
+    (about 1000 N) can hold the car in ``ua_sumo.vehicle.manoeuvres.holding_force_n``'s test
+    without vacuum (890 N), a weak one cannot."""
+    panic_force_factor: Spread = Spread(1.25, 0.1, 1.0, 1.5)
+    """Factor on ``max_brake_force_n`` while braking against UA: a frightened driver pushes
+    harder than the force it would call its own maximum (assumed spread) [-]."""
 
 
 def style_pedals(style: Style, base: PedalParams) -> PedalParams:

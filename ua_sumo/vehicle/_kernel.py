@@ -11,6 +11,15 @@ State, inputs, parameters and outputs are flat float64 arrays indexed by the con
   one that brings the wheel to rest in this sub-step when that is within the capacity (the
   wheel then sticks), otherwise the capacity against the motion. Sticking needs no
   regularisation, so a braked car on a grade stands still;
+* the stop: when the body's speed passes zero every contact patch stops sliding, and a tyre
+  whose slip state lies beyond the peak (a locked wheel) is moved to the rising branch at the
+  same force (``tyre.rising_branch_slip``); below V_threshold the patch's damping d_x acts on
+  the carcass deflection rate whatever the slope of the force curve. The carcasses then
+  release the braking force m a / (4 c_x) per tyre critically damped: the car rocks back by
+  that deflection (7 mm after a 7.5 m/s^2 stop) at under 0.1 m/s, and its acceleration goes to
+  zero within about 60 ms, overshooting by exp(-2) of the deceleration
+  (tests/vehicle/test_stops_and_grades.py). Before, the falling branch acted as a spring of
+  negative stiffness and threw the car back at 0.22 m/s with +4.4 m/s^2;
 * everything else explicit (Euler; roll and pitch semi-implicit Euler). The scheme is first
   order (tests/vehicle/test_lateral_energy_integration.py).
 
@@ -33,7 +42,8 @@ import math
 import numpy as np
 
 from ua_sumo.vehicle._jit import njit
-from ua_sumo.vehicle.tyre import tyre_forces
+from ua_sumo.vehicle.pedal import pedal_force
+from ua_sumo.vehicle.tyre import rising_branch_slip, tyre_forces
 
 # ---- state
 X_VX, X_VY, X_R = 0, 1, 2
@@ -68,11 +78,11 @@ PARAM_NAMES = (
     "redline", "vac_max", "flow_k0", "flow_k1",
     "lock_max", "lock_slip", "tau_lock", "lock_gear", "lock_v", "lock_thr",
     "final_drive", "eta", "hyst", "shift_t", "shift_dip", "n_gears",
-    "tau_b", "pedal_fmax", "pedal_ratio", "boost", "diaphragm", "a_mc", "p_max",
+    "tau_b", "pedal_k", "pedal_ratio", "boost", "diaphragm", "a_mc", "p_max",
     "kb_f", "kb_r", "refill", "vac_use",
     "abs_on", "abs_dump", "abs_apply", "abs_tdump", "abs_tapply", "abs_vmin", "peak_slip",
     "c_carc", "d_carc", "c_slip",
-    "g", "tau_unlock",
+    "g", "tau_unlock", "pedal_knee", "pedal_full",
 )  # fmt: skip
 P = {name: i for i, name in enumerate(PARAM_NAMES)}
 (P_MASS, P_MC, P_H, P_TWF, P_TWR, P_LF, P_LR, P_MUF, P_MUR, P_HUF, P_HUR,
@@ -83,11 +93,11 @@ P = {name: i for i, name in enumerate(PARAM_NAMES)}
  P_RED, P_VACMAX, P_FK0, P_FK1,
  P_LOCKMAX, P_LOCKSLIP, P_TAULOCK, P_LOCKGEAR, P_LOCKV, P_LOCKTHR,
  P_FD, P_ETA, P_HYST, P_SHIFTT, P_SHIFTDIP, P_NG,
- P_TAUB, P_FPMAX, P_PRATIO, P_BOOST, P_DIAPH, P_AMC, P_PMAX,
+ P_TAUB, P_PEDALK, P_PRATIO, P_BOOST, P_DIAPH, P_AMC, P_PMAX,
  P_KBF, P_KBR, P_REFILL, P_VACUSE,
  P_ABSON, P_ABSDUMP, P_ABSAPPLY, P_ABSTDUMP, P_ABSTAPPLY, P_ABSVMIN, P_PEAKSLIP,
  P_CCARC, P_DCARC, P_CSLIP,
- P_G, P_TAUUNLOCK) = range(len(PARAM_NAMES))  # fmt: skip
+ P_G, P_TAUUNLOCK, P_PEDALKNEE, P_PEDALFULL) = range(len(PARAM_NAMES))  # fmt: skip
 N_PARAM = len(PARAM_NAMES)
 
 # ---- outputs of the last sub-step
@@ -155,6 +165,7 @@ def advance(x, u, p, tp, map_thr, map_rpm, map_tq, tc_sr, tc_cap, tc_tr, ratios,
     if dped > 0.0:
         x[X_VAC] *= 1.0 - p[P_VACUSE] * dped
     x[X_BRAKE_PREV] = brake
+    f_pedal = pedal_force(brake, p[P_PEDALK], p[P_PEDALKNEE], p[P_PEDALFULL])
     dv_fault = u[U_WHEEL_OFFSET]
     abs_on = p[P_ABSON] > 0.5
     abs_keep = math.exp(-h / p[P_ABSTDUMP])
@@ -190,7 +201,7 @@ def advance(x, u, p, tp, map_thr, map_rpm, map_tq, tc_sr, tc_cap, tc_tr, ratios,
         r = x[X_R]
         # ---- throttle (tau_e) and brake pressure (tau_b) lags, vacuum booster (section 1.3.2)
         x[X_THR] += (thr_cmd - x[X_THR]) * a_e
-        f_in = brake * p[P_FPMAX] * p[P_PRATIO]
+        f_in = f_pedal * p[P_PRATIO]
         f_assist = min((p[P_BOOST] - 1.0) * f_in, x[X_VAC] * p[P_DIAPH])
         p_cmd = (f_in + f_assist) / p[P_AMC] + min(max(u[U_ASSIST], 0.0), 1.0) * p[P_PMAX]
         p_cmd = min(p_cmd, p[P_PMAX])
@@ -335,8 +346,10 @@ def advance(x, u, p, tp, map_thr, map_rpm, map_tq, tc_sr, tc_cap, tc_tr, ratios,
             udot = vs - vabs * kap  # carcass deflection rate sigma dkappa'/dt [m/s]
             dmp = 0.0
             if vabs < p[P_VTH] and c0 > 0.0:
+                # Damping of the carcass deflection, independent of the slope: a tyre that slid
+                # into the stop (slope about 0) must still be damped when its carcass releases.
                 wlow = 0.5 * (1.0 + math.cos(math.pi * vabs / p[P_VTH]))
-                dmp = wlow * p[P_DCARC] * slope / c0
+                dmp = wlow * p[P_DCARC]
             fw = fx + dmp * udot  # force of the road on this tyre, felt by the wheel
             fbody = fw
             if front and (dv_fault != 0.0 or x[X_DEL0 + i] != 0.0):
@@ -372,8 +385,12 @@ def advance(x, u, p, tp, map_thr, map_rpm, map_tq, tc_sr, tc_cap, tc_tr, ratios,
             d_k = h * (a11 * f_k - a21 * f_w) / det
             g_w = h * a22 / (iw * det)
             g_k = -h * a21 / (iw * det)
-            tb = min(max((w + d_w) / g_w, -bcap), bcap)
-            x[X_W0 + i] = w + d_w - tb * g_w
+            tb = (w + d_w) / g_w
+            if abs(tb) <= bcap:
+                x[X_W0 + i] = 0.0  # sticks: exactly at rest, not a round-off away from it
+            else:
+                tb = bcap if tb > 0.0 else -bcap
+                x[X_W0 + i] = w + d_w - tb * g_w
             x[X_KAP0 + i] = kap + d_k - tb * g_k
             # body-frame wheel forces (2.4, 2.5)
             if front:
@@ -409,6 +426,15 @@ def advance(x, u, p, tp, map_thr, map_rpm, map_tq, tc_sr, tc_cap, tc_tr, ratios,
         ay = sum_fy / m
         dvx = ax + vy * r
         x[X_VX] = vx + h * dvx
+        if (vx > 0.0) != (x[X_VX] > 0.0) or x[X_VX] == 0.0:
+            # The body comes to rest on its tyres: every contact patch stops sliding (its slip
+            # velocity |V_x| kappa' changes sign with V_x). A tyre that slid past the peak (a
+            # locked wheel) keeps its force, now as elastic deflection of the carcass: kappa'
+            # moves to the rising branch at the same force, so the carcass springs back along
+            # its stiffness c_x instead of along the falling branch (negative stiffness), which
+            # threw the car backwards at the full sliding force after every locked stop.
+            for i in range(4):
+                x[X_KAP0 + i] = rising_branch_slip(fz[i], x[X_KAP0 + i], aux[A_ALP0 + i], tp)
         x[X_VY] = vy + h * (ay - vx * r)
         x[X_R] = r + h * yaw_m / p[P_IZ]
         roll_acc = (

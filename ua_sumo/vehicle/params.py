@@ -168,14 +168,22 @@ class BrakeParams:
     """Hydraulic brakes: front discs, rear drums, vacuum booster (sections 2.2.1 and 1.3.2).
 
     Sized so that with vacuum about 160 N (36 lbf) of pedal force holds the car against
-    wide-open throttle in first gear and without vacuum about 960 N (216 lbf) does: the NHTSA
-    figures of section 1.3.2 are 15-43 lbf with and 175 lbf without vacuum.
+    wide-open throttle in first gear and without vacuum about 890 N (200 lbf) does
+    (``ua_sumo.vehicle.manoeuvres.holding_force_n``): the NHTSA figures of section 1.3.2 are
+    15-43 lbf with and 175 lbf without vacuum. The pedal's travel-force characteristic is in
+    ``ua_sumo.vehicle.pedal``.
     """
 
     lag_s: float = 0.1
     """Brake time constant tau_b of section 2.4.2 (no number given; hydraulic lag) [s]."""
-    max_pedal_force_n: float = 500.0
-    """Pedal force at full brake pedal (a hard panic push) [N]."""
+    pedal_force_per_travel_n: float = 500.0
+    """Pedal force per unit travel on the linear part of the pedal (the gain of the earlier,
+    linear pedal, which ended at 500 N) [N]."""
+    pedal_knee: float = 0.5
+    """Travel where the pedal turns progressive; normal braking stays below it [0, 1]."""
+    full_pedal_force_n: float = 1800.0
+    """Pedal force at the end stop (full travel), above what the strongest drivers press, so
+    the driver's strength, not the end stop, limits the force [N]."""
     pedal_ratio: float = 4.0
     """Pedal lever ratio [-]."""
     boost_ratio: float = 6.0
@@ -218,6 +226,15 @@ class BrakeParams:
     """Time to re-apply the full pressure from zero (linear rise) [s]."""
     abs_min_speed_mps: float = 2.0
     """ABS works above this wheel speed over ground; below it the brakes act unmodulated [m/s]."""
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.pedal_knee < 1.0:
+            raise ValueError(f"brakes.pedal_knee must be in (0, 1), got {self.pedal_knee}")
+        if not 0.0 < self.pedal_force_per_travel_n < self.full_pedal_force_n:
+            raise ValueError(
+                "brakes: need 0 < pedal_force_per_travel_n < full_pedal_force_n (a progressive "
+                f"pedal), got {self.pedal_force_per_travel_n} and {self.full_pedal_force_n}"
+            )
 
     @property
     def front_gain_nm_per_pa(self) -> float:

@@ -116,7 +116,7 @@ def _pack(vp: VehicleParams) -> np.ndarray:
         "final_drive": gb.final_drive, "eta": gb.efficiency,
         "hyst": gb.downshift_hysteresis_mps, "shift_t": gb.shift_time_s,
         "shift_dip": gb.shift_torque_dip, "n_gears": gb.n_gears,
-        "tau_b": br.lag_s, "pedal_fmax": br.max_pedal_force_n, "pedal_ratio": br.pedal_ratio,
+        "tau_b": br.lag_s, "pedal_k": br.pedal_force_per_travel_n, "pedal_ratio": br.pedal_ratio,
         "boost": br.boost_ratio, "diaphragm": br.diaphragm_area_m2,
         "a_mc": br.master_cylinder_area_m2, "p_max": br.max_pressure_pa,
         "kb_f": br.front_gain_nm_per_pa, "kb_r": br.rear_gain_nm_per_pa,
@@ -126,7 +126,7 @@ def _pack(vp: VehicleParams) -> np.ndarray:
         "abs_tapply": br.abs_apply_time_s, "abs_vmin": br.abs_min_speed_mps,
         "peak_slip": t.peak_slip_ratio, "c_carc": t.long_carcass_stiffness_n_per_m,
         "d_carc": t.long_carcass_damping_ns_per_m, "c_slip": t.long_stiffness_per_load,
-        "g": GRAVITY_MPS2,
+        "g": GRAVITY_MPS2, "pedal_knee": br.pedal_knee, "pedal_full": br.full_pedal_force_n,
     }  # fmt: skip
     return np.array([float(values[name]) for name in k.PARAM_NAMES])
 

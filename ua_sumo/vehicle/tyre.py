@@ -91,9 +91,14 @@ class TyreParams:
     """Longitudinal stiffness c_x of the carcass between rim and contact patch, a typical
     passenger-car value (several hundred kN/m, Pacejka, Tire and Vehicle Dynamics, 3rd ed.,
     2012, ch. 7); relaxation length sigma = (dF_x/dkappa) / c_x, 0.16 m at 4 kN [N/m]."""
-    long_carcass_damping_ns_per_m: float = 1.2e4
-    """Longitudinal carcass damping d_x, acting below V_threshold only; with c_x it damps the
-    car's fore-aft bounce on braked tyres (5 Hz) at about half critical [N s/m]."""
+    long_carcass_damping_ns_per_m: float = 2.4e4
+    """Longitudinal damping d_x at the contact patch, acting below V_threshold only. With c_x
+    it damps the fore-aft bounce of the car on its braked tyres (5.3 Hz: a quarter of the
+    1450 kg car on c_x) critically, 2 sqrt(c_x m / 4) = 2.4e4; it stands for the fore-aft
+    damping of tyre and suspension together, which the body model has no degree of freedom
+    for. At half of it (1.2e4, and scaled down with the slope of the force curve) a car
+    stopped by its brakes rocked back at 0.1-0.2 m/s and its acceleration overshot to
+    +2.8 m/s^2 after a 7.5 m/s^2 stop [N s/m]."""
 
     @property
     def peak_u_x(self) -> float:
@@ -192,3 +197,34 @@ def tyre_forces(fz, sigma, alpha, tp):
     fy_pure = magic_formula(alpha, by, cy, d, ey)
     mz = mz0 * fy / fy_pure if abs(fy_pure) > 1e-9 else mz0
     return fx, fy, mz, magic_formula_slope(s * sx_peak, bx, cx, d, ex)
+
+
+@njit
+def rising_branch_slip(fz, sigma, alpha, tp):
+    """The slip on the rising branch of the curve (|slip| up to the peak) whose F_x equals the
+    force at ``sigma``; ``sigma`` itself where it is not beyond the peak.
+
+    A tyre that slides past the peak (a locked wheel) and then stops sliding keeps its force,
+    now carried by the elastic deflection of the carcass, which the rising branch represents
+    (``_kernel``: the transient slip at standstill is the carcass spring).
+    """
+    if fz <= 0.0 or sigma == 0.0:
+        return sigma
+    fz0 = tp[0]
+    mu = tp[1] * (1.0 - tp[2] * (fz - fz0) / fz0)
+    if mu < 0.1 * tp[1]:
+        mu = 0.1 * tp[1]
+    s_peak = tp[14] * tp[6] * mu / tp[3]  # the pure-slip peak, u_peak / B_x
+    mag = abs(sigma)
+    if mag <= s_peak:
+        return sigma
+    sign = 1.0 if sigma > 0.0 else -1.0
+    target = abs(tyre_forces(fz, sigma, alpha, tp)[0])
+    lo, hi = 0.0, s_peak
+    for _ in range(40):  # bisection: |F_x| rises monotonically up to the peak
+        mid = 0.5 * (lo + hi)
+        if abs(tyre_forces(fz, sign * mid, alpha, tp)[0]) < target:
+            lo = mid
+        else:
+            hi = mid
+    return sign * 0.5 * (lo + hi)
