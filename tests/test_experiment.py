@@ -1,13 +1,16 @@
 """python -m ua_sumo.experiment end to end: files, reproducibility, resume, errors."""
 
+import dataclasses
 import json
 import subprocess
 import sys
 
+import numpy as np
 import pandas as pd
 import pytest
 
 from ua_sumo.experiment import ExperimentConfig, main
+from ua_sumo.sim.episode import EpisodeSeeds
 from ua_sumo.trace import COLUMN_NAMES, read_metadata
 
 pytestmark = pytest.mark.sumo
@@ -33,13 +36,15 @@ def test_experiment_writes_traces_summary_and_provenance(tmp_path):
     assert (summary["status"] == "ok").all()
     assert (summary["steps"] == 200).all()
     run = json.loads((out / "run.json").read_text())
-    assert run["sumo_version"].startswith("1.28") and len(run["episode_seeds"]) == 2
+    assert run["sumo_version"].startswith("1.28") and "SeedSequence" in run["episode_seeds"]
     assert "duration_s = 4.0" in (out / "config.resolved.toml").read_text()
     trace = pd.read_parquet(out / "episodes" / "ep0000.parquet")
     assert tuple(trace.columns) == COLUMN_NAMES
     assert trace["time_s"].diff().dropna().round(9).eq(0.02).all()
     meta = read_metadata(out / "episodes" / "ep0000.parquet")
-    assert meta["seeds"] == run["episode_seeds"][0]
+    seeds = EpisodeSeeds.of_episode(run["seed"], 0)
+    assert meta["seeds"] == dataclasses.asdict(seeds)
+    assert seeds == EpisodeSeeds.spawn(np.random.SeedSequence(run["seed"]).spawn(2)[0])
     assert (out / "episodes" / "ep0001.rrd").stat().st_size > 10_000
     assert not (out / "episodes" / "ep0000.rrd").exists()
     # Summary distance equals what the trace says.
@@ -96,11 +101,11 @@ def test_failed_episode_keeps_the_others(tmp_path, monkeypatch):
     assert not (out / "episodes" / "ep0001.error.txt").exists()
 
 
-def test_open_road_is_refused_with_its_name(tmp_path):
+def test_open_road_is_refused_before_anything_runs(tmp_path, capsys):
     out = tmp_path / "o"
-    assert main([*SMALL, "--out", str(out), "--record", "--road", "stop_sign"]) == 1
-    err = (out / "episodes" / "ep0000.error.txt").read_text()
-    assert "road 'stop_sign' is an open road" in err
+    assert main([*SMALL, "--out", str(out), "--record", "--road", "stop_sign"]) == 2
+    assert "episode.road: road 'stop_sign' is an open road" in capsys.readouterr().err
+    assert not out.exists()
 
 
 def test_config_errors_exit_2_and_help_lists_options(tmp_path, capsys):

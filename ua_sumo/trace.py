@@ -156,8 +156,9 @@ class TraceBuffer:
         return pd.DataFrame({c.name: self._data[c.name][:n] for c in self.columns})
 
 
-def write_parquet(frame: pd.DataFrame, path: Path, metadata: dict[str, object]) -> Path:
-    """Write a trace with its metadata (JSON-encoded under the key ``ua_sumo``)."""
+def parquet_bytes(frame: pd.DataFrame, metadata: dict[str, object]) -> bytes:
+    """A trace as Parquet file content, with its metadata (JSON under the key ``ua_sumo``)
+    and the units of the schema's columns (``ua_sumo_units``)."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
@@ -167,10 +168,17 @@ def write_parquet(frame: pd.DataFrame, path: Path, metadata: dict[str, object]) 
     units = {c.name: c.unit for c in COLUMNS if c.name in frame.columns}
     meta[b"ua_sumo_units"] = json.dumps(units, sort_keys=True).encode()
     table = table.replace_schema_metadata(meta)
+    sink = pa.BufferOutputStream()
+    pq.write_table(table, sink)
+    return sink.getvalue().to_pybytes()
+
+
+def write_parquet(frame: pd.DataFrame, path: Path, metadata: dict[str, object]) -> Path:
+    """Write a trace with its metadata; a crash mid-write never leaves a truncated file."""
     path = Path(path)
     tmp = path.with_suffix(path.suffix + ".part")
-    pq.write_table(table, tmp)
-    tmp.replace(path)  # a crash mid-write never leaves a truncated trace behind
+    tmp.write_bytes(parquet_bytes(frame, metadata))
+    tmp.replace(path)
     return path
 
 

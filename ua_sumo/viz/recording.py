@@ -866,12 +866,20 @@ def record_episode(
     rec.flush()
     rec.disconnect()
 
-    if spawn_viewer and has_display():
-        subprocess.Popen(
-            viewer_command(path),
-            stdin=subprocess.DEVNULL,
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.DEVNULL,
-            start_new_session=True,
-        )
+    if spawn_viewer:
+        open_viewer(path)
     return path
+
+
+def open_viewer(path: Path) -> bool:
+    """Open the Rerun viewer on ``path`` where a display exists; returns whether it did."""
+    if not has_display():
+        return False
+    subprocess.Popen(
+        viewer_command(path),
+        stdin=subprocess.DEVNULL,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
+    return True

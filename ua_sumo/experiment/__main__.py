@@ -1,0 +1,5 @@
+import sys
+
+from ua_sumo.experiment.cli import main
+
+sys.exit(main())

@@ -1,0 +1,303 @@
+"""Executors: they only map episode indices to results (``EpisodeFiles`` or ``EpisodeFailure``).
+
+``SerialExecutor`` runs episodes in this process; ``PoolExecutor`` in local worker processes
+(libsumo holds one simulation per process), where a worker that dies costs only its own episode
+and is replaced, and workers are recycled after ``worker_max_episodes``; ``RayExecutor`` in Ray
+actors, one episode at a time each, on a local instance or a cluster. Every executor runs the
+same pure ``episode_files(config, index)``, so the files are the same bytes whichever runs them.
+Results come back as they finish; closing the iterator (Ctrl-C, SIGTERM) stops every worker.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import signal
+from collections import deque
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from multiprocessing.connection import wait
+from typing import Protocol
+
+from ua_sumo.experiment.config import ExperimentConfig
+from ua_sumo.experiment.worker import EpisodeFailure, EpisodeFiles, episode_files
+
+Result = EpisodeFiles | EpisodeFailure
+
+
+class Executor(Protocol):
+    name: str
+    workers: int
+
+    def run(self, config: ExperimentConfig, indices: Sequence[int]) -> Iterator[Result]: ...
+
+    def close(self) -> None: ...
+
+
+def warm_kernels() -> None:
+    """Compile or load the numba kernels before the first episode, so that no episode pays
+    for a compile (``ua_sumo.kernels``)."""
+    from ua_sumo.kernels import warm_all
+
+    warm_all()
+
+
+def available_cores() -> int:
+    if hasattr(os, "sched_getaffinity"):
+        return len(os.sched_getaffinity(0))
+    return os.cpu_count() or 1
+
+
+class SerialExecutor:
+    """Episodes one after the other in this process."""
+
+    name = "serial"
+    workers = 1
+
+    def run(self, config: ExperimentConfig, indices: Sequence[int]) -> Iterator[Result]:
+        for index in indices:
+            yield episode_files(config, index)
+
+    def close(self) -> None:
+        pass
+
+
+# ---------------------------------------------------------------------- local process pool
+
+
+def _die_with_parent() -> None:
+    """Ask Linux to kill this worker when its parent dies (no orphans after a kill -9)."""
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL("libc.so.6", use_errno=True)
+        libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):  # not Linux: the closed pipe ends the worker instead
+        pass
+
+
+def _pool_worker(conn) -> None:
+    """A worker process: episodes in, results out, until told to stop or the pipe closes."""
+    _die_with_parent()
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides when to stop
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    warm_kernels()
+    while True:
+        try:
+            message = conn.recv()
+        except (EOFError, OSError):
+            return
+        if message is None:
+            return
+        config, index = message
+        conn.send(episode_files(config, index))
+
+
+@dataclass(slots=True)
+class _Worker:
+    process: multiprocessing.process.BaseProcess
+    conn: object
+    index: int | None = None
+    done: int = 0
+
+
+def death_cause(exitcode: int | None) -> str:
+    """A worker's exit code in words."""
+    if exitcode is None:
+        return "worker process vanished"
+    if exitcode < 0:
+        try:
+            name = signal.Signals(-exitcode).name
+        except ValueError:
+            name = f"signal {-exitcode}"
+        return f"worker process was killed by {name}"
+    return f"worker process exited with code {exitcode}"
+
+
+class PoolExecutor:
+    """Local worker processes (``spawn``: each starts a clean interpreter with its own
+    libsumo)."""
+
+    name = "pool"
+
+    def __init__(self, workers: int, max_episodes: int = 50) -> None:
+        if workers < 1:
+            raise ValueError("a pool needs at least one worker")
+        self.workers = workers
+        self.max_episodes = max_episodes
+        self._ctx = multiprocessing.get_context("spawn")
+        self._pool: list[_Worker] = []
+        self.started = 0
+        """Worker processes started so far (replacements and recycling included)."""
+
+    def _start(self) -> _Worker:
+        parent, child = self._ctx.Pipe()
+        process = self._ctx.Process(target=_pool_worker, args=(child,), daemon=True)
+        process.start()
+        child.close()
+        self.started += 1
+        worker = _Worker(process, parent)
+        self._pool.append(worker)
+        return worker
+
+    def _retire(self, worker: _Worker, kill: bool = False) -> None:
+        self._pool.remove(worker)
+        try:
+            if kill:
+                worker.process.terminate()
+            else:
+                worker.conn.send(None)
+        except (OSError, ValueError):
+            pass
+        worker.process.join(timeout=5.0)
+        if worker.process.is_alive():
+            worker.process.kill()
+            worker.process.join(timeout=5.0)
+        worker.conn.close()
+
+    def run(self, config: ExperimentConfig, indices: Sequence[int]) -> Iterator[Result]:
+        todo = deque(indices)
+        try:
+            while todo or any(w.index is not None for w in self._pool):
+                while todo and len(self._pool) < min(self.workers, len(todo) + self._busy()):
+                    self._start()
+                for w in self._pool:
+                    if w.index is None and todo:
+                        w.index = todo.popleft()
+                        w.conn.send((config, w.index))
+                busy = [w for w in self._pool if w.index is not None]
+                ready = set(wait([w.conn for w in busy] + [w.process.sentinel for w in busy]))
+                for w in busy:
+                    if w.conn in ready or w.process.sentinel in ready:
+                        yield from self._collect(w)
+        finally:
+            for w in list(self._pool):
+                self._retire(w, kill=w.index is not None)
+
+    def _busy(self) -> int:
+        return sum(w.index is not None for w in self._pool)
+
+    def _collect(self, w: _Worker) -> Iterator[Result]:
+        index = w.index
+        try:
+            result = w.conn.recv() if w.conn.poll() else None
+        except (EOFError, OSError):
+            result = None
+        if result is None:  # it died on this episode
+            w.process.join(timeout=5.0)
+            cause = death_cause(w.process.exitcode)
+            w.index = None
+            self._retire(w, kill=True)
+            yield EpisodeFailure(index, f"{cause} while running episode {index}\n", cause)
+            return
+        w.index = None
+        w.done += 1
+        if w.done >= self.max_episodes:
+            self._retire(w)
+        yield result
+
+    def close(self) -> None:
+        for w in list(self._pool):
+            self._retire(w, kill=w.index is not None)
+
+
+# ---------------------------------------------------------------------- Ray
+
+
+class _EpisodeActor:
+    """A Ray actor that owns its process: one SUMO at a time, episodes one after another."""
+
+    def __init__(self) -> None:
+        warm_kernels()
+
+    def run(self, config: ExperimentConfig, index: int) -> Result:
+        return episode_files(config, index)
+
+
+class RayExecutor:
+    """Episodes in Ray actors. ``address``: ``local`` starts a local instance (bound to the
+    loopback, no dashboard), ``auto`` joins the running cluster or else starts a local one, any
+    other value is a cluster address. On a cluster every node needs ua-sumo installed (its wheel
+    carries the networks as package data)."""
+
+    name = "ray"
+
+    def __init__(self, address: str = "auto", workers: int = 0) -> None:
+        import ray
+
+        self._ray = ray
+        self._owns = False
+        if not ray.is_initialized():
+            local = dict(
+                include_dashboard=False,
+                num_cpus=workers or available_cores(),
+                _node_ip_address="127.0.0.1",
+                log_to_driver=False,
+                configure_logging=False,
+            )
+            if address == "local":
+                ray.init(**local)
+            elif address == "auto":
+                try:
+                    ray.init(address="auto", log_to_driver=False, configure_logging=False)
+                except ConnectionError:
+                    ray.init(**local)
+            else:
+                ray.init(address=address, log_to_driver=False, configure_logging=False)
+            self._owns = True
+        cpus = int(ray.cluster_resources().get("CPU", 1))
+        self.workers = min(workers, cpus) if workers else cpus
+        self._actor_cls = ray.remote(num_cpus=1, max_restarts=0)(_EpisodeActor)
+        self._actors: list = []
+
+    def run(self, config: ExperimentConfig, indices: Sequence[int]) -> Iterator[Result]:
+        ray = self._ray
+        todo = deque(indices)
+        running: dict = {}
+        idle = [self._actor_cls.remote() for _ in range(min(self.workers, len(todo)))]
+        self._actors = list(idle)
+        try:
+            while todo or running:
+                while idle and todo:
+                    actor, index = idle.pop(), todo.popleft()
+                    running[actor.run.remote(config, index)] = (actor, index)
+                done, _ = ray.wait(list(running), num_returns=1)
+                for ref in done:
+                    actor, index = running.pop(ref)
+                    try:
+                        result = ray.get(ref)
+                    except ray.exceptions.RayError as e:
+                        cause = f"Ray actor failed: {type(e).__name__}"
+                        result = EpisodeFailure(index, f"{cause} on episode {index}:\n{e}\n", cause)
+                        ray.kill(actor)
+                        self._actors.remove(actor)
+                        actor = self._actor_cls.remote()
+                        self._actors.append(actor)
+                    idle.append(actor)
+                    yield result
+        finally:
+            for ref in running:
+                ray.cancel(ref, force=True)
+            self.close()
+
+    def close(self) -> None:
+        for actor in self._actors:
+            self._ray.kill(actor)
+        self._actors = []
+        if self._owns and self._ray.is_initialized():
+            self._ray.shutdown()
+            self._owns = False
+
+
+def make_executor(config: ExperimentConfig, n_episodes: int) -> Executor:
+    """The executor the config asks for (``experiment.executor``, ``workers``)."""
+    run = config.experiment
+    workers = max(1, min(run.workers or available_cores(), max(1, n_episodes)))
+    kind = run.executor
+    if kind == "auto":
+        kind = "serial" if workers == 1 else "pool"
+    if kind == "serial":
+        return SerialExecutor()
+    if kind == "pool":
+        return PoolExecutor(workers, run.worker_max_episodes)
+    return RayExecutor(run.ray_address, run.workers)
