@@ -15,6 +15,11 @@ DRIVE = ScriptedDrive(duration_s=60.0, block_probability=0.25)
 
 
 @pytest.fixture(scope="session")
+def steps_per_point():
+    return STEPS_PER_POINT
+
+
+@pytest.fixture(scope="session")
 def drives():
     """Five seeded 60-s drives with UA blocks (launches, stops, hard braking)."""
     return [Trial(i, i, *scripted_drive(DRIVE, seed=i)) for i in range(5)]

@@ -1,0 +1,162 @@
+"""The multilayer sequential detector (2.4.4): the chain, training, weights, online = offline."""
+
+import math
+
+import numpy as np
+import pytest
+
+from ua_sumo.detect.features import FeatureParams, PointSeries, feature_matrix, point_rows
+from ua_sumo.detect.metrics import event_score
+from ua_sumo.detect.sequential import (
+    Mlp,
+    SequentialModel,
+    SequentialParams,
+    detect_series,
+    shift_flags,
+)
+from ua_sumo.detect.train import (
+    TrainParams,
+    load_model,
+    mlp_from_state,
+    save_model,
+    train_sequential,
+)
+
+FP = FeatureParams(point_interval_s=1.0, engine_lag_s=0.0, brake_lag_s=0.0)
+N_F = len(FP.names)
+MA0 = FP.names.index("ma_lag0")
+
+
+def _const(p: float) -> Mlp:
+    z = math.log(p / (1 - p))
+    return Mlp((np.zeros((1, N_F)),), (np.array([z]),), np.zeros(N_F), np.ones(N_F), 0.5)
+
+
+def _hand_model(shift: Mlp | None) -> SequentialModel:
+    w = np.zeros((1, N_F))
+    w[0, MA0] = 4.0
+    peak = Mlp((w,), (np.array([-4.0]),), np.zeros(N_F), np.ones(N_F), 0.5)  # MA > 1 m/s^2
+    return SequentialModel(FP, SequentialParams(), _const(0.99), peak, shift)
+
+
+def _series(ma: list[float], rpm: list[float] | None = None) -> PointSeries:
+    n = len(ma)
+    return PointSeries(
+        np.arange(n, dtype=float), np.full(n, 0.2), np.zeros(n),
+        np.asarray(rpm if rpm is not None else np.full(n, 2000.0), float), np.full(n, 15.0),
+        np.asarray(ma, float), np.zeros(n), np.zeros(n, bool), np.zeros(n),
+    )  # fmt: skip
+
+
+BASE = [0.0] * 5 + [0.1, 2.0, 3.0, 1.0, 0.0, 0.0, 0.0]
+# Rise at 6 (+1.9), peak at 7 (3.0 >= 2.0 and > 1.0): the warning is about 7, decided at 8.
+
+
+def test_chain_warns_at_the_peak_after_a_rise():
+    d = detect_series(_series(BASE), _hand_model(None))
+    assert np.nonzero(d.warning)[0].tolist() == [7]
+    assert d.decision_time_s[7] == 8.0
+    assert d.score[7] == pytest.approx(1 / (1 + math.exp(-8.0)))
+
+
+def test_chain_needs_the_rise_first():
+    slow = [0.0] * 4 + [0.25 * k for k in range(1, 7)] + [1.0, 0.5]  # MA up by 0.25 per point
+    assert not detect_series(_series(slow), _hand_model(None)).warning.any()
+    # The peak classifier alone would have said UA at the top (MA 1.5 > 1).
+    assert _hand_model(None).peak.prob(np.r_[np.zeros(MA0), 1.5, np.zeros(N_F - MA0 - 1)]) > 0.5
+
+
+def test_shift_classifier_vetoes_a_peak_at_a_gear_shift():
+    rpm = [2000.0] * 7 + [1500.0] * 5  # upshift between points 6 and 7: GR falls by 25 %
+    assert not detect_series(_series(BASE, rpm), _hand_model(_const(0.01))).warning.any()
+    assert detect_series(_series(BASE, rpm), _hand_model(_const(0.99))).warning[7]
+    # Without a shift near the peak the third classifier is not asked.
+    assert detect_series(_series(BASE), _hand_model(_const(0.01))).warning[7]
+
+
+def test_gear_ratio_changes_mark_the_vehicles_shifts(drives, table, steps_per_point):
+    """GR = RPM / V (2.23) finds the plant's gear changes without reading the gear.
+
+    The converter's slip on a tip-in moves GR too, so not every flag is a shift; but nearly
+    every shift is flagged and flags sit near shifts far more often than chance."""
+    p = SequentialParams()
+    tau = 0.02 * steps_per_point
+    m = p.span_points(tau)
+    flagged_near = n_flag = found = n_shift = n_near_points = n_points = 0
+    for tr, s in zip(drives, table.series, strict=True):
+        gear = tr.frame["gear"].to_numpy()[point_rows(len(tr.frame), steps_per_point)]
+        flags = shift_flags(s, s.engine_rpm / np.maximum(s.speed_mps, 1.0), p, tau)
+        changes = np.nonzero(np.r_[False, gear[1:] != gear[:-1]])[0]
+        near = np.zeros(len(s), dtype=bool)
+        for c in changes:
+            near[max(c - 1, 0) : c + m + 2] = True
+        moving = [c for c in changes if s.speed_mps[c] > 5.0 and s.engine_rpm[c] > 1000.0]
+        n_shift += len(moving)
+        found += sum(bool(flags[max(c - 1, 0) : c + m + 2].any()) for c in moving)
+        n_flag += int(flags.sum())
+        flagged_near += int((flags & near).sum())
+        n_near_points += int(near.sum())
+        n_points += len(s)
+    assert n_shift >= 30
+    assert found / n_shift > 0.8
+    assert flagged_near / n_flag > 2.0 * n_near_points / n_points
+
+
+def test_training_is_reproducible_and_the_seed_matters(table, feature_params, trained):
+    train = table.select(np.arange(4))
+    again = train_sequential(
+        train.series, feature_params, SequentialParams(), TrainParams(epochs=150)
+    )
+    for name, st in trained.states.items():
+        for key, v in st["state"].items():
+            assert np.array_equal(v.numpy(), again.states[name]["state"][key].numpy())
+        assert st["threshold"] == again.states[name]["threshold"]
+    other = train_sequential(train.series, feature_params, SequentialParams(),
+                             TrainParams(epochs=150, seed=1))  # fmt: skip
+    w0 = trained.states["rise"]["state"]["0.weight"].numpy()
+    assert not np.array_equal(w0, other.states["rise"]["state"]["0.weight"].numpy())
+
+
+def test_numpy_forward_equals_torch_and_the_file_round_trips(tmp_path, table, trained):
+    import torch
+
+    st = trained.states["peak"]
+    net = torch.nn.Sequential(
+        torch.nn.Linear(N_F, 16, dtype=torch.float64), torch.nn.Tanh(),
+        torch.nn.Linear(16, 8, dtype=torch.float64), torch.nn.Tanh(),
+        torch.nn.Linear(8, 1, dtype=torch.float64),
+    )  # fmt: skip
+    net.load_state_dict(st["state"])
+    mlp = mlp_from_state(st["state"], st["mean"], st["scale"], st["threshold"])
+    x = table.features[np.all(np.isfinite(table.features), axis=1)][:50]
+    with torch.no_grad():
+        ref = net(torch.tensor((x - st["mean"]) / st["scale"])).numpy()[:, 0]
+    np.testing.assert_allclose([mlp.logit(r) for r in x], ref, rtol=1e-12, atol=1e-12)
+    save_model(trained, tmp_path / "model.pt")
+    loaded = load_model(tmp_path / "model.pt")
+    assert loaded.features == trained.model.features and loaded.chain == trained.model.chain
+    for s in table.series:
+        a, b = detect_series(s, trained.model), detect_series(s, loaded)
+        assert np.array_equal(a.warning, b.warning) and np.array_equal(a.score, b.score)
+
+
+def test_trained_chain_finds_ua_on_its_drives_and_labels_matter(table, feature_params, trained):
+    train = table.select(np.arange(4))
+    warn = np.concatenate([detect_series(s, trained.model).warning for s in train.series])
+    sc = event_score(train.ua, warn, train.trial)
+    assert sc.n_error >= 10
+    assert sc.detection_rate >= 0.5 and sc.precision >= 0.8
+    # Shuffled labels (the same points, UA put elsewhere): the chain learns nothing useful.
+    rng = np.random.default_rng(0)
+    shuffled = [
+        PointSeries(**{**{f: getattr(s, f) for f in s.__slots__}, "ua": rng.permutation(s.ua)})
+        for s in train.series
+    ]
+    bad = train_sequential(shuffled, feature_params, SequentialParams(), TrainParams(epochs=150))
+    warn = np.concatenate([detect_series(s, bad.model).warning for s in train.series])
+    assert event_score(train.ua, warn, train.trial).n_detected < sc.n_detected
+
+
+def test_feature_matrix_of_the_model_covers_its_names(table, trained):
+    f = feature_matrix(table.series[0], trained.model.features)
+    assert f.shape[1] == len(trained.model.features.names) == trained.model.rise.mean.shape[0]

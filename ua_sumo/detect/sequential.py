@@ -1,0 +1,299 @@
+"""The multilayer sequential detector of section 2.4.4 (Fig. 2.15-2.16), numpy side.
+
+"UA usually starts with an obvious increase of acceleration. [...] the acceleration of the
+vehicle will reach a peak value in a short period of time." Three MLP classifiers on the feature
+vector of 2.24 (``features.py``), each with an adjustable output threshold, chained as the text
+describes:
+
+1. *rise*: at every point whose MA rose by more than ``rise_min_mps2`` since the previous
+   point ("time points where acceleration increases obviously"); its threshold is set for a
+   high detection rate ("regardless of its accuracy"). When it fires, the detector watches for
+   an acceleration peak for ``peak_window_points`` points.
+2. *peak*: at an MA peak (MA(j) >= MA(j-1) and MA(j) > MA(j+1)) inside that window ("If an
+   acceleration peak is found in a short period of time, the features of this peak are sent to
+   the second classifier"); threshold balanced between detection rate and precision.
+3. *shift*: when a gear shift is seen within ``shift_window_s`` before the peak or at the
+   point after it, the third classifier, trained on such peaks, decides whether the peak is the
+   shift shock (no warning) or UA ("If the possibility of the shift shock is ruled out, the
+   system gives a warning"). A shift is a relative change of the gear ratio GR = RPM / V (2.23)
+   above ``shift_rel_change`` over ``shift_span_s`` (the plant moves the ratio smoothly over a
+   shift), with speed and engine speed above their floors at both ends (at idle the converter's
+   slip moves GR too). GR also moves when the converter slips on a tip-in; those peaks go to
+   the third classifier as well, which is trained on what such points look like.
+
+The warning belongs to the peak point j; it is decided when point j + 1 is known (its peak test
+needs MA(j + 1)), so ``decision_time_s`` is the time of point j + 1.
+
+``Mlp.prob`` is the forward pass in numpy from the trained weights (torch only trains them, in
+``train.py``); the offline ``detect_series`` and the online detector (``online.py``) both run
+``ChainState.push`` point by point, so their decisions are the same on the same trace.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from ua_sumo.detect.features import FeatureParams, PointSeries, feature_matrix
+
+
+@dataclass(frozen=True, slots=True)
+class SequentialParams:
+    """The chain of Fig. 2.16."""
+
+    rise_min_mps2: float = 0.3
+    """MA increase over one point interval that makes a point a rise candidate [m/s^2]."""
+    peak_window_points: int = 3
+    """Points, from a rise warning on, in which a peak is sent to the second classifier [-]."""
+    shift_window_s: float = 0.4
+    """A shift seen this long before a peak (or at the point after it) is 'near' [s]."""
+    shift_span_s: float = 0.3
+    """GR is compared over this span: a shift moves the ratio over a few tenths of a second [s]."""
+    shift_rel_change: float = 0.15
+    """Relative change of GR over the span that marks a gear shift [-]."""
+    shift_min_speed_mps: float = 3.0
+    """Below this speed GR is not used [m/s]."""
+    shift_min_rpm: float = 900.0
+    """Below this engine speed GR is not used: at idle the converter slips and RPM / V grows
+    as the car slows, with no shift [rpm]."""
+
+    def __post_init__(self) -> None:
+        if self.peak_window_points < 1:
+            raise ValueError("peak_window_points must be >= 1")
+        if not (self.shift_window_s >= 0 and self.shift_span_s > 0):
+            raise ValueError("shift_window_s >= 0 and shift_span_s > 0 required")
+        if not (self.shift_rel_change > 0 and self.shift_min_speed_mps >= 0):
+            raise ValueError("shift_rel_change must be > 0, shift_min_speed_mps >= 0")
+
+    def span_points(self, point_interval_s: float) -> int:
+        """The GR span in points (at least one) [-]."""
+        return max(1, round(self.shift_span_s / point_interval_s))
+
+    def window_points(self, point_interval_s: float) -> int:
+        """The shift window in points [-]."""
+        return round(self.shift_window_s / point_interval_s)
+
+
+@dataclass(frozen=True, slots=True)
+class Mlp:
+    """A trained classifier: standardisation, tanh hidden layers, logistic output, threshold."""
+
+    weights: tuple[np.ndarray, ...]
+    """Weight matrices (out, in) of each layer."""
+    biases: tuple[np.ndarray, ...]
+    mean: np.ndarray
+    """Feature means of its training set."""
+    scale: np.ndarray
+    """Feature standard deviations of its training set (ones where constant)."""
+    threshold: float
+    """Adjustable output threshold: UA-like when prob >= threshold [0, 1]."""
+
+    def logit(self, x: np.ndarray) -> float:
+        """Forward pass of one feature vector (1-D), before the logistic output."""
+        h = (np.asarray(x, dtype=float) - self.mean) / self.scale
+        last = len(self.weights) - 1
+        for k, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
+            h = w @ h + b
+            if k < last:
+                h = np.tanh(h)
+        return float(h[0])
+
+    def prob(self, x: np.ndarray) -> float:
+        z = self.logit(x)
+        return 1.0 / (1.0 + math.exp(-z)) if z > -700 else 0.0
+
+    def with_threshold(self, threshold: float) -> Mlp:
+        return Mlp(self.weights, self.biases, self.mean, self.scale, float(threshold))
+
+
+@dataclass(frozen=True, slots=True)
+class SequentialModel:
+    """The three classifiers and the settings they were trained with."""
+
+    features: FeatureParams
+    chain: SequentialParams
+    rise: Mlp
+    peak: Mlp
+    shift: Mlp | None
+    """None when the training data held no usable shift peaks (then no veto at shifts)."""
+
+
+def is_shift(
+    a: tuple[float, float, float], b: tuple[float, float, float], p: SequentialParams
+) -> bool:
+    """A gear shift between two points a (earlier) and b, each (GR, speed, RPM)."""
+    (gr_a, v_a, rpm_a), (gr_b, v_b, rpm_b) = a, b
+    if min(v_a, v_b) <= p.shift_min_speed_mps or min(rpm_a, rpm_b) <= p.shift_min_rpm:
+        return False
+    hi = max(gr_a, gr_b)
+    return bool(hi > 0 and abs(gr_b - gr_a) / hi > p.shift_rel_change)
+
+
+@dataclass(frozen=True, slots=True)
+class ChainOutput:
+    """What one pushed point k decides: about the peak candidate j = k - 1."""
+
+    point: int
+    """j, the point the decision is about (-1: none yet)."""
+    warning: bool
+    score: float
+    """Peak-classifier output where j reached it and passed the shift stage, else 0."""
+    rise_prob: float
+    """Rise-classifier output at k (NaN when k is not a rise candidate)."""
+
+
+class ChainState:
+    """Explicit state of the chain; ``push`` takes one point's values in time order."""
+
+    def __init__(self, model: SequentialModel) -> None:
+        self.model = model
+        self.reset()
+
+    def reset(self) -> None:
+        self.k = -1
+        self._ma: deque[float] = deque(maxlen=3)
+        self._feat: deque[np.ndarray] = deque(maxlen=2)
+        tau = self.model.features.point_interval_s
+        self._span = self.model.chain.span_points(tau)
+        self._window = self.model.chain.window_points(tau)
+        self._gr: deque[tuple[float, float, float]] = deque(maxlen=self._span + 1)
+        self._fires: deque[int] = deque()
+        self._shifts: deque[int] = deque()
+
+    def push(
+        self,
+        features: np.ndarray,
+        ma: float,
+        gear_ratio: float,
+        speed_mps: float,
+        engine_rpm: float,
+    ) -> ChainOutput:
+        """Point k's feature vector, MA, GR, speed and RPM; the decision about point k - 1."""
+        m = self.model
+        p = m.chain
+        self.k += 1
+        k = self.k
+        self._ma.append(ma)
+        self._feat.append(features)
+        self._gr.append((gear_ratio, speed_mps, engine_rpm))
+        if len(self._gr) == self._span + 1 and is_shift(self._gr[0], self._gr[-1], p):
+            self._shifts.append(k)
+        while self._shifts and self._shifts[0] < k - self._window - 2:
+            self._shifts.popleft()
+        # Stage 1 at k.
+        rise_prob = math.nan
+        valid_k = bool(np.all(np.isfinite(features)))
+        if valid_k and len(self._ma) >= 2 and self._ma[-1] - self._ma[-2] > p.rise_min_mps2:
+            rise_prob = m.rise.prob(features)
+            if rise_prob >= m.rise.threshold:
+                self._fires.append(k)
+        while self._fires and self._fires[0] < k - p.peak_window_points:
+            self._fires.popleft()
+        # Stages 2 and 3 at j = k - 1.
+        if len(self._ma) < 3:
+            return ChainOutput(k - 1, False, 0.0, rise_prob)
+        j = k - 1
+        ma_prev, ma_j, ma_next = self._ma[0], self._ma[1], self._ma[2]
+        f_j = self._feat[0]
+        peak = ma_j >= ma_prev and ma_j > ma_next
+        armed = any(j - p.peak_window_points + 1 <= i <= j for i in self._fires)
+        score = 0.0
+        if peak and armed and bool(np.all(np.isfinite(f_j))):
+            p2 = m.peak.prob(f_j)
+            near = any(j - self._window <= s <= k for s in self._shifts)
+            passed = True
+            if near and m.shift is not None:
+                passed = m.shift.prob(f_j) >= m.shift.threshold
+            if passed:
+                score = p2
+        return ChainOutput(j, score >= m.peak.threshold and score > 0.0, score, rise_prob)
+
+
+@dataclass(frozen=True, slots=True)
+class SeriesDetection:
+    """Per point of one series: the decision about it and when it was made."""
+
+    warning: np.ndarray
+    score: np.ndarray
+    decision_time_s: np.ndarray
+    """Time of the point at which the decision about this point was made (NaN: never)."""
+
+
+def detect_series(series: PointSeries, model: SequentialModel) -> SeriesDetection:
+    """Offline: features of the whole series at once, then the chain point by point."""
+    feats = feature_matrix(series, model.features)
+    names = model.features.names
+    gr = feats[:, names.index("gr_lag0")]
+    ma = series.ma
+    n = len(series)
+    warn = np.zeros(n, dtype=bool)
+    score = np.zeros(n)
+    dec = np.full(n, np.nan)
+    chain = ChainState(model)
+    for k in range(n):
+        out = chain.push(
+            feats[k], float(ma[k]), float(gr[k]), float(series.speed_mps[k]),
+            float(series.engine_rpm[k]),
+        )  # fmt: skip
+        if out.point >= 0:
+            warn[out.point] = out.warning
+            score[out.point] = out.score
+            dec[out.point] = series.time_s[k]
+    return SeriesDetection(warn, score, dec)
+
+
+# --------------------------------------------------------------- training-set selection
+
+
+def _rise(ma: np.ndarray, p: SequentialParams) -> np.ndarray:
+    d = np.full(len(ma), -np.inf)
+    d[1:] = ma[1:] - ma[:-1]
+    return d > p.rise_min_mps2
+
+
+def _peaks(ma: np.ndarray) -> np.ndarray:
+    out = np.zeros(len(ma), dtype=bool)
+    out[1:-1] = (ma[1:-1] >= ma[:-2]) & (ma[1:-1] > ma[2:])
+    return out
+
+
+def shift_flags(
+    series: PointSeries, gr: np.ndarray, p: SequentialParams, tau_s: float
+) -> np.ndarray:
+    """``is_shift`` at every point, as the chain sees it (point k against k - span)."""
+    m = p.span_points(tau_s)
+    pts = list(zip(gr, series.speed_mps, series.engine_rpm, strict=True))
+    out = np.zeros(len(gr), dtype=bool)
+    for k in range(m, len(gr)):
+        out[k] = is_shift(pts[k - m], pts[k], p)
+    return out
+
+
+@dataclass(frozen=True, slots=True)
+class StageSets:
+    """Which points of a series each classifier is trained on (a permissive chain: every
+    rise candidate arms the peak window)."""
+
+    rise: np.ndarray
+    peak: np.ndarray
+    shift: np.ndarray
+
+
+def stage_sets(series: PointSeries, feats: np.ndarray, names: tuple[str, ...],
+               p: SequentialParams, tau_s: float) -> StageSets:  # fmt: skip
+    ma = series.ma
+    valid = np.all(np.isfinite(feats), axis=1) & np.isfinite(ma)
+    rise = _rise(ma, p) & valid
+    armed = np.zeros(len(ma), dtype=bool)
+    for i in np.nonzero(rise)[0]:
+        armed[i : i + p.peak_window_points] = True
+    peak = _peaks(ma) & armed & valid
+    sh = shift_flags(series, feats[:, names.index("gr_lag0")], p, tau_s)
+    window = p.window_points(tau_s)
+    near = np.zeros(len(ma), dtype=bool)
+    for s in np.nonzero(sh)[0]:
+        near[max(s - 1, 0) : s + window + 1] = True
+    return StageSets(rise, peak, peak & near)

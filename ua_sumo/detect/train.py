@@ -1,0 +1,398 @@
+"""Training the multilayer sequential detector (section 2.4.4) in torch, and its command.
+
+    python -m ua_sumo.detect.train DATA_DIR --out DIR [--seed N] [--train-trials N]
+
+reads a labelled data set (``ua_sumo.experiment``), splits its trials at random into training and
+test trials, trains the three classifiers on the training trials, and writes ``DIR/model.pt``
+(state dicts and the settings; ``load_model`` reads it with ``weights_only=True``) and a card,
+``DIR/card.json`` and ``DIR/CARD.md``: which data, which trials, the seed, the thresholds and the
+test metrics of section 2.5.
+
+Reproducible: the weights are initialised from a ``torch.Generator`` seeded from ``--seed``, full-
+batch Adam (no shuffling), ``torch.use_deterministic_algorithms(True)`` and one thread while
+training (both restored afterwards); the same data and seed give the same weights bit for bit.
+
+Thresholds (the "adjustable" last transfer functions): the rise classifier's is the highest that
+keeps ``rise_target_dr`` of its training UA points ("a high detection rate regardless of its
+accuracy"); the peak and shift classifiers' maximise F1 on their training points ("a balance
+between the detection rate and accuracy").
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ua_sumo.detect.data import load_trials, point_table, split_trials
+from ua_sumo.detect.features import FeatureParams, PointSeries, feature_matrix
+from ua_sumo.detect.metrics import (
+    confusion,
+    event_score,
+    false_alarms_per_hour,
+    reaction_times,
+)
+from ua_sumo.detect.sequential import (
+    Mlp,
+    SequentialModel,
+    SequentialParams,
+    detect_series,
+    stage_sets,
+)
+from ua_sumo.detect.smoothing import SmoothingParams
+
+MODEL_FORMAT = 1
+
+
+@dataclass(frozen=True, slots=True)
+class TrainParams:
+    """How the classifiers are trained."""
+
+    seed: int = 0
+    hidden: tuple[int, ...] = (16, 8)
+    """Hidden layer widths (tanh) [-]."""
+    epochs: int = 400
+    """Full-batch Adam steps [-]."""
+    learning_rate: float = 0.01
+    weight_decay: float = 1e-4
+    rise_target_dr: float = 0.95
+    """Share of the rise classifier's training UA points its threshold keeps [-]."""
+    min_class_points: int = 3
+    """Fewest points of each class a classifier needs (else stage 3 is left out) [-]."""
+
+
+@dataclass(frozen=True, slots=True)
+class StageData:
+    x: np.ndarray
+    y: np.ndarray
+
+
+@dataclass
+class TrainingSets:
+    rise: list[StageData] = field(default_factory=list)
+    peak: list[StageData] = field(default_factory=list)
+    shift: list[StageData] = field(default_factory=list)
+
+    def stacked(self, name: str, n_features: int) -> StageData:
+        parts = getattr(self, name)
+        if not parts:
+            return StageData(np.empty((0, n_features)), np.empty(0, dtype=bool))
+        return StageData(np.concatenate([p.x for p in parts]), np.concatenate([p.y for p in parts]))
+
+
+def training_sets(
+    series: Sequence[PointSeries], fp: FeatureParams, sp: SequentialParams
+) -> TrainingSets:
+    sets = TrainingSets()
+    for s in series:
+        feats = feature_matrix(s, fp)
+        sel = stage_sets(s, feats, fp.names, sp, fp.point_interval_s)
+        for name in ("rise", "peak", "shift"):
+            mask = getattr(sel, name)
+            getattr(sets, name).append(StageData(feats[mask], s.ua[mask]))
+    return sets
+
+
+def _fit(data: StageData, tp: TrainParams, seed: int) -> tuple[dict, np.ndarray, np.ndarray]:
+    """Train one MLP; its state dict (torch tensors) and the standardisation."""
+    import torch
+
+    mean = data.x.mean(axis=0)
+    scale = data.x.std(axis=0)
+    scale = np.where(scale > 0, scale, 1.0)
+    x = torch.tensor((data.x - mean) / scale, dtype=torch.float64)
+    y = torch.tensor(data.y.astype(float), dtype=torch.float64)
+    gen = torch.Generator().manual_seed(seed)
+    layers: list[torch.nn.Module] = []
+    width = x.shape[1]
+    for h in tp.hidden:
+        layers += [torch.nn.Linear(width, h, dtype=torch.float64), torch.nn.Tanh()]
+        width = h
+    layers.append(torch.nn.Linear(width, 1, dtype=torch.float64))
+    net = torch.nn.Sequential(*layers)
+    with torch.no_grad():
+        for mod in net:
+            if isinstance(mod, torch.nn.Linear):
+                bound = 1.0 / math.sqrt(mod.in_features)
+                mod.weight.uniform_(-bound, bound, generator=gen)
+                mod.bias.uniform_(-bound, bound, generator=gen)
+    n_pos = float(data.y.sum())
+    pos_weight = torch.tensor((len(data.y) - n_pos) / max(n_pos, 1.0), dtype=torch.float64)
+    loss_fn = torch.nn.BCEWithLogitsLoss(pos_weight=pos_weight)
+    opt = torch.optim.Adam(net.parameters(), lr=tp.learning_rate, weight_decay=tp.weight_decay)
+    for _ in range(tp.epochs):
+        opt.zero_grad()
+        loss = loss_fn(net(x).squeeze(1), y)
+        loss.backward()
+        opt.step()
+    return {k: v.detach().clone() for k, v in net.state_dict().items()}, mean, scale
+
+
+def mlp_from_state(state: dict, mean: np.ndarray, scale: np.ndarray, threshold: float) -> Mlp:
+    """The numpy classifier from a ``torch.nn.Sequential`` state dict of Linear/Tanh layers."""
+    idx = sorted({int(k.split(".")[0]) for k in state})
+    weights = tuple(state[f"{i}.weight"].numpy().astype(float) for i in idx)
+    biases = tuple(state[f"{i}.bias"].numpy().astype(float) for i in idx)
+    return Mlp(weights, biases, np.asarray(mean, float), np.asarray(scale, float), threshold)
+
+
+def _probs(mlp: Mlp, x: np.ndarray) -> np.ndarray:
+    return np.array([mlp.prob(row) for row in x])
+
+
+def recall_threshold(prob: np.ndarray, y: np.ndarray, target: float) -> float:
+    """Highest threshold keeping at least ``target`` of the positives (prob >= threshold)."""
+    pos = np.sort(prob[y])[::-1]
+    if not len(pos):
+        return 0.5
+    keep = max(1, math.ceil(target * len(pos)))
+    return float(pos[keep - 1])
+
+
+def f1_threshold(prob: np.ndarray, y: np.ndarray) -> float:
+    """Threshold (one of the scores) with the highest F1 of the positive class."""
+    best, best_t = -1.0, 0.5
+    for t in np.unique(prob):
+        w = prob >= t
+        tp = np.sum(w & y)
+        f1 = 2 * tp / (np.sum(w) + np.sum(y)) if np.sum(w) + np.sum(y) else 0.0
+        if f1 > best:
+            best, best_t = f1, float(t)
+    return best_t
+
+
+@dataclass(frozen=True, slots=True)
+class Trained:
+    model: SequentialModel
+    states: dict
+    """Per stage: state dict, mean, scale (what ``save_model`` writes)."""
+    counts: dict
+    """Per stage: training points and UA points among them."""
+    notes: tuple[str, ...]
+
+
+def train_sequential(
+    series: Sequence[PointSeries],
+    features: FeatureParams,
+    chain: SequentialParams,
+    tp: TrainParams,
+) -> Trained:
+    """Train the three classifiers on the points of ``series`` (seeded, deterministic)."""
+    import torch
+
+    threads = torch.get_num_threads()
+    deterministic = torch.are_deterministic_algorithms_enabled()
+    torch.set_num_threads(1)
+    torch.use_deterministic_algorithms(True)
+    try:
+        sets = training_sets(series, features, chain)
+        n_feat = len(features.names)
+        stage_seeds = np.random.SeedSequence(tp.seed).generate_state(3)
+        states: dict = {}
+        mlps: dict[str, Mlp | None] = {}
+        counts: dict = {}
+        notes: list[str] = []
+        for k, name in enumerate(("rise", "peak", "shift")):
+            data = sets.stacked(name, n_feat)
+            n_pos = int(data.y.sum())
+            counts[name] = {"points": len(data.y), "ua_points": n_pos}
+            if min(n_pos, len(data.y) - n_pos) < tp.min_class_points:
+                if name != "shift":
+                    raise ValueError(
+                        f"the {name} classifier has {n_pos} UA and {len(data.y) - n_pos} normal "
+                        f"training points; more data needed"
+                    )
+                notes.append(
+                    f"shift stage left out: {n_pos} UA and {len(data.y) - n_pos} normal peaks "
+                    f"near gear shifts in the training data"
+                )
+                mlps[name] = None
+                continue
+            state, mean, scale = _fit(data, tp, int(stage_seeds[k]))
+            mlp = mlp_from_state(state, mean, scale, 0.5)
+            prob = _probs(mlp, data.x)
+            if name == "rise":
+                thr = recall_threshold(prob, data.y, tp.rise_target_dr)
+            else:
+                thr = f1_threshold(prob, data.y)
+            mlps[name] = mlp.with_threshold(thr)
+            states[name] = {"state": state, "mean": mean, "scale": scale, "threshold": thr}
+    finally:
+        torch.use_deterministic_algorithms(deterministic)
+        torch.set_num_threads(threads)
+    model = SequentialModel(features, chain, mlps["rise"], mlps["peak"], mlps["shift"])  # type: ignore[arg-type]
+    return Trained(model, states, counts, tuple(notes))
+
+
+# ------------------------------------------------------------------------------ files
+
+
+def save_model(trained: Trained, path: str | Path) -> None:
+    import torch
+
+    stages = {}
+    for name, st in trained.states.items():
+        stages[name] = {
+            "state": st["state"],
+            "mean": torch.tensor(st["mean"]),
+            "scale": torch.tensor(st["scale"]),
+            "threshold": float(st["threshold"]),
+        }
+    m = trained.model
+    torch.save(
+        {
+            "format": MODEL_FORMAT,
+            "features": _plain(asdict(m.features)),
+            "chain": _plain(asdict(m.chain)),
+            "stages": stages,
+        },
+        Path(path),
+    )
+
+
+def _plain(d: dict) -> dict:
+    return {k: (_plain(v) if isinstance(v, dict) else v) for k, v in d.items()}
+
+
+def load_model(path: str | Path) -> SequentialModel:
+    """Read ``model.pt`` (``weights_only=True``: tensors and plain values only)."""
+    import torch
+
+    blob = torch.load(Path(path), weights_only=True)
+    if blob.get("format") != MODEL_FORMAT:
+        raise ValueError(f"{path}: unknown model format {blob.get('format')!r}")
+    fd = dict(blob["features"])
+    fd["smoothing"] = SmoothingParams(**fd["smoothing"])
+    features = FeatureParams(**fd)
+    chain = SequentialParams(**blob["chain"])
+    mlps: dict[str, Mlp | None] = {"shift": None}
+    for name, st in blob["stages"].items():
+        mlps[name] = mlp_from_state(
+            st["state"], st["mean"].numpy(), st["scale"].numpy(), float(st["threshold"])
+        )
+    return SequentialModel(features, chain, mlps["rise"], mlps["peak"], mlps["shift"])  # type: ignore[arg-type]
+
+
+# ---------------------------------------------------------------------------- evaluation
+
+
+def evaluate(series: Sequence[PointSeries], model: SequentialModel, trial_ids: Sequence[int],
+             point_interval_s: float) -> dict:  # fmt: skip
+    """Section 2.5 metrics of the detector on the given series."""
+    dets = [detect_series(s, model) for s in series]
+    ua = np.concatenate([s.ua for s in series])
+    warn = np.concatenate([d.warning for d in dets])
+    trial = np.concatenate([np.full(len(s), t) for s, t in zip(series, trial_ids, strict=True)])
+    t = np.concatenate([s.time_s for s in series])
+    dec = np.concatenate([d.decision_time_s for d in dets])
+    ev = event_score(ua, warn, trial)
+    conf = confusion(ua, warn)
+    rt = reaction_times(ua, warn, t, dec, trial, onset_offset_s=point_interval_s)
+    return {
+        "points": int(len(ua)),
+        "errors": ev.n_error,
+        "detected": ev.n_detected,
+        "false_alarms": ev.n_false_alarm,
+        "detection_rate": ev.detection_rate,
+        "precision": ev.precision,
+        "confusion": asdict(conf),
+        "dr_ua": conf.dr_ua,
+        "dr_normal": conf.dr_normal,
+        "dr_overall": conf.dr_overall,
+        "false_alarms_per_hour": false_alarms_per_hour(ua, warn, point_interval_s),
+        "reaction_time_mean_s": float(np.mean(rt)) if len(rt) else math.nan,
+        "reaction_time_median_s": float(np.median(rt)) if len(rt) else math.nan,
+    }
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(
+        prog="python -m ua_sumo.detect.train", description=__doc__.split("\n\n")[0]
+    )
+    ap.add_argument("data_dir", type=Path, help="data set folder (ua_sumo.experiment output)")
+    ap.add_argument("--out", type=Path, required=True, help="folder for model.pt and the card")
+    ap.add_argument("--seed", type=int, default=0, help="split and training seed")
+    ap.add_argument(
+        "--train-trials", type=int, default=None, help="training trials (default: 70 %%)"
+    )
+    ap.add_argument("--rows-per-point", type=int, default=1, help="trace rows per time point")
+    ap.add_argument("--epochs", type=int, default=400, help="full-batch Adam steps")
+    args = ap.parse_args(argv)
+
+    trials = load_trials(args.data_dir)
+    from ua_sumo.detect.data import row_interval_s
+
+    tau = row_interval_s(trials[0].frame) * args.rows_per_point
+    fp = FeatureParams(point_interval_s=tau)
+    sp = SequentialParams()
+    tp = TrainParams(seed=args.seed, epochs=args.epochs)
+    table = point_table(trials, fp, args.rows_per_point)
+    n_train = args.train_trials or max(1, round(0.7 * len(trials)))
+    split_seed, _ = np.random.SeedSequence(args.seed).spawn(2)
+    train_ids, test_ids = split_trials(table.trial, n_train, np.random.default_rng(split_seed))
+    train = table.select(train_ids)
+    test = table.select(test_ids)
+    trained = train_sequential(train.series, fp, sp, tp)
+    args.out.mkdir(parents=True, exist_ok=True)
+    save_model(trained, args.out / "model.pt")
+    metrics_train = evaluate(train.series, trained.model, train_ids.tolist(), tau)
+    metrics_test = evaluate(test.series, trained.model, test_ids.tolist(), tau)
+    card = {
+        "data": args.data_dir.name,
+        "episodes": len(trials),
+        "seed": args.seed,
+        "train_trials": train_ids.tolist(),
+        "test_trials": test_ids.tolist(),
+        "point_interval_s": tau,
+        "rows_per_point": args.rows_per_point,
+        "features": list(fp.names),
+        "feature_params": _plain(asdict(fp)),
+        "chain_params": asdict(sp),
+        "train_params": asdict(tp),
+        "stage_points": trained.counts,
+        "thresholds": {k: v["threshold"] for k, v in trained.states.items()},
+        "notes": list(trained.notes),
+        "metrics_train": metrics_train,
+        "metrics_test": metrics_test,
+    }
+    (args.out / "card.json").write_text(json.dumps(card, indent=2, default=float) + "\n")
+    (args.out / "CARD.md").write_text(card_markdown(card))
+    print(card_markdown(card))
+    return 0
+
+
+def card_markdown(card: dict) -> str:
+    lines = [
+        "# Multilayer sequential UA detector (section 2.4.4)",
+        "",
+        f"- data: `{card['data']}`, {card['episodes']} trials; seed {card['seed']}",
+        f"- training trials: {len(card['train_trials'])}, test trials: {len(card['test_trials'])}",
+        f"- point interval tau = {card['point_interval_s']} s; features: "
+        + ", ".join(card["features"]),
+        "- stage training points: "
+        + "; ".join(
+            f"{k} {v['points']} ({v['ua_points']} UA)" for k, v in card["stage_points"].items()
+        ),
+        "- thresholds: " + ", ".join(f"{k} {v:.3f}" for k, v in card["thresholds"].items()),
+    ]
+    lines += [f"- note: {n}" for n in card["notes"]]
+    lines += ["", "| metric | train | test |", "|---|---|---|"]
+    for key in ("points", "errors", "detected", "false_alarms", "detection_rate", "precision",
+                "dr_ua", "dr_normal", "dr_overall", "false_alarms_per_hour",
+                "reaction_time_mean_s", "reaction_time_median_s"):  # fmt: skip
+        a, b = card["metrics_train"][key], card["metrics_test"][key]
+        lines.append(f"| {key} | {_fmt(a)} | {_fmt(b)} |")
+    return "\n".join(lines) + "\n"
+
+
+def _fmt(v: float | int) -> str:
+    return str(v) if isinstance(v, int) else f"{v:.4g}"
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
