@@ -442,3 +442,27 @@ def test_kernel_bounds_hold_over_every_cell():
                 assert bound >= u_s[cl, i].max() - 1e-15
                 checked += 1
     assert checked >= 300
+
+
+def test_competitor_answer_in_one_call_equals_answer_from_matrices():
+    # The one-call kernel (only the ego's row built from the cars) and the answer from the full
+    # matrices agree bit for bit, with the ego's action off the grid, at the grid's ends and
+    # beyond, both lane choices, and C's current acceleration deciding among equal answers.
+    rng = np.random.default_rng(2026)
+    p = GameParams()
+    grid = p.accel_grid_mps2
+    n = 0
+    for _ in range(150):
+        sit = _random_situation(rng)
+        if sit.competitor is None:
+            continue
+        m = _game.build_matrices(sit, p)
+        for a_s in (rng.uniform(-7.0, 5.0), float(rng.choice(grid)), -6.0, 4.0, 9.0, -0.05):
+            changing = bool(rng.random() < 0.5)
+            q_c, a_c = rng.uniform(-2.5, 2.5), rng.uniform(-4.0, 2.5)
+            one = competitor_answer(sit, a_s, changing, q_c, p, a_c)
+            assert one == competitor_answer(m, a_s, changing, q_c, p, a_c)
+            n += 1
+    assert n >= 600
+    with pytest.raises(ValueError, match="needs a competitor"):
+        competitor_answer(GameSituation(EGO, None, FAR_A, SLOW_B, 4.0), 0.0, True, 0.0)

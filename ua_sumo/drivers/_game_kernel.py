@@ -194,41 +194,55 @@ def game_vectors(
 
 
 @njit
-def follower_cell(cl, i, j, ego, comp, sc):
-    """C's safety and space payoffs (3.10, 3.18-3.23) at the cell (cl, a_s[i], a_c[j]), and the
-    S-C headway after T_cl (3.15) that S's own safety needs when it changes (0 when it stays)."""
-    ps, vs = ego[E_POS, i], ego[E_SPEED, i]
-    pc, vc = comp[C_POS, j], comp[C_SPEED, j]
-    min_v, scale, rs = sc[S_MIN_V], sc[S_SCALE], sc[S_RAMP_SIGMA]
+def _cell(cl, ps, vs, pc, vc, sp_a, h_a, sp_c0, sigma_c, rp0, len_s, len_c, min_v, scale, rs):
+    """:func:`follower_cell` on scalars (hot loops pass no arrays: no reference counting and
+    no array structs on the stack per cell)."""
     t_cs = (pc - ps) / max(vc, min_v)
-    sp_a = comp[C_SP_A, j]
     if cl == 0:
-        space = (space_diff(t_cs, scale, rs) - sc[S_RP0]) * 0.5
-        return (sp_a - sc[S_SP_C0]) * 0.5, space, 0.0
-    h = pair_headway(ps, vs, sc[S_LEN_S], pc, vc, sc[S_LEN_C], min_v)
+        space = (space_diff(t_cs, scale, rs) - rp0) * 0.5
+        return (sp_a - sp_c0) * 0.5, space, 0.0
+    h = pair_headway(ps, vs, len_s, pc, vc, len_c, min_v)
     # The safety factor grows with the headway: from C's headway to A on, A decides the
     # minimum without a second exp; at zero headway it is -1 exactly.
-    if h >= comp[C_H_A, j]:
+    if h >= h_a:
         sp = sp_a
     elif h == 0.0:
         sp = min(sp_a, -1.0)
     else:
-        sp = min(sp_a, safety(h, sc[S_SIGMA_C]))
-    space = (space_same(t_cs, scale, rs) - sc[S_RP0]) * 0.5
-    return (sp - sc[S_SP_C0]) * 0.5, space, h
+        sp = min(sp_a, safety(h, sigma_c))
+    space = (space_same(t_cs, scale, rs) - rp0) * 0.5
+    return (sp - sp_c0) * 0.5, space, h
+
+
+@njit
+def follower_cell(cl, i, j, ego, comp, sc):
+    """C's safety and space payoffs (3.10, 3.18-3.23) at the cell (cl, a_s[i], a_c[j]), and the
+    S-C headway after T_cl (3.15) that S's own safety needs when it changes (0 when it stays)."""
+    return _cell(
+        cl, ego[E_POS, i], ego[E_SPEED, i], comp[C_POS, j], comp[C_SPEED, j], comp[C_SP_A, j],
+        comp[C_H_A, j], sc[S_SP_C0], sc[S_SIGMA_C], sc[S_RP0], sc[S_LEN_S], sc[S_LEN_C],
+        sc[S_MIN_V], sc[S_SCALE], sc[S_RAMP_SIGMA],
+    )  # fmt: skip
+
+
+@njit
+def _leader_safety(cl, sp_stay, sp_change, sp_s0, sigma_rule, h):
+    """:func:`leader_safety` on scalars."""
+    if cl == 0:
+        return (sp_stay - sp_s0) * 0.5
+    if h == 0.0:
+        sf = -1.0
+    else:
+        sf = safety(h, sigma_rule)
+    return (min(sp_change, sf) - sp_s0) * 0.5
 
 
 @njit
 def leader_safety(cl, i, ego, sc, h):
     """S's safety payoff (3.10) for the leader action (cl, i) against an S-C headway ``h``."""
-    if cl == 0:
-        return (ego[E_SP_STAY, i] - sc[S_SP_S0]) * 0.5
-    sp_change = ego[E_SP_CHANGE, i]
-    if h == 0.0:
-        sf = -1.0
-    else:
-        sf = safety(h, sc[S_SIGMA_RULE])
-    return (min(sp_change, sf) - sc[S_SP_S0]) * 0.5
+    return _leader_safety(
+        cl, ego[E_SP_STAY, i], ego[E_SP_CHANGE, i], sc[S_SP_S0], sc[S_SIGMA_RULE], h
+    )
 
 
 @njit
@@ -280,19 +294,13 @@ def competitor_blocks(comp, sc, any_ok):
 
 
 @njit
-def _block_bound(cl, i, b, ego, sc, blocks, beta_c):
-    """An upper bound of C's payoff over the block ``b`` of its answers to (cl, i)."""
-    if blocks[B_ANY_OK, b] == 0.0:
-        return -np.inf
-    ps, vs = ego[E_POS, i], ego[E_SPEED, i]
-    min_v = sc[S_MIN_V]
-    p_lo, p_hi = blocks[B_POS_LO, b], blocks[B_POS_HI, b]
-    d_lo, d_hi = max(blocks[B_V_LO, b], min_v), max(blocks[B_V_HI, b], min_v)
+def _bound(cl, ps, vs, p_lo, p_hi, v_lo, v_hi, saf_hi, ha_hi, fw_lo, fw_hi, beta_c, sp_c0,
+           sigma_c, rp0, len_s, len_c, min_v, scale, rs):  # fmt: skip
+    """:func:`_block_bound` on scalars (the block's summary and the situation's scalars)."""
+    d_lo, d_hi = max(v_lo, min_v), max(v_hi, min_v)
     n_lo, n_hi = p_lo - ps, p_hi - ps
     t_lo = n_lo / d_lo if n_lo < 0.0 else n_lo / d_hi
     t_hi = n_hi / d_hi if n_hi < 0.0 else n_hi / d_lo
-    scale, rs = sc[S_SCALE], sc[S_RAMP_SIGMA]
-    saf_hi = blocks[B_SAF_HI, b]
     if cl == 0:
         # The tent of 3.19 peaks at t_cs = 0 and falls off to either side.
         t_max = 0.0 if t_lo <= 0.0 <= t_hi else (t_hi if t_hi < 0.0 else t_lo)
@@ -301,14 +309,27 @@ def _block_bound(cl, i, b, ego, sc, blocks, beta_c):
         s_hi = space_same(t_hi, scale, rs)
         # C's safety against S: at most that at the largest S-C headway in the block, which
         # tightens the bound only below the largest headway to A (the safety factor grows).
-        gap = max(max(abs(ps - p_lo), abs(ps - p_hi)) - 0.5 * (sc[S_LEN_S] + sc[S_LEN_C]), 0.0)
-        h_hi = gap / max(min(vs, blocks[B_V_LO, b]), min_v)
-        if h_hi < blocks[B_HA_HI, b]:
-            sf = -1.0 if h_hi == 0.0 else safety(h_hi, sc[S_SIGMA_C])
-            saf_hi = min(saf_hi, (sf - sc[S_SP_C0]) * 0.5)
-    bracket = (1.0 - beta_c) * saf_hi + beta_c * (s_hi - sc[S_RP0]) * 0.5 + 1.0
-    fw = blocks[B_FW_HI, b] if bracket >= 0.0 else blocks[B_FW_LO, b]
+        gap = max(max(abs(ps - p_lo), abs(ps - p_hi)) - 0.5 * (len_s + len_c), 0.0)
+        h_hi = gap / max(min(vs, v_lo), min_v)
+        if h_hi < ha_hi:
+            sf = -1.0 if h_hi == 0.0 else safety(h_hi, sigma_c)
+            saf_hi = min(saf_hi, (sf - sp_c0) * 0.5)
+    bracket = (1.0 - beta_c) * saf_hi + beta_c * (s_hi - rp0) * 0.5 + 1.0
+    fw = fw_hi if bracket >= 0.0 else fw_lo
     return fw * bracket - 1.0 + _BOUND_MARGIN
+
+
+@njit
+def _block_bound(cl, i, b, ego, sc, blocks, beta_c):
+    """An upper bound of C's payoff over the block ``b`` of its answers to (cl, i)."""
+    if blocks[B_ANY_OK, b] == 0.0:
+        return -np.inf
+    return _bound(
+        cl, ego[E_POS, i], ego[E_SPEED, i], blocks[B_POS_LO, b], blocks[B_POS_HI, b],
+        blocks[B_V_LO, b], blocks[B_V_HI, b], blocks[B_SAF_HI, b], blocks[B_HA_HI, b],
+        blocks[B_FW_LO, b], blocks[B_FW_HI, b], beta_c, sc[S_SP_C0], sc[S_SIGMA_C], sc[S_RP0],
+        sc[S_LEN_S], sc[S_LEN_C], sc[S_MIN_V], sc[S_SCALE], sc[S_RAMP_SIGMA],
+    )  # fmt: skip
 
 
 @njit
@@ -320,20 +341,38 @@ def row_value(cl, i, ego, comp, sc, has_c, beta_s, beta_c, k_min, tol, force_c, 
     are searched block by block from the highest payoff bound down: a block whose bound is
     below C's best payoff found, less the tolerance, holds no best response and is skipped.
     S's own action constraints are not applied here. ``ws`` is the scratch of :func:`solve`.
+    The cells and bounds are evaluated on scalars taken out of the arrays once per row.
     """
     fw_s = ego[E_FW, i]
+    sp_stay, sp_change = ego[E_SP_STAY, i], ego[E_SP_CHANGE, i]
+    sp_s0, sigma_rule = sc[S_SP_S0], sc[S_SIGMA_RULE]
     if not has_c:
-        sp = ego[E_SP_STAY, i] if cl == 0 else ego[E_SP_CHANGE, i]
-        saf = (sp - sc[S_SP_S0]) * 0.5
+        sp = sp_stay if cl == 0 else sp_change
+        saf = (sp - sp_s0) * 0.5
         return (total(fw_s, saf, -0.0, beta_s) if saf > k_min else -np.inf), 0
+    ps, vs = ego[E_POS, i], ego[E_SPEED, i]
+    sp_c0, sigma_c, rp0 = sc[S_SP_C0], sc[S_SIGMA_C], sc[S_RP0]
+    len_s, len_c, min_v = sc[S_LEN_S], sc[S_LEN_C], sc[S_MIN_V]
+    scale, rs = sc[S_SCALE], sc[S_RAMP_SIGMA]
     if force_c >= 0:
-        _, spc, h = follower_cell(cl, i, force_c, ego, comp, sc)
-        saf = leader_safety(cl, i, ego, sc, h)
+        j = force_c
+        _, spc, h = _cell(
+            cl, ps, vs, comp[C_POS, j], comp[C_SPEED, j], comp[C_SP_A, j], comp[C_H_A, j],
+            sp_c0, sigma_c, rp0, len_s, len_c, min_v, scale, rs,
+        )  # fmt: skip
+        saf = _leader_safety(cl, sp_stay, sp_change, sp_s0, sigma_rule, h)
         return (total(fw_s, saf, -spc, beta_s) if saf > k_min else -np.inf), force_c
     blocks, any_ok, space_c, h_sc, u_c, done, bub = ws
     nc, nb = comp.shape[1], blocks.shape[1]
     for b in range(nb):
-        bub[b] = _block_bound(cl, i, b, ego, sc, blocks, beta_c)
+        if blocks[B_ANY_OK, b] == 0.0:
+            bub[b] = -np.inf
+            continue
+        bub[b] = _bound(
+            cl, ps, vs, blocks[B_POS_LO, b], blocks[B_POS_HI, b], blocks[B_V_LO, b],
+            blocks[B_V_HI, b], blocks[B_SAF_HI, b], blocks[B_HA_HI, b], blocks[B_FW_LO, b],
+            blocks[B_FW_HI, b], beta_c, sp_c0, sigma_c, rp0, len_s, len_c, min_v, scale, rs,
+        )  # fmt: skip
     done[:] = False
     best = -np.inf
     for _ in range(nb):
@@ -347,7 +386,10 @@ def row_value(cl, i, ego, comp, sc, has_c, beta_s, beta_c, k_min, tol, force_c, 
             break
         bub[b_next] = -np.inf
         for j in range(b_next * BLOCK, min((b_next + 1) * BLOCK, nc)):
-            saf_c, spc, h = follower_cell(cl, i, j, ego, comp, sc)
+            saf_c, spc, h = _cell(
+                cl, ps, vs, comp[C_POS, j], comp[C_SPEED, j], comp[C_SP_A, j], comp[C_H_A, j],
+                sp_c0, sigma_c, rp0, len_s, len_c, min_v, scale, rs,
+            )  # fmt: skip
             space_c[j] = spc
             h_sc[j] = h
             u = (
@@ -363,7 +405,7 @@ def row_value(cl, i, ego, comp, sc, has_c, beta_s, beta_c, k_min, tol, force_c, 
     answer = 0
     for j in range(nc):
         if done[j] and u_c[j] >= cut:
-            saf = leader_safety(cl, i, ego, sc, h_sc[j])
+            saf = _leader_safety(cl, sp_stay, sp_change, sp_s0, sigma_rule, h_sc[j])
             v = total(fw_s, saf, -space_c[j], beta_s) if saf > k_min else -np.inf
             if v < worst:
                 worst = v
@@ -372,17 +414,11 @@ def row_value(cl, i, ego, comp, sc, has_c, beta_s, beta_c, k_min, tol, force_c, 
 
 
 @njit
-def _space_lower_bound(cl, i, ego, sc, pc_lo, pc_hi, d_lo, d_hi):
-    """A lower bound of C's space payoff over all a_c for the leader action (cl, i).
-
-    The relative time t_cs = (p_c - p_s) / v_c lies between the quotients of the extreme
-    positions and speeds of C; 3.23 grows with t_cs and the tent of 3.19 is unimodal, so the
-    ends of that interval bound the payoff from below."""
-    ps = ego[E_POS, i]
+def _space_low(cl, ps, pc_lo, pc_hi, d_lo, d_hi, rp0, scale, rs):
+    """:func:`_space_lower_bound` on scalars."""
     n_lo, n_hi = pc_lo - ps, pc_hi - ps
     t_lo = n_lo / d_lo if n_lo < 0.0 else n_lo / d_hi
     t_hi = n_hi / d_hi if n_hi < 0.0 else n_hi / d_lo
-    scale, rs = sc[S_SCALE], sc[S_RAMP_SIGMA]
     if cl == 0:
         # The tent is lowest at the end of the interval farther from its peak at t_cs = 0.
         if t_hi <= 0.0:
@@ -393,7 +429,19 @@ def _space_lower_bound(cl, i, ego, sc, pc_lo, pc_hi, d_lo, d_hi):
             s_min = min(space_diff(t_lo, scale, rs), space_diff(t_hi, scale, rs))
     else:
         s_min = space_same(t_lo, scale, rs)
-    return (s_min - sc[S_RP0]) * 0.5
+    return (s_min - rp0) * 0.5
+
+
+@njit
+def _space_lower_bound(cl, i, ego, sc, pc_lo, pc_hi, d_lo, d_hi):
+    """A lower bound of C's space payoff over all a_c for the leader action (cl, i).
+
+    The relative time t_cs = (p_c - p_s) / v_c lies between the quotients of the extreme
+    positions and speeds of C; 3.23 grows with t_cs and the tent of 3.19 is unimodal, so the
+    ends of that interval bound the payoff from below."""
+    return _space_low(
+        cl, ego[E_POS, i], pc_lo, pc_hi, d_lo, d_hi, sc[S_RP0], sc[S_SCALE], sc[S_RAMP_SIGMA]
+    )
 
 
 @njit
@@ -435,7 +483,10 @@ def solve(ego, comp, sc, has_c, beta_s, beta_c, k_min, tol, force_c):
                 continue
             neg_space = 0.0
             if has_c:
-                neg_space = -_space_lower_bound(cl, i, ego, sc, pc_lo, pc_hi, d_lo, d_hi)
+                neg_space = -_space_low(
+                    cl, ego[E_POS, i], pc_lo, pc_hi, d_lo, d_hi, sc[S_RP0], sc[S_SCALE],
+                    sc[S_RAMP_SIGMA],
+                )  # fmt: skip
             ub[i] = total(ego[E_FW, i], saf, neg_space, beta_s) + _BOUND_MARGIN
         order = np.argsort(-ub, kind="mergesort")
         v_best, i_best, a_best = -np.inf, n, 0
@@ -487,10 +538,17 @@ def competitor_best(cl, i, ego, comp, sc, grid, beta_c, tol, accel_now):
     any_ok = False
     for j in range(nc):
         any_ok = any_ok or comp[C_OK, j] != 0.0
+    ps, vs = ego[E_POS, i], ego[E_SPEED, i]
+    sp_c0, sigma_c, rp0 = sc[S_SP_C0], sc[S_SIGMA_C], sc[S_RP0]
+    len_s, len_c, min_v = sc[S_LEN_S], sc[S_LEN_C], sc[S_MIN_V]
+    scale, rs = sc[S_SCALE], sc[S_RAMP_SIGMA]
     u_c = np.empty(nc)
     best = -np.inf
     for j in range(nc):
-        saf_c, spc, _ = follower_cell(cl, i, j, ego, comp, sc)
+        saf_c, spc, _ = _cell(
+            cl, ps, vs, comp[C_POS, j], comp[C_SPEED, j], comp[C_SP_A, j], comp[C_H_A, j],
+            sp_c0, sigma_c, rp0, len_s, len_c, min_v, scale, rs,
+        )  # fmt: skip
         u = -np.inf if any_ok and comp[C_OK, j] == 0.0 else total(comp[C_FW, j], saf_c, spc, beta_c)
         u_c[j] = u
         best = max(best, u)
@@ -501,3 +559,26 @@ def competitor_best(cl, i, ego, comp, sc, grid, beta_c, tol, accel_now):
             dist = abs(grid[j] - accel_now)
             pick = j
     return pick
+
+
+@njit
+def competitor_answer(
+    grid, t, cars, has, ego_accel, changing, rule, min_breakpoint, min_gap, w, scale,
+    sigma_per_tb, ramp_sigma, min_speed, beta_c, tol, accel_now,
+):  # fmt: skip
+    """Index in ``grid`` of C's answer (:func:`competitor_best`) to the ego's acceleration
+    ``ego_accel`` and lane choice ``changing`` (0 or 1), from the cars in one call: the ego's
+    action is rounded to the grid as ``np.argmin(np.abs(grid - ego_accel))`` does (the first
+    nearest) and only that action's vectors are built (:func:`game_vectors`)."""
+    i = 0
+    d = abs(grid[0] - ego_accel)
+    for k in range(1, grid.size):
+        dk = abs(grid[k] - ego_accel)
+        if dk < d:
+            i = k
+            d = dk
+    ego, comp, sc = game_vectors(
+        grid, grid[i : i + 1], t, cars, has, rule, min_breakpoint, min_gap, w, scale,
+        sigma_per_tb, ramp_sigma, min_speed,
+    )  # fmt: skip
+    return competitor_best(changing, 0, ego, comp, sc, grid, beta_c, tol, accel_now)

@@ -376,6 +376,34 @@ class _Matrices:
         return 0.5 * (sp[:, :, None] - self.scalars[_K.S_SP_S0]), zeros, zeros
 
 
+def _kernel_params(params: GameParams) -> tuple[float, ...]:
+    """The game's parameters in the order the kernels take them (after ``t``, cars and has),
+    each a Python float: an int from a config would make numba compile another
+    specialisation in the middle of an episode."""
+    return (
+        float(params.headway_rule_s), float(params.min_breakpoint_s), float(params.min_gap_m),
+        float(params.jerk_penalty_m2ps2), float(params.space_scale_s),
+        SAFETY_SIGMA_PER_BREAKPOINT, RAMP_SIGMA_PER_WIDTH, _MIN_SPEED_FOR_TIME_MPS,
+    )  # fmt: skip
+
+
+def _cars(sit: GameSituation) -> tuple[np.ndarray, np.ndarray]:
+    """The cars of a situation as the kernels take them: rows S, C, A, B (``_K.CAR_*``),
+    columns position, speed, acceleration, length; and which of them are present."""
+    cars = np.zeros((4, 4))
+    has = np.zeros(4, dtype=np.bool_)
+    for k, car in enumerate((sit.ego, sit.competitor, sit.target_leader, sit.origin_leader)):
+        if car is not None:
+            cars[k] = (car.s_m, car.speed_mps, car.accel_mps2, car.length_m)
+            has[k] = True
+    return cars, has
+
+
+def _nearest(grid: np.ndarray, accel_mps2: float) -> int:
+    """Index of the grid point nearest ``accel_mps2`` (the first of equals)."""
+    return int(np.argmin(np.abs(grid - accel_mps2)))
+
+
 def _matrices(
     sit: GameSituation, params: GameParams, ego_accel_mps2: float | None = None
 ) -> _Matrices:
@@ -384,18 +412,10 @@ def _matrices(
     gc = _grid(params)
     g = gc
     if ego_accel_mps2 is not None:
-        g = gc[[int(np.argmin(np.abs(gc - ego_accel_mps2)))]]
-    cars = np.zeros((4, 4))
-    has = np.zeros(4, dtype=np.bool_)
-    for k, car in enumerate((sit.ego, sit.competitor, sit.target_leader, sit.origin_leader)):
-        if car is not None:
-            cars[k] = (car.s_m, car.speed_mps, car.accel_mps2, car.length_m)
-            has[k] = True
-    ego, comp, sc = _K.game_vectors(
-        gc, g, sit.t_cl_s, cars, has, params.headway_rule_s, params.min_breakpoint_s,
-        params.min_gap_m, params.jerk_penalty_m2ps2, params.space_scale_s,
-        SAFETY_SIGMA_PER_BREAKPOINT, RAMP_SIGMA_PER_WIDTH, _MIN_SPEED_FOR_TIME_MPS,
-    )  # fmt: skip
+        i = _nearest(gc, ego_accel_mps2)
+        g = gc[i : i + 1]  # a read-only view like the full grid: one kernel signature
+    cars, has = _cars(sit)
+    ego, comp, sc = _K.game_vectors(gc, g, float(sit.t_cl_s), cars, has, *_kernel_params(params))
     return _Matrices(gc, g, ego, comp, sc, sit.competitor is not None)
 
 
@@ -428,8 +448,8 @@ def solve_game(
     beta_s = beta_of_q(q_s, params.aggressiveness)
     # C's weight matters only where C chooses its answer.
     beta_c = beta_of_q(q_c, params.aggressiveness) if has_c and force < 0 else 0.0
-    args = (m.ego, m.comp, m.scalars, has_c, beta_s, beta_c, params.min_safety_payoff,
-            params.best_response_tol, force)  # fmt: skip
+    args = (m.ego, m.comp, m.scalars, bool(has_c), float(beta_s), float(beta_c),
+            float(params.min_safety_payoff), float(params.best_response_tol), force)  # fmt: skip
     best_v, best_i, best_a, fallback, fallback_a = _K.solve(*args)
     stay_v, change_v = float(best_v[0]), float(best_v[1])
     cl = 1 if (change_v > stay_v or (prefer_change and change_v >= stay_v)) else 0
@@ -463,15 +483,28 @@ def competitor_answer(
     """C's best answer (the follower of 3.28) to the ego's observed action.
 
     Of several equally good answers, the one closest to C's current acceleration is taken.
+    From a situation the answer is one compiled call (``_K.competitor_answer``: only the row
+    of the ego's action is built); from matrices already built it reuses them. Both give the
+    same answer, bit for bit.
     """
-    m = sit if isinstance(sit, _Matrices) else _matrices(sit, params, ego_accel_mps2)
-    if not m.has_competitor:
+    has_c = sit.competitor is not None if isinstance(sit, GameSituation) else sit.has_competitor
+    if not has_c:
         raise ValueError("competitor_answer needs a competitor in the situation")
-    i_s = int(np.argmin(np.abs(m.ego_grid - ego_accel_mps2)))
-    beta_c = beta_of_q(q_c, params.aggressiveness)
+    beta_c = float(beta_of_q(q_c, params.aggressiveness))
+    tol = float(params.best_response_tol)
+    if isinstance(sit, GameSituation):
+        grid = _grid(params)
+        cars, has = _cars(sit)
+        j = _K.competitor_answer(
+            grid, float(sit.t_cl_s), cars, has, float(ego_accel_mps2), int(bool(ego_changing)),
+            *_kernel_params(params), beta_c, tol, float(competitor_accel_mps2),
+        )  # fmt: skip
+        return float(grid[j])
+    m = sit
+    i_s = _nearest(m.ego_grid, ego_accel_mps2)
     j = _K.competitor_best(
-        int(ego_changing), i_s, m.ego, m.comp, m.scalars, m.grid, beta_c,
-        params.best_response_tol, float(competitor_accel_mps2),
+        int(bool(ego_changing)), i_s, m.ego, m.comp, m.scalars, m.grid, beta_c, tol,
+        float(competitor_accel_mps2),
     )  # fmt: skip
     return float(m.grid[j])
 
@@ -490,7 +523,7 @@ def competitor_payoff_terms(
     m = sit if isinstance(sit, _Matrices) else _matrices(sit, params, ego_accel_mps2)
     if not m.has_competitor:
         raise ValueError("competitor_payoff_terms needs a competitor in the situation")
-    i_s = int(np.argmin(np.abs(m.ego_grid - ego_accel_mps2)))
-    i_c = int(np.argmin(np.abs(m.grid - competitor_accel_mps2)))
-    saf, spc, _ = _K.follower_cell(int(ego_changing), i_s, i_c, m.ego, m.comp, m.scalars)
+    i_s = _nearest(m.ego_grid, ego_accel_mps2)
+    i_c = _nearest(m.grid, competitor_accel_mps2)
+    saf, spc, _ = _K.follower_cell(int(bool(ego_changing)), i_s, i_c, m.ego, m.comp, m.scalars)
     return PayoffTerms(float(m.comp[_K.C_FW, i_c]), float(saf), float(spc))
