@@ -20,6 +20,11 @@ def steps_per_point():
 
 
 @pytest.fixture(scope="session")
+def drive_spec():
+    return DRIVE
+
+
+@pytest.fixture(scope="session")
 def drives():
     """Five seeded 60-s drives with UA blocks (launches, stops, hard braking)."""
     return [Trial(i, i, *scripted_drive(DRIVE, seed=i)) for i in range(5)]

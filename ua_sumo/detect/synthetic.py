@@ -18,7 +18,7 @@ import pandas as pd
 
 from ua_sumo.constants import STEP_S
 from ua_sumo.faults.config import FaultConfig, build_fault
-from ua_sumo.sensors.suite import SensorParams, SensorSuite
+from ua_sumo.sensors.suite import SensorParams, SensorReading, SensorSuite
 from ua_sumo.signals import DriverCommand
 from ua_sumo.vehicle import make_plant
 
@@ -79,9 +79,13 @@ def _rate_limit(target: np.ndarray, max_per_step: float) -> np.ndarray:
 
 
 def scripted_drive(
-    drive: ScriptedDrive, seed: int, sensors: SensorParams | None = None
+    drive: ScriptedDrive,
+    seed: int,
+    sensors: SensorParams | None = None,
+    readings: list[SensorReading] | None = None,
 ) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """The 50 Hz trace (detector's columns) and the oversampled table of one drive."""
+    """The 50 Hz trace (detector's columns) and the oversampled table of one drive; each
+    step's ``SensorReading`` is appended to ``readings`` when given (to drive a detector)."""
     pedal_rng, fault_rng, sensor_rng = np.random.default_rng(seed).spawn(3)
     n = round(drive.duration_s / STEP_S)
     gas, brake = _pedal_program(pedal_rng, n)
@@ -108,11 +112,14 @@ def scripted_drive(
         cmd = DriverCommand(float(gas[k]), float(brake[k]), 0.0)
         inp, label = fault.step(t0, cmd, out, 0.0)
         out = plant.step(inp, STEP_S)
-        reading = suite.step(t0 + STEP_S, out, cmd)
+        t1 = round(t0 + STEP_S, 9)  # the trace's time stamp, also the reading's
+        reading = suite.step(t1, out, cmd)
         over[k] = reading.oversampled
+        if readings is not None:
+            readings.append(reading)
         rows.append(
             {
-                "time_s": round(t0 + STEP_S, 9),
+                "time_s": t1,
                 "speed_mps": out.speed_mps,
                 "accel_mps2": out.long_accel_mps2,
                 "gear": out.gear,

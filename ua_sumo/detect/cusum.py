@@ -1,0 +1,152 @@
+"""The limit to approach: an optimal sequential test when the fault's size is known.
+
+If the detector knew what acceleration the driver's pedals imply, the residual
+
+    r_t = MA_t - MA_hat(pedals, speed)_t
+
+would be zero-mean noise (sigma) in normal driving and shift by a known delta when UA of a known
+magnitude starts. For a known change in the mean of i.i.d. Gaussian noise, Page's CUSUM on the
+log-likelihood ratio is optimal in Lorden's minimax sense (Moustakides 1986):
+
+    z_t = (delta / sigma^2) (r_t - delta / 2),   S_t = max(0, S_{t-1} + z_t),   alarm at S_t >= h.
+
+Its average run lengths have Siegmund's approximation (corrected diffusion, rho = 0.583):
+with Delta = delta / sigma and b = h + 2 rho Delta,
+
+    ARL_0 ~ (e^b - b - 1) / (Delta^2 / 2)          (no change: time to a false alarm)
+    ARL_1 ~ (e^-b + b - 1) / (Delta^2 / 2)         (change from the start: detection delay)
+
+and no procedure with ARL_0 >= gamma has a worst-case delay below about log(gamma) / KL, KL =
+Delta^2 / 2 the Kullback-Leibler information per sample (Lorden 1971). A data-driven detector
+that sees the same channels cannot beat this delay at the same false-alarm rate; how far it stays
+from it is the room left.
+
+``PedalModel`` is the MA_hat: a least-squares fit of MA on the pedal and speed features of normal
+points (the linear part of what the pedals imply; an honest stand-in, not the plant's inverse).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+RHO = 0.583
+"""Siegmund's overshoot constant for Gaussian increments (rho = -zeta(1/2)/sqrt(2 pi))."""
+
+
+@dataclass(frozen=True, slots=True)
+class CusumParams:
+    """A CUSUM for a mean shift of known size."""
+
+    delta: float
+    """The shift of the residual's mean the test looks for [residual unit]."""
+    sigma: float
+    """Standard deviation of the residual's noise [residual unit]."""
+    h: float
+    """Alarm threshold on the log-likelihood-ratio statistic [-]."""
+
+    def __post_init__(self) -> None:
+        if not (self.delta != 0 and self.sigma > 0 and self.h > 0):
+            raise ValueError("CusumParams needs delta != 0, sigma > 0, h > 0")
+
+    @property
+    def snr(self) -> float:
+        """Delta = |delta| / sigma [-]."""
+        return abs(self.delta) / self.sigma
+
+
+def cusum(residual: np.ndarray, p: CusumParams) -> tuple[np.ndarray, int]:
+    """The statistic S_t over a residual series and the first alarm index (-1: none)."""
+    r = np.asarray(residual, dtype=float)
+    k = p.delta / p.sigma**2
+    s = np.empty(len(r))
+    acc = 0.0
+    alarm = -1
+    for t, v in enumerate(r):
+        acc = max(0.0, acc + k * (v - 0.5 * p.delta))
+        s[t] = acc
+        if alarm < 0 and acc >= p.h:
+            alarm = t
+    return s, alarm
+
+
+def run_lengths(
+    p: CusumParams, shift: float, n_runs: int, rng: np.random.Generator, max_steps: int = 100_000
+) -> np.ndarray:
+    """Run lengths (samples to the first alarm, counting the alarm sample) of ``n_runs`` CUSUMs
+    on Gaussian residuals of mean ``shift`` from the first sample; all runs side by side."""
+    k = p.delta / p.sigma**2
+    s = np.zeros(n_runs)
+    length = np.zeros(n_runs, dtype=np.int64)
+    alive = np.ones(n_runs, dtype=bool)
+    for t in range(1, max_steps + 1):
+        idx = np.nonzero(alive)[0]
+        if not len(idx):
+            break
+        r = shift + p.sigma * rng.standard_normal(len(idx))
+        s[idx] = np.maximum(0.0, s[idx] + k * (r - 0.5 * p.delta))
+        hit = s[idx] >= p.h
+        length[idx[hit]] = t
+        alive[idx[hit]] = False
+    length[alive] = max_steps
+    return length
+
+
+def siegmund_arl0(p: CusumParams) -> float:
+    """Average run length without a change (Siegmund) [samples]."""
+    d = p.snr
+    b = p.h + 2 * RHO * d
+    return (math.exp(b) - b - 1.0) / (0.5 * d * d)
+
+
+def siegmund_arl1(p: CusumParams) -> float:
+    """Average detection delay for a change at the start (Siegmund) [samples]."""
+    d = p.snr
+    b = p.h + 2 * RHO * d
+    return (math.exp(-b) + b - 1.0) / (0.5 * d * d)
+
+
+def lorden_delay_bound(arl0: float, snr: float) -> float:
+    """Asymptotic lower bound log(ARL_0) / KL on the worst-case delay of any test [samples]."""
+    return math.log(arl0) / (0.5 * snr * snr)
+
+
+def threshold_for_arl0(target: float, snr: float) -> float:
+    """The h whose Siegmund ARL_0 equals ``target`` (bisection)."""
+    lo, hi = 1e-6, 100.0
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if siegmund_arl0(CusumParams(snr, 1.0, mid)) < target:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
+
+
+@dataclass(frozen=True, slots=True)
+class PedalModel:
+    """MA_hat = X beta on the pedal / speed features (least squares on normal points)."""
+
+    columns: tuple[int, ...]
+    """Columns of the feature vector used [-]."""
+    beta: np.ndarray
+    """Intercept first, then one coefficient per column."""
+    sigma: float
+    """Residual standard deviation on the fitting points [m/s^2]."""
+
+    def predict(self, features: np.ndarray) -> np.ndarray:
+        x = np.atleast_2d(features)[:, list(self.columns)]
+        return self.beta[0] + x @ self.beta[1:]
+
+
+def fit_pedal_model(features: np.ndarray, ma: np.ndarray, columns: tuple[int, ...]) -> PedalModel:
+    """Fit MA on the given feature columns over rows where everything is finite."""
+    x = np.asarray(features, dtype=float)[:, list(columns)]
+    y = np.asarray(ma, dtype=float)
+    ok = np.all(np.isfinite(x), axis=1) & np.isfinite(y)
+    a = np.column_stack([np.ones(ok.sum()), x[ok]])
+    beta, *_ = np.linalg.lstsq(a, y[ok], rcond=None)
+    res = y[ok] - a @ beta
+    return PedalModel(tuple(columns), beta, float(np.std(res)))

@@ -1,0 +1,147 @@
+"""The multilayer sequential detector in the loop's detector slot, and its offline twin.
+
+``SequentialUADetector`` implements ``ua_sumo.components.Detector``: each 50 Hz step it adds the
+reading's oversampled samples to the current section; every ``steps_per_point`` steps the section
+is complete, smoothed (2.4.1), turned into the point's features (2.24) and pushed through the
+chain of 2.4.4. A decision is about the previous point (its peak test needs this one), so on the
+steps where a point completes the detector reports ``<name>_decided`` and the warning, score and
+time of the point decided about; on the other steps nothing is decided (warning False).
+``context["engine_cut"]`` true (brake assist has cut the engine) makes the gas pedal count as
+zero (section 2.5.2).
+
+``detect_trace(frame, oversampled, model)`` runs the offline path (whole-trace smoothing and
+feature matrix, ``sequential.detect_series``) and lays the decisions out on the trace's rows the
+way the online detector reports them; the two agree row for row (tested).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+
+import numpy as np
+import pandas as pd
+
+from ua_sumo.detect.features import OnlineFeatures, point_rows, point_series
+from ua_sumo.detect.sequential import ChainState, SequentialModel, detect_series
+from ua_sumo.detect.smoothing import OnlineSmoother
+from ua_sumo.trace import Column
+
+DEFAULT_OVERSAMPLED = ("speed_mps", "yaw_rate_radps", "long_accel_mps2")
+"""The order of ``SensorReading.oversampled`` rows with the default ``SensorParams``."""
+
+
+def detector_columns(name: str) -> tuple[Column, ...]:
+    return (
+        Column(f"{name}_decided", "bool", "-", "a time point was decided at this step"),
+        Column(f"{name}_warning", "bool", "-", "UA warning about the decided point"),
+        Column(f"{name}_score", "f8", "-", "peak-classifier output of the decided point"),
+        Column(f"{name}_point_time_s", "f8", "s", "time of the decided point"),
+    )
+
+
+class SequentialUADetector:
+    """The trained sequential detector online (``Detector`` protocol)."""
+
+    def __init__(
+        self,
+        model: SequentialModel,
+        name: str = "seqdet",
+        steps_per_point: int = 1,
+        oversampled_channels: tuple[str, ...] = DEFAULT_OVERSAMPLED,
+    ) -> None:
+        if steps_per_point < 1:
+            raise ValueError("steps_per_point must be >= 1")
+        self.model = model
+        self.name = name
+        self.columns = detector_columns(name)
+        self.steps_per_point = steps_per_point
+        self._i_speed = oversampled_channels.index("speed_mps")
+        self._i_accel = oversampled_channels.index("long_accel_mps2")
+        self._keys = tuple(c.name for c in self.columns)
+        self._features = OnlineFeatures(model.features)
+        self._chain = ChainState(model)
+        self._smoother: OnlineSmoother | None = None
+        self._speed: list[np.ndarray] = []
+        self._accel: list[np.ndarray] = []
+        self._point_times: list[float] = []
+
+    def reset(self, rng: np.random.Generator) -> None:
+        # No randomness: the detector is deterministic given the readings.
+        del rng
+        self._features.reset()
+        self._chain.reset()
+        self._smoother = None
+        self._speed, self._accel = [], []
+        self._point_times = []
+
+    def step(self, reading, snapshot, context: Mapping[str, object]):
+        from ua_sumo.components import Detection
+
+        del snapshot  # the detector sees only what the sensors report
+        os_ = reading.oversampled
+        self._speed.append(os_[self._i_speed])
+        self._accel.append(os_[self._i_accel])
+        if len(self._speed) < self.steps_per_point:
+            return Detection(
+                False, math.nan, dict(zip(self._keys, (False, False, 0.0, math.nan), strict=True))
+            )
+        speed_sec = np.concatenate(self._speed) if self.steps_per_point > 1 else self._speed[0]
+        accel_sec = np.concatenate(self._accel) if self.steps_per_point > 1 else self._accel[0]
+        self._speed, self._accel = [], []
+        if self._smoother is None:
+            self._smoother = OnlineSmoother(len(speed_sec), self.model.features.smoothing)
+        v = self._smoother.push(speed_sec)
+        a = self._smoother.push(accel_sec)
+        gp = 0.0 if context.get("engine_cut") else reading.accel_pedal
+        feats = self._features.push(
+            gp, reading.brake_pedal, reading.engine_rpm, v, a, reading.grade_est_rad
+        )
+        ma = self._features.last_ma
+        gr = self._features.last_gear_ratio
+        out = self._chain.push(feats, ma, gr, v, reading.engine_rpm)
+        self._point_times.append(reading.time_s)
+        if len(self._point_times) > 2:
+            del self._point_times[0]
+        if out.point < 0:
+            return Detection(
+                False, math.nan, dict(zip(self._keys, (False, False, 0.0, math.nan), strict=True))
+            )
+        t_point = self._point_times[0]
+        values = dict(zip(self._keys, (True, out.warning, out.score, t_point), strict=True))
+        return Detection(out.warning, out.score, values)
+
+
+def detect_trace(
+    frame: pd.DataFrame,
+    oversampled: pd.DataFrame,
+    model: SequentialModel,
+    name: str = "seqdet",
+    steps_per_point: int = 1,
+) -> pd.DataFrame:
+    """The detector's columns on every row of a trace, computed offline (same decisions as
+    ``SequentialUADetector`` stepping through the same readings). A trace column
+    ``engine_cut`` (when present) zeroes the gas pedal like the online context does."""
+    series = point_series(frame, oversampled, steps_per_point, model.features.smoothing)
+    det = detect_series(series, model)
+    rows = point_rows(len(frame), steps_per_point)
+    n = len(frame)
+    decided = np.zeros(n, dtype=bool)
+    warning = np.zeros(n, dtype=bool)
+    score = np.zeros(n)
+    t_point = np.full(n, np.nan)
+    # The decision about point j is made at the row of point j + 1.
+    at = rows[1:]
+    decided[at] = True
+    warning[at] = det.warning[:-1]
+    score[at] = det.score[:-1]
+    t_point[at] = series.time_s[:-1]
+    return pd.DataFrame(
+        {
+            f"{name}_decided": decided,
+            f"{name}_warning": warning,
+            f"{name}_score": score,
+            f"{name}_point_time_s": t_point,
+        },
+        index=frame.index,
+    )
