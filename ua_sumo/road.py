@@ -928,8 +928,9 @@ def load_road(name: str) -> Road:
 
 
 def nets_dir() -> Path:
-    """The ``sumo_nets`` folder of the project tree, found relative to this package."""
-    return Path(__file__).resolve().parent.parent / "sumo_nets"
+    """The built SUMO networks: package data ``ua_sumo/nets`` (in the source tree a link to
+    ``sumo_nets/``, in an installed wheel a folder of its own)."""
+    return Path(__file__).resolve().parent / "nets"
 
 
 def net_path(name: str) -> Path:
@@ -940,6 +941,6 @@ def net_path(name: str) -> Path:
     if not path.is_file():
         raise FileNotFoundError(
             f"SUMO network for road {name!r} not found at {path}; "
-            "run `python sumo_nets/build.py` in the project tree"
+            "run `python sumo_nets/build.py` in the project tree, or reinstall ua-sumo"
         )
     return path

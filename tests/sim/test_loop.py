@@ -1,0 +1,248 @@
+"""The one loop: the fault, a mitigation and a detector each visibly reach the car and the
+trace; several egos share one world and see each other; the scripted world's platoon."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from ua_sumo.components import Detection
+from ua_sumo.datasets.car_following import CarFollowingParams, run_car
+from ua_sumo.drivers.simple_follower import SimpleFollower, SimpleFollowerParams
+from ua_sumo.faults.config import FaultConfig, build_fault
+from ua_sumo.sensors.suite import SensorParams, SensorSuite
+from ua_sumo.signals import EgoPose
+from ua_sumo.sim.episode import EpisodeParams, EpisodeSeeds, run_episode
+from ua_sumo.sim.loop import EgoStack, run_loop, start_egos
+from ua_sumo.sim.observers import TraceRecorder
+from ua_sumo.sim.scripted import LeadTraceWorld
+from ua_sumo.sim.sumo_world import SumoParams
+from ua_sumo.sim.traffic import TrafficParams
+from ua_sumo.trace import Column
+from ua_sumo.vehicle import make_plant
+
+DT = 0.02
+UA = FaultConfig(kind="ua_square", start_s=3.0, square_amplitude=0.5, square_on_s=3.0)
+"""One UA pulse of 0.5 pedal from 3 s to 6 s (period 15 s)."""
+
+
+class ThrottleCut:
+    """A mitigation that cuts the engine from ``at_s`` on (what brake assist does)."""
+
+    name = "cut"
+    columns = (Column("cut_engine_cut", "bool", "-", "engine power cut"),)
+
+    def __init__(self, at_s: float) -> None:
+        self.at_s = at_s
+        self.t = 0.0
+
+    def reset(self, rng):
+        self.t = 0.0
+
+    def step(self, plant_input, command, last_detections, last_output):
+        self.t += DT
+        cut = self.t > self.at_s
+        inp = dataclasses.replace(plant_input, throttle_limit=0.0) if cut else plant_input
+        return inp, {"cut_engine_cut": cut}
+
+
+class AccelThreshold:
+    """A detector that warns when the measured acceleration exceeds a threshold."""
+
+    name = "thr"
+    columns = (
+        Column("thr_warning", "bool", "-", "warning"),
+        Column("thr_score", "f8", "m/s^2", "measured acceleration"),
+        Column("thr_engine_cut_seen", "bool", "-", "the context said the engine is cut"),
+    )
+
+    def __init__(self, threshold: float) -> None:
+        self.threshold = threshold
+
+    def reset(self, rng):
+        pass
+
+    def step(self, reading, snapshot, context):
+        a = reading.long_accel_mps2
+        seen = bool(context.get("cut_engine_cut", False))
+        return Detection(a > self.threshold, a, {"thr_engine_cut_seen": seen})
+
+
+def _lead(seconds: float, speed: float = 20.0, gap: float = 40.0):
+    n = round(seconds / DT)
+    t = np.arange(n + 1) * DT
+    front = 100.0 + gap + 4.5 + speed * t
+    return front, np.full(n + 1, speed)
+
+
+def _scripted_run(seconds, fault=None, mitigation=None, detectors=(), speed=20.0):
+    front, v = _lead(seconds, speed)
+    world = LeadTraceWorld(front, v, 4.5, DT)
+    sensors = SensorSuite(SensorParams())
+    sensors.reset(np.random.default_rng(3))
+    kw = {"fault": fault} if fault is not None else {}
+    if mitigation is not None:
+        kw["mitigation"] = mitigation
+    stack = EgoStack(
+        "ego",
+        make_plant("vehicle"),
+        SimpleFollower(SimpleFollowerParams(desired_speed_mps=speed)),
+        EgoPose(100.0 - 2.4, world.road.lane_lateral_m(0), 0.0, speed),
+        sensors=sensors,
+        detectors=tuple(detectors),
+        **kw,
+    )
+    n = round(seconds / DT)
+    rec = TraceRecorder(n)
+    start_egos(world, [stack])
+    result = run_loop(world, [stack], n, [rec])
+    return rec.frame("ego"), result
+
+
+def _ua_fault(seconds):
+    fault = build_fault(UA, horizon_s=seconds)
+    fault.reset(np.random.default_rng(1))
+    return fault
+
+
+def test_ua_reaches_the_full_vehicle_in_the_scripted_world():
+    base, _ = _scripted_run(8.0)
+    ua, _ = _scripted_run(8.0, fault=_ua_fault(8.0))
+    before = base["time_s"] <= 3.0
+    physics = ["speed_mps", "accel_mps2", "engine_torque_nm", "accel_pedal_cmd", "s_m"]
+    pd.testing.assert_frame_equal(base.loc[before, physics], ua.loc[before, physics])
+    during = (ua["time_s"] > 3.5) & (ua["time_s"] < 6.0)
+    assert ua.loc[during, "ua_active"].all() and not base["ua_active"].any()
+    np.testing.assert_allclose(
+        ua.loc[during, "accel_pedal"] - ua.loc[during, "accel_pedal_cmd"], 0.5, atol=1e-9
+    )
+    # The car pulls with the fault: torque, acceleration and speed well above the fault-free run.
+    assert (ua.loc[during, "engine_torque_nm"] - base.loc[during, "engine_torque_nm"]).mean() > 40
+    # The engine, converter and gearbox lag: the pull builds over half a second.
+    first = (ua["time_s"] > 3.5) & (ua["time_s"] < 4.5)
+    assert (ua.loc[first, "accel_mps2"] - base.loc[first, "accel_mps2"]).mean() > 0.5
+    at6 = ua["time_s"].sub(6.0).abs().idxmin()
+    assert ua.loc[at6, "speed_mps"] - base.loc[at6, "speed_mps"] > 0.5
+
+
+def test_a_throttle_cut_reaches_the_plant_and_the_trace():
+    free, _ = _scripted_run(6.0, fault=_ua_fault(6.0))
+    cut, _ = _scripted_run(6.0, fault=_ua_fault(6.0), mitigation=ThrottleCut(3.5))
+    assert "cut_engine_cut" in cut and "cut_engine_cut" not in free
+    on = cut["cut_engine_cut"]
+    assert not on[cut["time_s"] < 3.4].any() and on[cut["time_s"] > 3.6].all()
+    late = cut["time_s"] > 4.5
+    assert (cut.loc[late, "throttle"] < 0.02).all() and (free.loc[late, "throttle"] > 0.2).all()
+    assert (free.loc[late, "engine_torque_nm"] - cut.loc[late, "engine_torque_nm"]).min() > 40
+    assert free["speed_mps"].iloc[-1] - cut["speed_mps"].iloc[-1] > 0.5
+
+
+def test_a_detector_flag_reaches_the_trace_and_sees_the_mitigation():
+    det = AccelThreshold(0.3)
+    tr, _ = _scripted_run(6.0, fault=_ua_fault(6.0), mitigation=ThrottleCut(4.5), detectors=[det])
+    expected = tr["meas_long_accel_mps2"] > 0.3
+    pd.testing.assert_series_equal(tr["thr_warning"], expected, check_names=False)
+    np.testing.assert_array_equal(tr["thr_score"], tr["meas_long_accel_mps2"])
+    assert tr.loc[tr["time_s"] > 3.3, "thr_warning"].any()  # UA sets it off
+    # The detector of a tick sees that tick's mitigation state.
+    pd.testing.assert_series_equal(tr["thr_engine_cut_seen"], tr["cut_engine_cut"],
+                                   check_names=False)  # fmt: skip
+
+
+def test_the_platoon_behind_a_lead_sees_each_other():
+    """Two egos behind the scripted lead: each sees the car directly ahead; a UA on the front
+    ego reaches the rear one only through the gap it closes."""
+
+    def run(front_fault):
+        front, v = _lead(10.0, 20.0, gap=40.0)
+        world = LeadTraceWorld(front, v, 4.5, DT)
+        lane = world.road.lane_lateral_m(0)
+        stacks = []
+        for ego_id, s, fault in (("ego", 60.0, None), ("ego1", 100.0, front_fault)):
+            kw = {"fault": fault} if fault is not None else {}
+            stacks.append(
+                EgoStack(ego_id, make_plant("vehicle"),
+                         SimpleFollower(SimpleFollowerParams(desired_speed_mps=20.0)),
+                         EgoPose(s, lane, 0.0, 20.0), **kw)
+            )  # fmt: skip
+        rec = TraceRecorder(500)
+        start_egos(world, stacks)
+        first = world.snapshots()
+        run_loop(world, stacks, 500, [rec])
+        return first, rec.frame("ego"), rec.frame("ego1")
+
+    first, rear, front_ego = run(None)
+    assert first["ego"].leader.vehicle_id == "ego1"
+    assert first["ego"].leader.gap_m == pytest.approx(40.0 - 4.8)
+    assert first["ego1"].leader.vehicle_id == "lead" and first["ego1"].follower.vehicle_id == "ego"
+    _, rear_ua, front_ua = run(_ua_fault(10.0))
+    at6 = front_ua["time_s"].sub(6.0).abs().idxmin()
+    assert front_ua["speed_mps"].iloc[at6] - front_ego["speed_mps"].iloc[at6] > 0.5
+    # The rear ego's own inputs are untouched; it reacts to the leader ego pulling away.
+    pre = rear["time_s"] <= 3.02
+    pd.testing.assert_frame_equal(rear[pre], rear_ua[pre])
+    assert not rear_ua["ua_active"].any()
+    assert (rear_ua["leader_gap_m"] - rear["leader_gap_m"]).iloc[-1] > 0.3
+    assert not rear_ua["accel_pedal_cmd"].equals(rear["accel_pedal_cmd"])
+
+
+def test_car_following_ua_points_show_the_acceleration_the_fault_implies():
+    """The data set's UA points: the same car with and without the fault (same seeds)."""
+    p = CarFollowingParams(points=40, lead_traces=("hwfet",))
+    fault = FaultConfig(kind="ua_square", start_s=10.0, square_amplitude=0.4, square_on_s=3.0)
+
+    def car(faults):
+        rngs = [np.random.default_rng(s) for s in (5, 6, 7)]
+        return run_car(p, faults, SensorParams(), 0, *rngs).points
+
+    base, ua = car(FaultConfig()), car(fault)
+    hit = ua["ua_active"]
+    assert hit.sum() >= 6 and not base["ua_active"].any()
+    # The point just after UA starts acting: the ECU's pedal 0.4 above the driver's; the car
+    # accelerates harder than it would have.
+    np.testing.assert_allclose(
+        (ua["accel_pedal"] - ua["accel_pedal_cmd"])[hit & (ua["ua_active_fraction"] == 1.0)],
+        0.4,
+        atol=1e-9,
+    )
+    onset = np.flatnonzero(hit.to_numpy())[0]
+    assert ua["accel_mps2"].iloc[onset] - base["accel_mps2"].iloc[onset] > 0.5
+    assert ua["speed_mps"].iloc[onset + 2] - base["speed_mps"].iloc[onset + 2] > 0.5
+
+
+@pytest.mark.sumo
+def test_ua_on_vs_off_in_sumo_changes_speed_torque_and_the_drivers_reaction():
+    params = EpisodeParams(road="flat_hill", duration_s=9.0, ego_start_speed_mps=25.0)
+    traffic = TrafficParams(density_veh_per_km_lane=2.0)
+    seeds = EpisodeSeeds.of_episode(11, 0)
+    base = run_episode(params, traffic, SumoParams(), seeds, faults=FaultConfig()).trace
+    ua = run_episode(params, traffic, SumoParams(), seeds, faults=UA).trace
+    pre = base["time_s"] <= 3.0
+    pd.testing.assert_series_equal(base.loc[pre, "speed_mps"], ua.loc[pre, "speed_mps"])
+    during = (ua["time_s"] > 3.2) & (ua["time_s"] < 4.0)
+    assert (ua.loc[during, "engine_torque_nm"] - base.loc[during, "engine_torque_nm"]).mean() > 40
+    assert (ua.loc[during, "accel_mps2"] - base.loc[during, "accel_mps2"]).mean() > 0.3
+    reacted = ua.loc[ua["time_s"] > 3.0, "driver_reaction"] != "normal"
+    assert reacted.any() and (base["driver_reaction"] == "normal").all()
+
+
+@pytest.mark.sumo
+def test_two_egos_in_sumo_see_each_other_with_the_right_gap_and_speed():
+    params = EpisodeParams(
+        road="oval_climb", duration_s=2.0, egos=2, ego_spacing_m=50.0, ego_start_speed_mps=20.0,
+        driver="simple", competitor_answers=False,
+    )  # fmt: skip
+    traffic = TrafficParams(density_veh_per_km_lane=0.0)
+    out = run_episode(params, traffic, SumoParams(), EpisodeSeeds.of_episode(3, 0))
+    rear, front = out.trace, out.other_egos["ego1"]
+    assert (rear["leader_id"] == "ego1").all()
+    # SUMO's gap to the leader ego equals the gap of the two true poses.
+    true_gap = front["s_m"].to_numpy()[:-1] - rear["s_m"].to_numpy()[:-1] - 4.8
+    np.testing.assert_allclose(rear["leader_gap_m"].to_numpy()[1:], true_gap, atol=0.05)
+    np.testing.assert_allclose(
+        rear["leader_speed_mps"].to_numpy()[1:], front["speed_mps"].to_numpy()[:-1], atol=1e-6
+    )
+    assert (front["follower_gap_m"].iloc[1:] < 50.0).all()
