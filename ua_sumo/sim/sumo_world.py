@@ -169,6 +169,7 @@ class SumoWorld:
             speed_limit_mps=self.road.speed_limit_mps,
             ego=EgoSlot(body.length_m, body.min_gap_m, body.max_decel_mps2),
         )
+        self._lane_lengths = _lane_lengths_m(self.net_file)
         routes = self.workdir / "traffic.rou.xml"
         # SUMO expands a route's repeats when it loads it: repeat only as often as needed.
         loops = math.ceil(duration_s * max(CAR.max_speed_mps, 60.0) / self.road.length_m) + 2
@@ -253,7 +254,7 @@ class SumoWorld:
         edges = list(self.road.edge_ids)
         used: set[int] = set()
         rows = []
-        lane_lengths = _lane_lengths_m(self.net_file)
+        lane_lengths = self._lane_lengths
         for v in sorted(plan, key=lambda v: v.s_m):
             edge, pos = self.road.edge_pos_3d(v.s_m)
             k = self._edge_index[edge]
@@ -348,6 +349,27 @@ class SumoWorld:
         if vehicle_id not in lib.vehicle.getIDList():
             raise KeyError(f"unknown vehicle id {vehicle_id!r}")
         return lib.vehicle.getSpeed(vehicle_id)
+
+    def background_positions(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Arc length of the front [m], lane index and speed [m/s] of every background vehicle
+        on a normal edge, as arrays (the few inside a junction's 0.1-0.3 m internal lane are
+        left out). The lane position is scaled back from SUMO's trimmed lane to the edge."""
+        v = self._lib.vehicle
+        s, lanes, speeds = [], [], []
+        for vid in v.getIDList():
+            if vid in self.egos:
+                continue
+            edge = v.getRoadID(vid)
+            k = self._edge_index.get(edge)
+            if k is None:
+                continue
+            span = self.road.edges[k]
+            s.append(
+                span.start_s_m + v.getLanePosition(vid) * span.length_m / self._lane_lengths[edge]
+            )
+            lanes.append(v.getLaneIndex(vid))
+            speeds.append(v.getSpeed(vid))
+        return np.array(s), np.array(lanes, dtype=int), np.array(speeds)
 
     def background_states(self) -> dict[str, tuple[int, float, float]]:
         """Lane index, speed [m/s] and desired-speed factor of every background vehicle."""

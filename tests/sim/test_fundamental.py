@@ -1,0 +1,74 @@
+"""The fundamental-diagram study: its wave and field measures on fields of known answer, and the
+flow SUMO's traffic carries on a circuit against the model and freeway figures."""
+
+import numpy as np
+import pytest
+
+from ua_sumo.sim.fundamental import (
+    FundamentalParams,
+    measure,
+    speed_field,
+    wave_speed,
+    write_report,
+)
+from ua_sumo.sim.traffic import TrafficParams, free_speed_mps
+
+
+@pytest.mark.parametrize("c_mps", [-4.2, -5.6, 3.0])
+def test_wave_speed_of_a_travelling_wave(c_mps):
+    # V(t, x) = 10 + 5 sin(2 pi (x - c t) / lambda) on a 8 km ring, 1 s samples, 25 m cells.
+    t = np.arange(300.0)[:, None]
+    x = (np.arange(320) * 25.0 + 12.5)[None, :]
+    field = 10.0 + 5.0 * np.sin(2 * np.pi * (x - c_mps * t) / 1000.0)
+    c, corr = wave_speed(field, 25.0, 20, 1.0, 12.0)
+    assert c == pytest.approx(c_mps, abs=0.1)
+    assert corr > 0.99
+
+
+def test_wave_speed_of_noise_has_no_coherence():
+    field = np.random.default_rng(0).normal(10.0, 3.0, (300, 320))
+    _, corr = wave_speed(field, 25.0, 20, 1.0, 12.0)
+    assert abs(corr) < 0.05
+
+
+def test_speed_field_averages_each_cell_and_fills_empty_ones():
+    s = [np.array([10.0, 20.0, 120.0]), np.array([990.0])]
+    v = [np.array([4.0, 6.0, 9.0]), np.array([2.0])]
+    f = speed_field(s, v, 1000.0, 100.0)
+    assert f.shape == (2, 10)
+    assert f[0, 0] == pytest.approx(5.0) and f[0, 1] == pytest.approx(9.0)
+    assert f[0, 5] == pytest.approx(19.0 / 3.0)  # empty cell: the sample's mean speed
+    assert f[1, 9] == pytest.approx(2.0) and f[1, 0] == pytest.approx(2.0)
+
+
+@pytest.mark.sumo
+def test_free_flow_on_oval_climb_and_the_report(tmp_path):
+    params = FundamentalParams(road="oval_climb", warmup_s=30.0, measure_s=40.0, seed=3)
+    traffic = TrafficParams()
+    free, field = measure(params, 5.0, traffic, keep_field=True)
+    # Free flow: q = rho v with v near the mix's desired speed (33 m/s limit, 10 % trucks; the
+    # 7 % climb slows the trucks).
+    assert free.density_veh_per_km_lane == pytest.approx(5.0, abs=0.05)
+    assert free.mean_speed_mps == pytest.approx(free_speed_mps(traffic, 33.0), rel=0.1)
+    assert free.flow_veh_per_h_lane == pytest.approx(free.equilibrium_flow_veh_per_h_lane, rel=0.1)
+    assert not free.stop_and_go and free.stopped_share == 0.0
+    md, png = write_report(params, traffic, [free], {free.density_veh_per_km_lane: field}, tmp_path)
+    text = md.read_text()
+    assert "| 5.0 | 85 |" in text and "HCM 2016" in text and "125.3" in text
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000
+    assert (tmp_path / "fd_oval_climb.csv").read_text().count("\n") == 2
+
+
+@pytest.mark.sumo
+@pytest.mark.slow
+def test_flow_near_the_critical_density_is_in_the_freeway_band():
+    # Near the critical density (24.9 /km/lane) the flow is within the freeway band (HCM 2016
+    # capacity 2,400 pc/h/ln; 1,800-2,400 veh/h/lane in Treiber & Kesting), and below the
+    # deterministic equilibrium's 2,880 veh/h/lane: SUMO's dawdling costs capacity.
+    params = FundamentalParams(road="oval_climb", warmup_s=60.0, measure_s=120.0, seed=3)
+    cap, _ = measure(params, 27.0, TrafficParams())
+    assert 1800.0 < cap.flow_veh_per_h_lane < 2600.0
+    assert cap.flow_veh_per_h_lane < 0.9 * cap.equilibrium_flow_veh_per_h_lane
+    # Well past it the queue carries less: the congested branch.
+    jam, _ = measure(params, 60.0, TrafficParams())
+    assert jam.flow_veh_per_h_lane < 0.85 * cap.flow_veh_per_h_lane
