@@ -261,22 +261,30 @@ class OnlineFeatures:
 
     def __init__(self, params: FeatureParams) -> None:
         self.params = params
+        p = params
+        tau = p.point_interval_s
+        # The split of every pedal tap's delay, fixed by the parameters (computed once).
+        self._pedal_taps = tuple(
+            tuple(_split_delay(lag + j * tau, tau) for j in range(p.pedal_taps))
+            for lag in (p.engine_lag_s, p.brake_lag_s)
+        )
         self._keep = params.history_points() + 2
-        self._hist: dict[str, list[float]] = {}
+        self._hist: tuple[list[float], ...] = ()
         self.reset()
 
     def reset(self) -> None:
-        self._hist = {k: [] for k in ("gp", "bp", "v2", "ma", "gr")}
+        # gp, bp, v2, ma, gr: the last points, newest last.
+        self._hist = ([], [], [], [], [])
 
     @property
     def last_ma(self) -> float:
         """MA of the last pushed point [m/s^2]."""
-        return self._hist["ma"][-1]
+        return self._hist[3][-1]
 
     @property
     def last_gear_ratio(self) -> float:
         """GR of the last pushed point [rpm / (m/s)]."""
-        return self._hist["gr"][-1]
+        return self._hist[4][-1]
 
     def push(
         self, gp: float, bp: float, engine_rpm: float, speed_mps: float, long_accel: float,
@@ -285,27 +293,24 @@ class OnlineFeatures:
         """Add one point (its smoothed values); its feature vector (NaN where too early)."""
         p = self.params
         h = self._hist
-        h["gp"].append(gp)
-        h["bp"].append(bp)
-        h["v2"].append(speed_mps * speed_mps)
-        h["ma"].append(modified_acceleration(long_accel, grade_rad))
-        h["gr"].append(gear_ratio(engine_rpm, speed_mps, p.gear_ratio_min_speed_mps))
-        for values in h.values():
-            if len(values) > self._keep:
+        h[0].append(gp)
+        h[1].append(bp)
+        h[2].append(speed_mps * speed_mps)
+        h[3].append(modified_acceleration(long_accel, grade_rad))
+        h[4].append(gear_ratio(engine_rpm, speed_mps, p.gear_ratio_min_speed_mps))
+        if len(h[0]) > self._keep:
+            for values in h:
                 del values[0]
-        tau = p.point_interval_s
+        n = len(h[0])
         out: list[float] = []
-        for key, lag in (("gp", p.engine_lag_s), ("bp", p.brake_lag_s)):
-            x = h[key]
-            for j in range(p.pedal_taps):
-                k, f = _split_delay(lag + j * tau, tau)
-                if len(x) > k + 1:
+        for x, taps in zip(h[:2], self._pedal_taps, strict=True):
+            for k, f in taps:
+                if n > k + 1:
                     out.append(_interp(x[-1 - k], x[-2 - k], f))
-                elif len(x) == k + 1 and f == 0.0:
+                elif n == k + 1 and f == 0.0:
                     out.append(x[0])
                 else:
                     out.append(math.nan)
-        for key, taps in (("v2", p.speed_taps), ("ma", p.ma_taps), ("gr", p.gear_ratio_taps)):
-            x = h[key]
-            out += [x[-1 - j] if len(x) > j else math.nan for j in range(taps)]
+        for x, taps in zip(h[2:], (p.speed_taps, p.ma_taps, p.gear_ratio_taps), strict=True):
+            out += [x[-1 - j] if n > j else math.nan for j in range(taps)]
         return np.array(out)

@@ -18,14 +18,21 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from types import MappingProxyType
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
 
+from ua_sumo.components import Detection
 from ua_sumo.detect.features import OnlineFeatures, point_rows, point_series
 from ua_sumo.detect.sequential import ChainState, SequentialModel, detect_series
 from ua_sumo.detect.smoothing import OnlineSmoother
 from ua_sumo.trace import Column
+
+if TYPE_CHECKING:
+    from ua_sumo.sensors.suite import SensorReading
+    from ua_sumo.signals import WorldSnapshot
 
 DEFAULT_OVERSAMPLED = ("speed_mps", "yaw_rate_radps", "long_accel_mps2")
 """The order of ``SensorReading.oversampled`` rows with the default ``SensorParams``."""
@@ -61,10 +68,18 @@ class SequentialUADetector:
         self._keys = tuple(c.name for c in self.columns)
         self._features = OnlineFeatures(model.features)
         self._chain = ChainState(model)
+        # The reply of the steps that decide nothing, built once (read-only values).
+        self._undecided = Detection(
+            False,
+            math.nan,
+            MappingProxyType(
+                dict(zip(self._keys, (False, False, 0.0, math.nan), strict=True))
+            ),  # fmt: skip
+        )
         self._smoother: OnlineSmoother | None = None
-        self._speed: list[np.ndarray] = []
-        self._accel: list[np.ndarray] = []
-        self._point_times: list[float] = []
+        self._section: np.ndarray | None = None
+        self._filled = 0
+        self._prev_point_time = math.nan
 
     def reset(self, rng: np.random.Generator) -> None:
         # No randomness: the detector is deterministic given the readings.
@@ -72,42 +87,41 @@ class SequentialUADetector:
         self._features.reset()
         self._chain.reset()
         self._smoother = None
-        self._speed, self._accel = [], []
-        self._point_times = []
+        self._section = None
+        self._filled = 0
+        self._prev_point_time = math.nan
 
-    def step(self, reading, snapshot, context: Mapping[str, object]):
-        from ua_sumo.components import Detection
-
+    def step(
+        self, reading: SensorReading, snapshot: WorldSnapshot | None, context: Mapping[str, object]
+    ) -> Detection:
         del snapshot  # the detector sees only what the sensors report
         os_ = reading.oversampled
-        self._speed.append(os_[self._i_speed])
-        self._accel.append(os_[self._i_accel])
-        if len(self._speed) < self.steps_per_point:
-            return Detection(
-                False, math.nan, dict(zip(self._keys, (False, False, 0.0, math.nan), strict=True))
+        n_os = os_.shape[1]
+        if self._section is None:
+            # Speed and accelerometer samples of the current section, in time order.
+            self._section = np.empty((2, n_os * self.steps_per_point))
+            self._smoother = OnlineSmoother(
+                n_os * self.steps_per_point, self.model.features.smoothing
             )
-        speed_sec = np.concatenate(self._speed) if self.steps_per_point > 1 else self._speed[0]
-        accel_sec = np.concatenate(self._accel) if self.steps_per_point > 1 else self._accel[0]
-        self._speed, self._accel = [], []
-        if self._smoother is None:
-            self._smoother = OnlineSmoother(len(speed_sec), self.model.features.smoothing)
-        v = self._smoother.push(speed_sec)
-        a = self._smoother.push(accel_sec)
+        j = self._filled * n_os
+        self._section[0, j : j + n_os] = os_[self._i_speed]
+        self._section[1, j : j + n_os] = os_[self._i_accel]
+        self._filled += 1
+        if self._filled < self.steps_per_point:
+            return self._undecided
+        self._filled = 0
+        v = self._smoother.push(self._section[0])
+        a = self._smoother.push(self._section[1])
         gp = 0.0 if context.get("engine_cut") else reading.accel_pedal
         feats = self._features.push(
             gp, reading.brake_pedal, reading.engine_rpm, v, a, reading.grade_est_rad
         )
-        ma = self._features.last_ma
-        gr = self._features.last_gear_ratio
-        out = self._chain.push(feats, ma, gr, v, reading.engine_rpm)
-        self._point_times.append(reading.time_s)
-        if len(self._point_times) > 2:
-            del self._point_times[0]
+        out = self._chain.push(
+            feats, self._features.last_ma, self._features.last_gear_ratio, v, reading.engine_rpm
+        )
+        t_point, self._prev_point_time = self._prev_point_time, reading.time_s
         if out.point < 0:
-            return Detection(
-                False, math.nan, dict(zip(self._keys, (False, False, 0.0, math.nan), strict=True))
-            )
-        t_point = self._point_times[0]
+            return self._undecided
         values = dict(zip(self._keys, (True, out.warning, out.score, t_point), strict=True))
         return Detection(out.warning, out.score, values)
 

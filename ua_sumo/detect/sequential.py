@@ -185,7 +185,7 @@ class ChainState:
             self._shifts.popleft()
         # Stage 1 at k.
         rise_prob = math.nan
-        valid_k = bool(np.all(np.isfinite(features)))
+        valid_k = math.isfinite(float(features.sum()))
         if valid_k and len(self._ma) >= 2 and self._ma[-1] - self._ma[-2] > p.rise_min_mps2:
             rise_prob = m.rise.prob(features)
             if rise_prob >= m.rise.threshold:
@@ -201,7 +201,7 @@ class ChainState:
         peak = ma_j >= ma_prev and ma_j > ma_next
         armed = any(j - p.peak_window_points + 1 <= i <= j for i in self._fires)
         score = 0.0
-        if peak and armed and bool(np.all(np.isfinite(f_j))):
+        if peak and armed and math.isfinite(float(f_j.sum())):
             p2 = m.peak.prob(f_j)
             near = any(j - self._window <= s <= k for s in self._shifts)
             passed = True

@@ -60,8 +60,9 @@ def smooth_row(row: np.ndarray, kernel: np.ndarray) -> float:
     """Kernel average of one section. NaN samples (invalid readings) are left out and the
     weights of the rest renormalised; NaN when every sample is NaN. The offline and the online
     path both call this, so they do the same arithmetic bit for bit."""
-    if np.isfinite(row).all():
-        return float(np.dot(kernel, row))
+    value = float(np.dot(kernel, row))
+    if math.isfinite(value):  # a NaN or inf sample would have made the sum so
+        return value
     ok = np.isfinite(row)
     total = float(kernel[ok].sum())
     return float(np.dot(kernel[ok], row[ok])) / total if total > 0 else math.nan
