@@ -19,14 +19,14 @@ pytestmark = pytest.mark.sumo
 AT_80 = 0.8 * jam_density_veh_per_km_lane(TrafficParams())  # 100.3 /km/lane
 
 
-def _world(road_name, params, step_s=0.1, seed=5):
+def _world(road_name, params, step_s=0.1, seed=5, lateral_m=1.8):
     return SumoWorld(
         load_road(road_name),
         net_path(road_name),
         params,
         seed=seed,
         rng=np.random.default_rng(seed),
-        sumo=SumoParams(step_s=step_s),
+        sumo=SumoParams(step_s=step_s, lateral_resolution_m=lateral_m),
     )
 
 
@@ -77,9 +77,17 @@ def test_start_refuses_a_density_above_jam_before_sumo_starts():
 
 
 @pytest.mark.slow
-def test_80_percent_of_jam_density_holds_ten_minutes_without_a_collision():
+@pytest.mark.parametrize(
+    ("lateral_m", "model"),
+    [(1.8, "KraussPS"), (-1.0, "Krauss")],
+    ids=["default-settings", "no-sublane-krauss"],
+)
+def test_80_percent_of_jam_density_holds_ten_minutes_without_a_collision(lateral_m, model):
+    # The default settings cost about 0.14 s per 0.1 s step here (14 min); without sublanes
+    # and with plain Krauss (same safe gap) about 0.02 s.
     road_name = "oval_climb"
-    with _world(road_name, TrafficParams(density_veh_per_km_lane=AT_80), seed=8) as world:
+    params = TrafficParams(density_veh_per_km_lane=AT_80, car_follow_model=model)
+    with _world(road_name, params, seed=8, lateral_m=lateral_m) as world:
         plan = world.start(ego_s_m=100.0, duration_s=620.0)
         contacts, moved = 0, []
         for k in range(round(600 / 0.1)):

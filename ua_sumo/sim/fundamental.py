@@ -175,7 +175,8 @@ def wave_speed(
         den = lo - 2 * mid + hi
         if den < 0:
             j += 0.5 * (lo - hi) / den
-    return j * cell_m / lag_s, float(corr[i])
+    c = min(max(j * cell_m / lag_s, -max_speed_mps), max_speed_mps)
+    return c, float(corr[i])
 
 
 def measure(
@@ -217,7 +218,9 @@ def measure(
     field = speed_field(positions, speeds, road.length_m, cell)
     # What stands still is the road (a climb, a curve), not a wave: take each cell's mean out.
     moving = field - field.mean(axis=0)
-    lag = round(params.wave_lag_s / params.sample_s)
+    # Long cells need a longer lag for the search to resolve speeds below the largest one.
+    lag_s = max(params.wave_lag_s, 3.0 * cell / params.max_wave_speed_mps)
+    lag = min(round(lag_s / params.sample_s), len(positions) // 2)
     c, corr = wave_speed(moving, cell, lag, params.sample_s, params.max_wave_speed_mps)
     all_v = np.concatenate(speeds)
     point = DensityPoint(

@@ -165,7 +165,8 @@ def equilibrium_gap_m(
     leader that brakes at once: g + v^2 / (2 b_l) = v tau + v^2 / (2 b_f). SUMO credits the leader
     with braking at max(b_f, b_l), so the square term counts only where the follower brakes the
     weaker (a truck behind a car): g = v tau + v^2 / 2 (1 / b_f - 1 / max(b_f, b_l)).
-    Checked against libsumo's ``getFollowSpeed`` fixed point in the tests.
+    SUMO's discrete (Euler) stopping distances each fall short of these by about v dt / 2, which
+    cancels. Checked against libsumo's ``getFollowSpeed`` fixed point in the tests.
     """
     b_f = follower.comfort_decel_mps2
     b_l = max(b_f, leader_decel_mps2)
@@ -191,10 +192,19 @@ def _mix(params: TrafficParams) -> tuple[tuple[float, VehicleClassParams], ...]:
     return ((1.0 - params.truck_share, CAR), (params.truck_share, TRUCK))
 
 
+def _mean_spacing_and_tau(params: TrafficParams) -> tuple[float, float]:
+    """Mean jam spacing [m] and reaction time [s] of the car/truck mix."""
+    mix = _mix(params)
+    return (
+        sum(share * jam_spacing_m(c) for share, c in mix),
+        sum(share * c.reaction_time_s for share, c in mix),
+    )
+
+
 def jam_density_veh_per_km_lane(params: TrafficParams) -> float:
     """Vehicles per km of one lane standing bumper to bumper, minimum gaps kept [1/km]: 1000 over
     the mean jam spacing of the car/truck mix (138.9 for cars alone, 125.3 with 10 % trucks)."""
-    return 1000.0 / sum(share * jam_spacing_m(c) for share, c in _mix(params))
+    return 1000.0 / _mean_spacing_and_tau(params)[0]
 
 
 def free_speed_mps(params: TrafficParams, speed_limit_mps: float) -> float:
@@ -218,16 +228,14 @@ def equilibrium_flow_veh_per_h_lane(
     rho = density_veh_per_km_lane / 1000.0
     if rho <= 0.0:
         return 0.0
-    spacing = sum(share * jam_spacing_m(c) for share, c in _mix(params))
-    tau = sum(share * c.reaction_time_s for share, c in _mix(params))
+    spacing, tau = _mean_spacing_and_tau(params)
     speed = min(free_speed_mps(params, speed_limit_mps), max(0.0, (1.0 / rho - spacing) / tau))
     return 3600.0 * rho * speed
 
 
 def critical_density_veh_per_km_lane(params: TrafficParams, speed_limit_mps: float) -> float:
     """Density where the two branches of ``equilibrium_flow_veh_per_h_lane`` meet [1/km]."""
-    spacing = sum(share * jam_spacing_m(c) for share, c in _mix(params))
-    tau = sum(share * c.reaction_time_s for share, c in _mix(params))
+    spacing, tau = _mean_spacing_and_tau(params)
     return 1000.0 / (free_speed_mps(params, speed_limit_mps) * tau + spacing)
 
 
