@@ -94,3 +94,68 @@ def test_strong_driver_stops_the_car_at_full_throttle_without_vacuum_and_a_weak_
     # With the earlier 500 N end stop even the strongest driver held it only near 12 m/s.
     assert _speed_after_braking(500.0) > 10.0
     assert math.isfinite(strong) and strong > holding_force_n(without_vacuum(VehicleParams()))
+
+
+def test_population_draws_pedal_strength_within_its_spread():
+    from ua_sumo.drivers.population import draw_humans
+
+    pop = PopulationParams()
+    drivers = draw_humans(11, 400)
+    force = np.array([d.max_brake_force_n for d in drivers])
+    panic = np.array([d.panic_force_factor for d in drivers])
+    f, k = pop.max_brake_force_n, pop.panic_force_factor
+    assert force.min() >= f.low and force.max() <= f.high
+    assert panic.min() >= k.low and panic.max() <= k.high
+    assert force.mean() == pytest.approx(f.mean, abs=40.0)  # 3 standard errors of 400 draws
+    assert force.std() == pytest.approx(f.std, rel=0.15)
+    # Without vacuum, holding the car at full throttle takes 890 N: some drivers can even
+    # calmly, most can in panic, a good share cannot at all.
+    calm, scared = np.mean(force >= 890.0), np.mean(force * panic >= 890.0)
+    assert 0.2 < calm < 0.45 and 0.5 < scared < 0.8
+    assert [d.max_brake_force_n for d in draw_humans(11, 5)] == list(force[:5])
+
+
+def _approach_stopped_car(params, seconds=12.0):
+    """The human at 15 m/s towards a car standing 45 m ahead, on the full vehicle; the brake
+    pedals it commands."""
+    from ua_sumo.drivers.human import HumanDriver
+    from ua_sumo.signals import EgoPose, Neighbour, WorldSnapshot
+
+    def snap(t, x, v, a):
+        lead = Neighbour("lead", 45.0 - x, 0.0, 0.0, 0, 4.5)
+        return WorldSnapshot(
+            time_s=t, ego_id="ego", pose=EgoPose(x, -1.75, 0.0, v), accel_mps2=a, lane_index=0,
+            grade=0.0, curvature_1pm=0.0, speed_limit_mps=27.0, lane_width_m=3.5, leader=lead,
+            follower=None, adjacent_lane_index=1, adjacent_leader=None, adjacent_follower=None,
+            sumo_speed_mps=v, sumo_lane_index=0,
+        )  # fmt: skip
+
+    car = Vehicle()
+    out = car.reset(15.0, 0.0)
+    driver = HumanDriver(params, np.random.default_rng(3))
+    driver.reset(snap(0.0, 0.0, 15.0, 0.0), out)
+    brakes = []
+    for n in range(1, round(seconds / STEP_S)):
+        s = car.state
+        cmd = driver.step(snap(n * STEP_S, s.distance_m, out.vx_mps, out.long_accel_mps2), out)
+        brakes.append(cmd.brake_pedal)
+        out = car.step(PlantInput(cmd.accel_pedal, cmd.brake_pedal, 0.0, 0.0), STEP_S)
+    return np.array(brakes), car.state
+
+
+def test_the_human_presses_the_brake_no_harder_than_its_strength():
+    from ua_sumo.drivers.human import HumanParams
+
+    normal, s_normal = _approach_stopped_car(HumanParams())
+    assert normal.max() > 0.2  # a firm stop, far below a normal driver's reach (0.64)
+    assert s_normal.vx_mps < 0.05
+    # A driver who can push only 60 N reaches 0.12 of the travel, 0.15 in a UA panic (which
+    # a driver may fall into at a stop it takes for UA), no more.
+    weak, _ = _approach_stopped_car(HumanParams(max_brake_force_n=60.0))
+    reach = (pedal_for_force(60.0), pedal_for_force(60.0 * HumanParams().panic_force_factor))
+    assert min(abs(weak.max() - r) for r in reach) < 1e-12
+    assert np.mean(weak >= reach[0] - 1e-12) > 0.1  # held at its limit, not just touched
+    with pytest.raises(ValueError, match="max_brake_force_n"):
+        HumanParams(max_brake_force_n=0.0)
+    with pytest.raises(ValueError, match="panic_force_factor"):
+        HumanParams(panic_force_factor=0.9)

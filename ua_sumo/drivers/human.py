@@ -64,6 +64,7 @@ from ua_sumo.drivers.pedals import (
     pedal_step,
 )
 from ua_sumo.signals import DriverCommand, Neighbour, PlantOutput, WorldSnapshot
+from ua_sumo.vehicle.pedal import pedal_for_force
 
 
 class Style(enum.Enum):
@@ -193,6 +194,12 @@ class HumanParams:
     """Fallback lane keeping: steering-wheel angle per metre of lateral error [rad/m]."""
     heading_gain: float = 1.5
     """Fallback lane keeping: steering-wheel angle per radian of heading error [-]."""
+    max_brake_force_n: float = 800.0
+    """Most force the driver's foot puts on the brake pedal [N] (drawn per driver by
+    ``ua_sumo.drivers.population``); the pedal travel it reaches is
+    ``ua_sumo.vehicle.pedal.pedal_for_force`` of it, far beyond normal braking's."""
+    panic_force_factor: float = 1.25
+    """Factor on ``max_brake_force_n`` while braking against UA (panic) [-]."""
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.desired_speed_factor) and self.desired_speed_factor > 0):
@@ -201,6 +208,10 @@ class HumanParams:
             raise ValueError(f"pedal_noise_std must be >= 0, got {self.pedal_noise_std}")
         if not math.isfinite(self.aggressiveness_q):
             raise ValueError(f"aggressiveness_q must be finite, got {self.aggressiveness_q}")
+        if not (math.isfinite(self.max_brake_force_n) and self.max_brake_force_n > 0):
+            raise ValueError(f"max_brake_force_n must be > 0, got {self.max_brake_force_n}")
+        if not (math.isfinite(self.panic_force_factor) and self.panic_force_factor >= 1):
+            raise ValueError(f"panic_force_factor must be >= 1, got {self.panic_force_factor}")
 
 
 class LateralDecisionLike(Protocol):
@@ -339,7 +350,10 @@ class HumanDriver:
         s = replace(s, time_s=snapshot.time_s, pedals=pedals, desired=est)
         self.state = s
         steer = decision.steering_wheel_rad if decision is not None else self._keep_lane(snapshot)
-        return DriverCommand(pedals.accel_pedal, pedals.brake_pedal, steer)
+        # The foot presses the brake no harder than the driver can; harder in a UA panic.
+        panic = p.panic_force_factor if s.reaction is Reaction.BRAKING else 1.0
+        brake = min(pedals.brake_pedal, pedal_for_force(p.max_brake_force_n * panic))
+        return DriverCommand(pedals.accel_pedal, brake, steer)
 
     def trace_row(self) -> dict:
         """The driver's state for the episode trace (``ua_sumo.trace`` driver columns)."""

@@ -127,6 +127,9 @@ def draw_human(rng: np.random.Generator, pop: PopulationParams = PopulationParam
         gipps=replace(base.gipps, reaction_time_s=tau),
         pedals=style_pedals(style, pedals),
         ua=ua,
+        # Drawn last, so a seed's other traits stay what they were before these existed.
+        max_brake_force_n=pop.max_brake_force_n.draw(rng),
+        panic_force_factor=pop.panic_force_factor.draw(rng),
     )
 
 
