@@ -46,9 +46,10 @@ def load_trials(folder: str | Path) -> list[Trial]:
 
 
 def row_interval_s(frame: pd.DataFrame) -> float:
-    """Time between two rows of a trace [s]."""
+    """Time between two rows of a trace [s] (to the nanosecond: time stamps are sums of
+    steps and differ from whole multiples in the last bits)."""
     t = frame["time_s"].to_numpy(float)
-    return float(np.median(np.diff(t)))
+    return round(float(np.median(np.diff(t))), 9)
 
 
 @dataclass(frozen=True, slots=True)

@@ -327,7 +327,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     trials = load_trials(args.data_dir)
     from ua_sumo.detect.data import row_interval_s
 
-    tau = row_interval_s(trials[0].frame) * args.rows_per_point
+    tau = round(row_interval_s(trials[0].frame) * args.rows_per_point, 9)
     fp = FeatureParams(point_interval_s=tau)
     sp = SequentialParams()
     tp = TrainParams(seed=args.seed, epochs=args.epochs)
