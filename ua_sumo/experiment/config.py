@@ -201,9 +201,19 @@ def validate(config: ExperimentConfig) -> None:
     the key): roads without a network or without a circuit, durations that are no whole
     number of steps, drivers the population cannot give."""
     from ua_sumo.experiment.plan import episode_for
+    from ua_sumo.faults.config import build_fault
     from ua_sumo.road import CIRCUIT_NAMES, net_path
 
     run = config.experiment
+    horizon = (
+        config.car_following.duration_s
+        if run.kind == "car_following"
+        else config.episode.duration_s
+    )
+    try:
+        build_fault(config.faults, horizon_s=horizon)
+    except ValueError as e:
+        raise ConfigError(f"[faults] {e} (the episodes last {horizon:g} s)") from e
     if run.kind == "car_following":
         return
     step = config.sumo.step_s

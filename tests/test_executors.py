@@ -1,0 +1,156 @@
+"""Executors: serial, the local pool and a real local Ray instance give the same bytes; a worker
+killed with SIGKILL costs only its own episode; SIGTERM and kill -9 of the main process leave
+no worker behind and lose no finished episode."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from ua_sumo.experiment import main
+
+ROOT = Path(__file__).resolve().parent.parent
+SUMO_SMALL = ["--episodes", "2", "--duration", "2", "--no-progress", "--record",
+              "--set", "traffic.density_veh_per_km_lane=4"]  # fmt: skip
+
+
+def _traces(out: Path) -> dict[str, bytes]:
+    return {p.name: p.read_bytes() for p in sorted((out / "episodes").glob("*.parquet"))}
+
+
+@pytest.mark.sumo
+def test_serial_pool_and_ray_give_byte_identical_traces(tmp_path):
+    pytest.importorskip("ray", reason="Ray is an extra; `make test` installs it")
+    outs = {}
+    for name, args in (
+        ("serial", ["--executor", "serial"]),
+        ("pool", ["--executor", "pool", "--workers", "2"]),
+        ("ray", ["--ray", "local", "--workers", "2"]),
+    ):
+        outs[name] = tmp_path / name
+        assert main([*SUMO_SMALL, *args, "--out", str(outs[name])]) == 0
+        run = pd.read_json(outs[name] / "run.json", typ="series")
+        assert run["executor"] == name
+    serial = _traces(outs["serial"])
+    assert len(serial) == 2
+    assert _traces(outs["pool"]) == serial
+    assert _traces(outs["ray"]) == serial
+
+
+# ---------------------------------------------------------------------- real processes
+
+
+def _start(out: Path, *extra: str) -> subprocess.Popen:
+    cmd = [
+        sys.executable, "-m", "ua_sumo.experiment",
+        str(ROOT / "experiments" / "car_following_independent.toml"),
+        "--out", str(out), "--no-progress", "--workers", "2",
+        "--set", "car_following.points=40", *extra,
+    ]  # fmt: skip
+    return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+def _children(pid: int) -> list[int]:
+    """The pool's worker processes under ``pid`` (not multiprocessing's resource tracker)."""
+    out = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            stat = (entry / "stat").read_text()
+            cmdline = (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode()
+        except OSError:
+            continue
+        ppid = int(stat.rsplit(")", 1)[1].split()[1])
+        if ppid == pid and "spawn_main" in cmdline and "resource_tracker" not in cmdline:
+            out.append(int(entry.name))
+    return out
+
+
+def _wait_for(predicate, timeout_s: float, what: str):
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(0.1)
+    raise AssertionError(f"timed out waiting for {what}")
+
+
+def _alive(pid: int) -> bool:
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return False
+    return stat.rsplit(")", 1)[1].split()[0] != "Z"
+
+
+def _done(out: Path) -> list[Path]:
+    return sorted((out / "episodes").glob("ep*.done.json"))
+
+
+def test_a_worker_killed_with_sigkill_costs_only_its_episode(tmp_path):
+    out = tmp_path / "k"
+    proc = _start(out, "--episodes", "4")
+    workers = _wait_for(lambda: len(_children(proc.pid)) == 2 and _children(proc.pid), 120,
+                        "two workers")  # fmt: skip
+    time.sleep(2.0)  # they are inside their first episodes
+    os.kill(workers[0], signal.SIGKILL)
+    text, _ = proc.communicate(timeout=300)
+    assert proc.returncode == 1, text
+    summary = pd.read_csv(out / "summary.csv")
+    assert list(summary["episode"]) == [0, 1, 2, 3]
+    failed = summary[summary["status"] == "failed"]
+    assert len(failed) == 1 and failed["cause"].iloc[0] == "worker process was killed by SIGKILL"
+    assert (summary["status"] == "ok").sum() == 3
+    # Run again: only the lost episode runs.
+    proc = _start(out, "--episodes", "4")
+    text, _ = proc.communicate(timeout=300)
+    assert proc.returncode == 0, text
+    statuses = pd.read_csv(out / "summary.csv")["status"].tolist()
+    assert statuses.count("ok (kept)") == 3 and statuses.count("ok") == 1
+
+
+def test_sigterm_stops_cleanly_and_the_run_resumes(tmp_path):
+    out = tmp_path / "t"
+    proc = _start(out, "--episodes", "6")
+    _wait_for(lambda: _done(out), 180, "a finished episode")
+    workers = _children(proc.pid)
+    proc.send_signal(signal.SIGTERM)
+    text, _ = proc.communicate(timeout=60)
+    assert proc.returncode == 128 + signal.SIGTERM, text
+    assert "stopped by SIGTERM" in text
+    kept = len(_done(out))
+    summary = pd.read_csv(out / "summary.csv")
+    assert 1 <= len(summary) == kept < 6 and (summary["status"] == "ok").all()
+    assert not any(_alive(w) for w in workers)  # no orphan workers
+    proc = _start(out, "--episodes", "6")
+    text, _ = proc.communicate(timeout=300)
+    assert proc.returncode == 0, text
+    statuses = pd.read_csv(out / "summary.csv")["status"].tolist()
+    assert statuses.count("ok (kept)") == kept and len(statuses) == 6
+
+
+@pytest.mark.slow
+def test_kill_9_of_the_main_process_takes_the_workers_and_loses_no_finished_episode(tmp_path):
+    out = tmp_path / "m"
+    proc = _start(out, "--episodes", "6")
+    _wait_for(lambda: _done(out), 180, "a finished episode")
+    workers = _children(proc.pid)
+    proc.kill()
+    proc.communicate(timeout=30)
+    _wait_for(lambda: not any(_alive(w) for w in workers), 10, "the workers to die")
+    kept = len(_done(out))
+    proc = _start(out, "--episodes", "6")
+    text, _ = proc.communicate(timeout=300)
+    assert proc.returncode == 0, text
+    statuses = pd.read_csv(out / "summary.csv")["status"].tolist()
+    assert statuses.count("ok (kept)") >= kept and len(statuses) == 6
+    assert not list((out / "episodes").glob(".*.part"))
