@@ -7,7 +7,9 @@ import pytest
 
 from ua_sumo.constants import STEP_S
 from ua_sumo.faults import Fault, FaultLabel
-from ua_sumo.signals import DriverCommand, PlantInput
+from ua_sumo.signals import DriverCommand, EgoPose, PlantInput
+from ua_sumo.sim.loop import EgoStack, run_loop, start_egos
+from ua_sumo.sim.scripted import LeadTraceWorld, ReplayDriver
 
 
 def drive_fault(
@@ -32,14 +34,24 @@ def drive_fault(
 
 
 def drive_plant(plant, fault: Fault, command_at, seconds: float, speed_mps: float, seed=0):
-    """Longitudinal accelerations of ``plant`` driven through ``fault`` on a flat road."""
-    out = plant.reset(speed_mps, 0.0)
+    """Longitudinal accelerations of ``plant`` driven through ``fault`` on a flat free road,
+    through the episode loop (``ua_sumo.sim.loop``) with a replayed command."""
+    n = round(seconds / STEP_S)
+    world = LeadTraceWorld.free_road(n, STEP_S)
     fault.reset(np.random.default_rng(seed))
+    start = EgoPose(100.0, world.road.lane_lateral_m(0), 0.0, speed_mps)
+    stack = EgoStack("ego", plant, ReplayDriver(command_at), start, fault=fault)
     accels = []
-    for k in range(round(seconds / STEP_S)):
-        inp, _ = fault.step(k * STEP_S, command_at(k * STEP_S), out, 0.0)
-        out = plant.step(inp, STEP_S)
-        accels.append(out.long_accel_mps2)
+
+    class Accels:
+        def start(self, world, stacks):
+            pass
+
+        def step(self, steps):
+            accels.append(steps["ego"].output.long_accel_mps2)
+
+    start_egos(world, [stack])
+    run_loop(world, [stack], n, [Accels()])
     return np.array(accels)
 
 

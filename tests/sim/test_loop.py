@@ -246,3 +246,24 @@ def test_two_egos_in_sumo_see_each_other_with_the_right_gap_and_speed():
         rear["leader_speed_mps"].to_numpy()[1:], front["speed_mps"].to_numpy()[:-1], atol=1e-6
     )
     assert (front["follower_gap_m"].iloc[1:] < 50.0).all()
+
+
+def test_a_replayed_driver_reproduces_the_recorded_run_open_loop():
+    """Replaying a recorded driver's pedals and steering gives the same run (the two runs of
+    a with/without comparison then differ only by what acts after the driver)."""
+    from ua_sumo.sim.scripted import ReplayDriver
+
+    recorded, _ = _scripted_run(5.0, fault=_ua_fault(5.0))
+    front, v = _lead(5.0)
+    world = LeadTraceWorld(front, v, 4.5, DT)
+    sensors = SensorSuite(SensorParams())
+    sensors.reset(np.random.default_rng(3))
+    stack = EgoStack(
+        "ego", make_plant("vehicle"), ReplayDriver.from_trace(recorded),
+        EgoPose(100.0 - 2.4, world.road.lane_lateral_m(0), 0.0, 20.0),
+        sensors=sensors, fault=_ua_fault(5.0),
+    )  # fmt: skip
+    rec = TraceRecorder(250)
+    start_egos(world, [stack])
+    run_loop(world, [stack], 250, [rec])
+    pd.testing.assert_frame_equal(rec.frame("ego"), recorded)

@@ -11,13 +11,14 @@ platoon behind the lead. A contact is a gap of zero or less after a step.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from functools import lru_cache
 
 import numpy as np
+import pandas as pd
 
 from ua_sumo.road import GradeProfile, GradeSection, Road, RoadDesign, Straight, build_road
-from ua_sumo.signals import EgoPose, Neighbour, WorldSnapshot
+from ua_sumo.signals import DriverCommand, EgoPose, Neighbour, PlantOutput, WorldSnapshot
 from ua_sumo.sim.world import Collision, EgoBody, VehicleBox
 
 LEAD_ID = "lead"
@@ -42,7 +43,8 @@ class LeadTraceWorld:
     ``ua_sumo.sim.world.World``).
 
     ``lead_front_m[k]`` and ``lead_speed_mps[k]`` are the lead's front-bumper position along the
-    road [m] and speed [m/s] at time ``k * step_s``, for k = 0 .. n (one more than the ticks)."""
+    road [m] and speed [m/s] at time ``k * step_s``, for k = 0 .. n (one more than the ticks).
+    ``free_road`` makes the same world without a lead."""
 
     def __init__(
         self,
@@ -64,7 +66,15 @@ class LeadTraceWorld:
         self.road = road or straight_road(round(length, -2) + 100.0)
         self.k = 0
         self.time_s = 0.0
+        self.has_lead = True
         self._egos: dict[str, tuple[EgoPose, float, EgoBody]] = {}
+
+    @classmethod
+    def free_road(cls, ticks: int, step_s: float, length_m: float = 20_000.0) -> LeadTraceWorld:
+        """A straight road of ``length_m`` with no lead, for ``ticks`` ticks."""
+        world = cls(np.zeros(ticks + 1), np.zeros(ticks + 1), 0.0, step_s, straight_road(length_m))
+        world.has_lead = False
+        return world
 
     @property
     def ticks(self) -> int:
@@ -90,15 +100,17 @@ class LeadTraceWorld:
         """(id, front, rear, speed, accel) of every car now."""
         k = self.k
         front = float(self.lead_front_m[k])
-        cars = [
-            (
-                LEAD_ID,
-                front,
-                front - self.lead_length_m,
-                float(self.lead_speed_mps[k]),
-                self.lead_accel_mps2(k),
+        cars = []
+        if self.has_lead:
+            cars.append(
+                (
+                    LEAD_ID,
+                    front,
+                    front - self.lead_length_m,
+                    float(self.lead_speed_mps[k]),
+                    self.lead_accel_mps2(k),
+                )
             )
-        ]
         for ego_id, (pose, accel, body) in self._egos.items():
             half = 0.5 * body.length_m
             cars.append((ego_id, pose.s_m + half, pose.s_m - half, pose.speed_mps, accel))
@@ -177,3 +189,33 @@ class LeadTraceWorld:
             x, y, z, heading, _, _ = self.road.frame_at(centre, self.road.lane_lateral_m(0))
             boxes[vid] = (x, y, z, heading, front - rear, 1.8)
         return boxes
+
+
+class ReplayDriver:
+    """A driver that replays its controls open loop: ``command_at(time_s)`` gives the command
+    of the tick starting at ``time_s`` (a scripted test input, or a recorded driver's pedals and
+    steering replayed so that two runs differ only by what acts after the driver)."""
+
+    def __init__(self, command_at: Callable[[float], DriverCommand]) -> None:
+        self.command_at = command_at
+
+    @classmethod
+    def from_trace(cls, trace: pd.DataFrame) -> ReplayDriver:
+        """Replay the driver columns (``accel_pedal_cmd``, ``brake_pedal_cmd``,
+        ``steering_wheel_rad``) of a recorded trace, each row at the start time of its tick."""
+        step = float(trace["time_s"].diff().median())
+        starts = trace["time_s"].to_numpy() - step
+        cols = trace[["accel_pedal_cmd", "brake_pedal_cmd", "steering_wheel_rad"]].to_numpy()
+
+        def command_at(time_s: float) -> DriverCommand:
+            i = int(np.clip(np.searchsorted(starts, time_s + 1e-9 * step) - 1, 0, len(cols) - 1))
+            a, b, sw = cols[i]
+            return DriverCommand(float(a), float(b), float(sw))
+
+        return cls(command_at)
+
+    def reset(self, snapshot: WorldSnapshot, plant: PlantOutput) -> None:
+        pass
+
+    def step(self, snapshot: WorldSnapshot, plant: PlantOutput) -> DriverCommand:
+        return self.command_at(snapshot.time_s)
