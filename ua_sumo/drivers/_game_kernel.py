@@ -333,7 +333,7 @@ def _block_bound(cl, i, b, ego, sc, blocks, beta_c):
 
 
 @njit
-def row_value(cl, i, ego, comp, sc, has_c, beta_s, beta_c, k_min, tol, force_c, ws):
+def row_value(cl, i, ego, comp, sc, has_c, beta_s, beta_c, k_min, tol, force_c, ws, hint=-1):
     """S's guaranteed payoff for the leader action (cl, i) and C's pessimistic answer.
 
     C's best-response set (3.28) holds the answers within ``tol`` of C's best payoff; S counts
@@ -341,6 +341,9 @@ def row_value(cl, i, ego, comp, sc, has_c, beta_s, beta_c, k_min, tol, force_c, 
     are searched block by block from the highest payoff bound down: a block whose bound is
     below C's best payoff found, less the tolerance, holds no best response and is skipped.
     S's own action constraints are not applied here. ``ws`` is the scratch of :func:`solve`.
+    The block ``hint`` (C's answer to a neighbouring leader action) is searched first: a good
+    best payoff early skips more blocks. The order changes which blocks are skipped, never the
+    result: every answer within ``tol`` of C's best lies in a block that is searched.
     The cells and bounds are evaluated on scalars taken out of the arrays once per row.
     """
     fw_s = ego[E_FW, i]
@@ -375,13 +378,18 @@ def row_value(cl, i, ego, comp, sc, has_c, beta_s, beta_c, k_min, tol, force_c, 
         )  # fmt: skip
     done[:] = False
     best = -np.inf
-    for _ in range(nb):
+    for k in range(nb + 1):
         b_next = -1
         ub_next = -np.inf
-        for b in range(nb):
-            if bub[b] > ub_next:
-                ub_next = bub[b]
-                b_next = b
+        if k == 0:
+            if hint < 0 or bub[hint] == -np.inf:
+                continue
+            b_next, ub_next = hint, bub[hint]
+        else:
+            for b in range(nb):
+                if bub[b] > ub_next:
+                    ub_next = bub[b]
+                    b_next = b
         if b_next < 0 or ub_next < best - tol:
             break
         bub[b_next] = -np.inf
@@ -490,11 +498,15 @@ def solve(ego, comp, sc, has_c, beta_s, beta_c, k_min, tol, force_c):
             ub[i] = total(ego[E_FW, i], saf, neg_space, beta_s) + _BOUND_MARGIN
         order = np.argsort(-ub, kind="mergesort")
         v_best, i_best, a_best = -np.inf, n, 0
+        hint = -1
         for k in range(n):
             i = order[k]
             if ub[i] == -np.inf or ub[i] < v_best:
                 break
-            v, a = row_value(cl, i, ego, comp, sc, has_c, beta_s, beta_c, k_min, tol, force_c, ws)
+            v, a = row_value(
+                cl, i, ego, comp, sc, has_c, beta_s, beta_c, k_min, tol, force_c, ws, hint
+            )
+            hint = a // BLOCK
             if v > v_best or (v == v_best and i < i_best):
                 v_best, i_best, a_best = v, i, a
         if v_best == -np.inf:
@@ -562,6 +574,20 @@ def competitor_best(cl, i, ego, comp, sc, grid, beta_c, tol, accel_now):
 
 
 @njit
+def nearest(grid, x):
+    """Index of the grid point nearest ``x``, the first of equals: ``np.argmin(np.abs(grid -
+    x))`` without numpy's per-call overhead (and 0 for NaN, as numpy)."""
+    i = 0
+    d = abs(grid[0] - x)
+    for k in range(1, grid.size):
+        dk = abs(grid[k] - x)
+        if dk < d:
+            i = k
+            d = dk
+    return i
+
+
+@njit
 def competitor_answer(
     grid, t, cars, has, ego_accel, changing, rule, min_breakpoint, min_gap, w, scale,
     sigma_per_tb, ramp_sigma, min_speed, beta_c, tol, accel_now,
@@ -570,13 +596,7 @@ def competitor_answer(
     ``ego_accel`` and lane choice ``changing`` (0 or 1), from the cars in one call: the ego's
     action is rounded to the grid as ``np.argmin(np.abs(grid - ego_accel))`` does (the first
     nearest) and only that action's vectors are built (:func:`game_vectors`)."""
-    i = 0
-    d = abs(grid[0] - ego_accel)
-    for k in range(1, grid.size):
-        dk = abs(grid[k] - ego_accel)
-        if dk < d:
-            i = k
-            d = dk
+    i = nearest(grid, ego_accel)
     ego, comp, sc = game_vectors(
         grid, grid[i : i + 1], t, cars, has, rule, min_breakpoint, min_gap, w, scale,
         sigma_per_tb, ramp_sigma, min_speed,

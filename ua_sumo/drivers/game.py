@@ -401,7 +401,7 @@ def _cars(sit: GameSituation) -> tuple[np.ndarray, np.ndarray]:
 
 def _nearest(grid: np.ndarray, accel_mps2: float) -> int:
     """Index of the grid point nearest ``accel_mps2`` (the first of equals)."""
-    return int(np.argmin(np.abs(grid - accel_mps2)))
+    return _K.nearest(grid, float(accel_mps2))
 
 
 def _matrices(
