@@ -146,7 +146,8 @@ def test_trained_chain_finds_ua_on_its_drives_and_labels_matter(table, feature_p
     sc = event_score(train.ua, warn, train.trial)
     assert sc.n_error >= 10
     assert sc.detection_rate >= 0.5 and sc.precision >= 0.8
-    # Shuffled labels (the same points, UA put elsewhere): the chain learns nothing useful.
+    # Shuffled labels (the same points, UA put elsewhere): what the chain then flags is mostly
+    # normal driving (precision collapses).
     rng = np.random.default_rng(0)
     shuffled = [
         PointSeries(**{**{f: getattr(s, f) for f in s.__slots__}, "ua": rng.permutation(s.ua)})
@@ -154,7 +155,7 @@ def test_trained_chain_finds_ua_on_its_drives_and_labels_matter(table, feature_p
     ]
     bad = train_sequential(shuffled, feature_params, SequentialParams(), TrainParams(epochs=150))
     warn = np.concatenate([detect_series(s, bad.model).warning for s in train.series])
-    assert event_score(train.ua, warn, train.trial).n_detected < sc.n_detected
+    assert event_score(train.ua, warn, train.trial).precision < 0.5
 
 
 def test_feature_matrix_of_the_model_covers_its_names(table, trained):

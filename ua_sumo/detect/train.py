@@ -12,10 +12,11 @@ Reproducible: the weights are initialised from a ``torch.Generator`` seeded from
 batch Adam (no shuffling), ``torch.use_deterministic_algorithms(True)`` and one thread while
 training (both restored afterwards); the same data and seed give the same weights bit for bit.
 
-Thresholds (the "adjustable" last transfer functions): the rise classifier's is the highest that
-keeps ``rise_target_dr`` of its training UA points ("a high detection rate regardless of its
-accuracy"); the peak and shift classifiers' maximise F1 on their training points ("a balance
-between the detection rate and accuracy").
+Thresholds (the "adjustable" last transfer functions), set on the points of held-out training
+trials (``validation_fraction``; the networks are fitted on the others): the rise classifier's is
+the highest that keeps ``rise_target_dr`` of the UA points ("a high detection rate regardless of
+its accuracy"); the peak and shift classifiers' maximise F1 ("a balance between the detection
+rate and accuracy").
 """
 
 from __future__ import annotations
@@ -64,6 +65,9 @@ class TrainParams:
     """Share of the rise classifier's training UA points its threshold keeps [-]."""
     min_class_points: int = 3
     """Fewest points of each class a classifier needs (else stage 3 is left out) [-]."""
+    validation_fraction: float = 0.25
+    """Share of the training trials held out to set the thresholds (0: set them on the fitting
+    points, which the networks have learnt and so gives thresholds that are too high) [-]."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -190,9 +194,13 @@ def train_sequential(
     torch.set_num_threads(1)
     torch.use_deterministic_algorithms(True)
     try:
-        sets = training_sets(series, features, chain)
         n_feat = len(features.names)
-        stage_seeds = np.random.SeedSequence(tp.seed).generate_state(3)
+        stage_seeds = np.random.SeedSequence(tp.seed).generate_state(4)
+        order = np.random.default_rng(int(stage_seeds[3])).permutation(len(series))
+        n_val = round(tp.validation_fraction * len(series)) if len(series) > 1 else 0
+        val_idx = set(order[:n_val].tolist())
+        sets = training_sets([s for i, s in enumerate(series) if i not in val_idx], features, chain)
+        val_sets = training_sets([s for i, s in enumerate(series) if i in val_idx], features, chain)
         states: dict = {}
         mlps: dict[str, Mlp | None] = {}
         counts: dict = {}
@@ -215,11 +223,17 @@ def train_sequential(
                 continue
             state, mean, scale = _fit(data, tp, int(stage_seeds[k]))
             mlp = mlp_from_state(state, mean, scale, 0.5)
-            prob = _probs(mlp, data.x)
+            val = val_sets.stacked(name, n_feat)
+            if min(int(val.y.sum()), int((~val.y).sum())) < tp.min_class_points:
+                if n_val:
+                    notes.append(f"{name} threshold set on the fitting points (too few held out)")
+                val = data
+            counts[name]["threshold_points"] = len(val.y)
+            prob = _probs(mlp, val.x)
             if name == "rise":
-                thr = recall_threshold(prob, data.y, tp.rise_target_dr)
+                thr = recall_threshold(prob, val.y, tp.rise_target_dr)
             else:
-                thr = f1_threshold(prob, data.y)
+                thr = f1_threshold(prob, val.y)
             mlps[name] = mlp.with_threshold(thr)
             states[name] = {"state": state, "mean": mean, "scale": scale, "threshold": thr}
     finally:
