@@ -267,3 +267,18 @@ def test_a_replayed_driver_reproduces_the_recorded_run_open_loop():
     start_egos(world, [stack])
     run_loop(world, [stack], 250, [rec])
     pd.testing.assert_frame_equal(rec.frame("ego"), recorded)
+
+
+@pytest.mark.sumo
+def test_background_traffic_leaves_room_for_every_ego():
+    params = EpisodeParams(
+        road="oval_climb", duration_s=3.0, egos=3, ego_spacing_m=40.0, ego_start_speed_mps=15.0,
+        driver="simple", competitor_answers=False,
+    )  # fmt: skip
+    traffic = TrafficParams(density_veh_per_km_lane=20.0)
+    out = run_episode(params, traffic, SumoParams(), EpisodeSeeds.of_episode(5, 0))
+    traces = [out.trace, *out.other_egos.values()]
+    assert len(traces) == 3 and len(out.trace) == 150
+    for tr in traces:
+        assert not tr["collision"].any()
+        assert tr["leader_gap_m"].iloc[0] > 2.0 and tr["follower_gap_m"].iloc[0] > 2.0

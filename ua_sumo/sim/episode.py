@@ -362,7 +362,11 @@ def run_episode(
         sumo,
     )
     with world:
-        world.start(ego_s_m=params.ego_start_s_m, duration_s=params.duration_s)
+        world.start(
+            ego_s_m=params.ego_start_s_m,
+            duration_s=params.duration_s,
+            ego_span_m=(params.egos - 1) * params.ego_spacing_m,
+        )
         stacks = [
             build_stack(params, road, seeds, j, faults or FaultConfig(), sensors)
             for j in range(params.egos)

@@ -147,9 +147,12 @@ class SumoWorld:
 
     # ------------------------------------------------------------------ lifecycle
 
-    def start(self, ego_s_m: float = 0.0, duration_s: float = 3600.0) -> list[PlannedVehicle]:
-        """Start SUMO with background traffic planned clear of ``ego_s_m``, with routes long
-        enough for ``duration_s`` of driving."""
+    def start(
+        self, ego_s_m: float = 0.0, duration_s: float = 3600.0, ego_span_m: float = 0.0
+    ) -> list[PlannedVehicle]:
+        """Start SUMO with background traffic planned clear of the egos, with routes long
+        enough for ``duration_s`` of driving. The egos' centres lie from ``ego_s_m`` to
+        ``ego_s_m + ego_span_m`` (several egos, one after another)."""
         global _active_world
         import libsumo
 
@@ -164,10 +167,10 @@ class SumoWorld:
         plan = plan_vehicles(
             self.traffic,
             self.road.length_m,
-            ego_s_m,
+            ego_s_m + 0.5 * ego_span_m,
             self.rng,
             speed_limit_mps=self.road.speed_limit_mps,
-            ego=EgoSlot(body.length_m, body.min_gap_m, body.max_decel_mps2),
+            ego=EgoSlot(body.length_m + ego_span_m, body.min_gap_m, body.max_decel_mps2),
         )
         self._lane_lengths = _lane_lengths_m(self.net_file)
         routes = self.workdir / "traffic.rou.xml"
