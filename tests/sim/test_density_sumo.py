@@ -83,8 +83,8 @@ def test_start_refuses_a_density_above_jam_before_sumo_starts():
     ids=["default-settings", "no-sublane-krauss"],
 )
 def test_80_percent_of_jam_density_holds_ten_minutes_without_a_collision(lateral_m, model):
-    # The default settings cost about 0.14 s per 0.1 s step here (14 min); without sublanes
-    # and with plain Krauss (same safe gap) about 0.02 s.
+    # 1,700 vehicles for 6,000 steps: about 7 minutes each on the project's 2-core machine.
+    # Plain Krauss keeps the same safe gap as KraussPS; the sublane model is off in the second.
     road_name = "oval_climb"
     params = TrafficParams(density_veh_per_km_lane=AT_80, car_follow_model=model)
     with _world(road_name, params, seed=8, lateral_m=lateral_m) as world:

@@ -55,6 +55,8 @@ def test_free_flow_on_oval_climb_and_the_report(tmp_path):
     md, png = write_report(params, traffic, [free], {free.density_veh_per_km_lane: field}, tmp_path)
     text = md.read_text()
     assert "| 5.0 | 85 |" in text and "HCM 2016" in text and "125.3" in text
+    table = [line for line in text.splitlines() if line.startswith("|")][:3]
+    assert len({line.count("|") for line in table}) == 1  # header, rule and row agree
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000
     assert (tmp_path / "fd_oval_climb.csv").read_text().count("\n") == 2
 

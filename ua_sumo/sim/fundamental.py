@@ -271,8 +271,8 @@ def _table(points: list[DensityPoint]) -> list[str]:
     rows = [
         "| density [veh/km/lane] | vehicles | flow [veh/h/lane] | equilibrium flow [veh/h/lane] "
         "| mean speed [m/s] | stopped [%] | wave speed [km/h] | wave corr. | amplitude [m/s] "
-        "| stop-and-go |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| upstream waves | stop-and-go |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for p in points:
         rows.append(
