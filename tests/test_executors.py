@@ -52,7 +52,7 @@ def _start(out: Path, *extra: str) -> subprocess.Popen:
         sys.executable, "-m", "ua_sumo.experiment",
         str(ROOT / "experiments" / "car_following_independent.toml"),
         "--out", str(out), "--no-progress", "--workers", "2",
-        "--set", "car_following.points=40", *extra,
+        "--set", "car_following.points=30", *extra,
     ]  # fmt: skip
     return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
@@ -136,6 +136,18 @@ def test_sigterm_stops_cleanly_and_the_run_resumes(tmp_path):
     assert proc.returncode == 0, text
     statuses = pd.read_csv(out / "summary.csv")["status"].tolist()
     assert statuses.count("ok (kept)") == kept and len(statuses) == 6
+
+
+def test_ctrl_c_of_a_serial_run_stops_it_with_a_summary(tmp_path):
+    out = tmp_path / "c"
+    proc = _start(out, "--episodes", "5", "--workers", "1")
+    _wait_for(lambda: _done(out), 180, "a finished episode")
+    proc.send_signal(signal.SIGINT)
+    text, _ = proc.communicate(timeout=60)
+    assert proc.returncode == 128 + signal.SIGINT, text
+    assert "Traceback" not in text and "stopped by SIGINT" in text
+    summary = pd.read_csv(out / "summary.csv")
+    assert (summary["status"] == "ok").all() and len(summary) == len(_done(out)) < 5
 
 
 @pytest.mark.slow

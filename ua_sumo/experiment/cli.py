@@ -35,8 +35,9 @@ SEED_RULE = (
 )
 
 
-class Stopped(Exception):
-    """The run was asked to stop (SIGINT or SIGTERM)."""
+class Stopped(BaseException):
+    """The run was asked to stop (SIGINT or SIGTERM). A ``BaseException``, like
+    ``KeyboardInterrupt``, so that no episode's error handling takes it for a failure."""
 
     def __init__(self, signum: int) -> None:
         super().__init__(signal.Signals(signum).name)
