@@ -466,3 +466,17 @@ def test_competitor_answer_in_one_call_equals_answer_from_matrices():
     assert n >= 600
     with pytest.raises(ValueError, match="needs a competitor"):
         competitor_answer(GameSituation(EGO, None, FAR_A, SLOW_B, 4.0), 0.0, True, 0.0)
+
+
+def test_kernel_nearest_grid_point_is_numpys_argmin():
+    # The compiled rounding to the grid must pick what np.argmin(|grid - x|) picks: the first
+    # of two equally near points, index 0 for NaN.
+    from ua_sumo.drivers import _game_kernel as K
+
+    rng = np.random.default_rng(5)
+    grid = GameParams().accel_grid_mps2
+    xs = np.concatenate([rng.uniform(-8.0, 6.0, 400), grid, [np.nan, np.inf, -np.inf]])
+    for x in xs:
+        assert K.nearest(grid, float(x)) == int(np.argmin(np.abs(grid - x)))
+    coarse = np.array([0.0, 1.0, 2.0, 3.0])
+    assert K.nearest(coarse, 0.5) == 0 and K.nearest(coarse, 2.5) == 2  # ties: the first
