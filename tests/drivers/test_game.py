@@ -412,7 +412,7 @@ def test_kernel_bounds_hold_over_every_cell():
 
     rng = np.random.default_rng(3)
     p = GameParams()
-    checked = 0
+    checked = tight = 0
     for _ in range(40):
         sit = _random_situation(rng)
         if sit.competitor is None:
@@ -436,12 +436,18 @@ def test_kernel_bounds_hold_over_every_cell():
                 assert low <= m.space_c[cl, i].min() + 1e-15
                 sp = m.ego[K.E_SP_STAY if cl == 0 else K.E_SP_CHANGE, i]
                 assert (sp - sc[K.S_SP_S0]) * 0.5 >= m.safety_s[cl, i].max()
+                if cl == 1:
+                    hi = K._change_safety_high(m.ego, sc, i, *span, comp[K.C_SPEED].min())
+                    assert hi >= m.safety_s[1, i].max()
+                    assert hi <= (sp - sc[K.S_SP_S0]) * 0.5
+                    tight += hi < m.safety_s[1, i].max() + 0.2
                 bound = _game.total_payoff(
                     m.ego[K.E_FW, i], (sp - sc[K.S_SP_S0]) * 0.5, -low, beta_s
                 )
                 assert bound >= u_s[cl, i].max() - 1e-15
                 checked += 1
     assert checked >= 300
+    assert tight >= 40  # the change-safety bound is within 0.2 of the truth often
 
 
 def test_competitor_answer_in_one_call_equals_answer_from_matrices():

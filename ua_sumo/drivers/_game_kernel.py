@@ -453,6 +453,18 @@ def _space_lower_bound(cl, i, ego, sc, pc_lo, pc_hi, d_lo, d_hi):
 
 
 @njit
+def _change_safety_high(ego, sc, i, pc_lo, pc_hi, vc_lo):
+    """An upper bound of S's safety payoff (3.10) over all of C's answers when S changes at
+    a_s[i]: its safety against A, and against C at the largest S-C headway that C's positions
+    and speeds allow (the bumper gap is largest at an extreme position, the follower's speed
+    is at least min(v_s, least v_c); the safety factor grows with the headway)."""
+    ps, vs = ego[E_POS, i], ego[E_SPEED, i]
+    gap = max(max(abs(ps - pc_lo), abs(ps - pc_hi)) - 0.5 * (sc[S_LEN_S] + sc[S_LEN_C]), 0.0)
+    h_hi = gap / max(min(vs, vc_lo), sc[S_MIN_V])
+    return _leader_safety(1, 0.0, ego[E_SP_CHANGE, i], sc[S_SP_S0], sc[S_SIGMA_RULE], h_hi)
+
+
+@njit
 def solve(ego, comp, sc, has_c, beta_s, beta_c, k_min, tol, force_c):
     """Best leader action per c_l (stay, change) by eq. 3.27-3.28, branch and bound.
 
@@ -461,8 +473,9 @@ def solve(ego, comp, sc, has_c, beta_s, beta_c, k_min, tol, force_c):
     index 0 where no action is feasible. ``fallback`` is the highest stay action that keeps
     behind B (0 if none) and ``fallback_answer`` C's answer to it (computed only when no stay
     action is feasible, else 0). An action's value is at most S's payoff with its safety at
-    its best and C's space payoff at its worst; actions are tried from the highest such bound
-    down, and the search of one c_l stops once the bound falls below the best value found.
+    its best (for a change, against C too: :func:`_change_safety_high`) and C's space payoff
+    at its worst; actions are tried from the highest such bound down, and the search of one
+    c_l stops once the bound falls below the best value found.
     """
     n, nc = ego.shape[1], comp.shape[1]
     best_v = np.full(2, -np.inf)
@@ -475,19 +488,23 @@ def solve(ego, comp, sc, has_c, beta_s, beta_c, k_min, tol, force_c):
     scratch = np.empty((3, nc))
     ws = (blocks, any_ok, scratch[0], scratch[1], scratch[2], np.zeros(nc, dtype=np.bool_),
           np.empty(blocks.shape[1]))  # fmt: skip
-    pc_lo, pc_hi, d_lo, d_hi = 0.0, 0.0, 1.0, 1.0
+    pc_lo, pc_hi, d_lo, d_hi, vc_lo = 0.0, 0.0, 1.0, 1.0, 0.0
     if has_c:
         min_v = sc[S_MIN_V]
         pc_lo, pc_hi = comp[C_POS].min(), comp[C_POS].max()
-        d_lo, d_hi = max(comp[C_SPEED].min(), min_v), max(comp[C_SPEED].max(), min_v)
+        vc_lo = comp[C_SPEED].min()
+        d_lo, d_hi = max(vc_lo, min_v), max(comp[C_SPEED].max(), min_v)
     ub = np.empty(n)
     for cl in range(2):
         ok_row = E_OK_STAY if cl == 0 else E_OK_CHANGE
         sp_row = E_SP_STAY if cl == 0 else E_SP_CHANGE
         for i in range(n):
             saf = (ego[sp_row, i] - sc[S_SP_S0]) * 0.5
-            if ego[ok_row, i] == 0.0 or (cl == 0 and not saf > k_min):
-                ub[i] = -np.inf  # infeasible, or S's stay safety fails for every answer
+            if cl == 1 and has_c:
+                saf = _change_safety_high(ego, sc, i, pc_lo, pc_hi, vc_lo)
+            if ego[ok_row, i] == 0.0 or not saf + _BOUND_MARGIN > k_min:
+                # Infeasible, or S's safety fails for every answer of C.
+                ub[i] = -np.inf
                 continue
             neg_space = 0.0
             if has_c:
