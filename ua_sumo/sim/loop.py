@@ -244,8 +244,10 @@ def run_loop(
             if s.detectors:
                 if reading is None:
                     raise ValueError(f"ego {s.ego_id!r} has detectors but no sensors")
+                # What the car's own systems know: brake assist has cut the engine power.
+                context = {"engine_cut": inp.throttle_limit <= 0.0, **mvalues}
                 for d in s.detectors:
-                    detections[d.name] = d.step(reading, snap, mvalues)
+                    detections[d.name] = d.step(reading, snap, context)
             if profile:
                 tp = _lap(spent, "detectors", tp)
             step = EgoStep(
