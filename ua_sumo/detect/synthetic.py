@@ -103,30 +103,46 @@ def scripted_drive(
     sp = sensors or SensorParams()
     suite = SensorSuite(sp)
     suite.reset(sensor_rng)
-    plant = make_plant(drive.plant)
-    out = plant.reset(0.0, 0.0)
+    # Through the one loop: the pedal program replayed open loop on a free straight road.
+    from ua_sumo.signals import EgoPose
+    from ua_sumo.sim.loop import EgoStack, run_loop, start_egos
+    from ua_sumo.sim.scripted import LeadTraceWorld, ReplayDriver
+
+    def command_at(time_s: float) -> DriverCommand:
+        k = min(round(time_s / STEP_S), n - 1)
+        return DriverCommand(float(gas[k]), float(brake[k]), 0.0)
+
+    world = LeadTraceWorld.free_road(n, STEP_S, length_m=n * STEP_S * 45.0 + 200.0)
+    start = EgoPose(50.0, world.road.lane_lateral_m(0), 0.0, 0.0)
+    stack = EgoStack(
+        "ego", make_plant(drive.plant), ReplayDriver(command_at), start, fault=fault, sensors=suite
+    )
     rows = []
     over = np.empty((n, len(sp.oversampled_channels), sp.oversample_factor))
-    for k in range(n):
-        t0 = k * STEP_S
-        cmd = DriverCommand(float(gas[k]), float(brake[k]), 0.0)
-        inp, label = fault.step(t0, cmd, out, 0.0)
-        out = plant.step(inp, STEP_S)
-        t1 = round(t0 + STEP_S, 9)  # the trace's time stamp, also the reading's
-        reading = suite.step(t1, out, cmd)
-        over[k] = reading.oversampled
-        if readings is not None:
-            readings.append(reading)
-        rows.append(
-            {
-                "time_s": t1,
-                "speed_mps": out.speed_mps,
-                "accel_mps2": out.long_accel_mps2,
-                "gear": out.gear,
-                **label.as_row(),
-                **reading.as_row(),
-            }
-        )
+
+    class Rows:
+        def start(self, world, stacks) -> None:
+            pass
+
+        def step(self, steps) -> None:
+            e = steps["ego"]
+            over[e.step] = e.reading.oversampled
+            if readings is not None:
+                readings.append(e.reading)
+            out = e.output
+            rows.append(
+                {
+                    "time_s": e.time_s,  # the reading's own time stamp
+                    "speed_mps": out.speed_mps,
+                    "accel_mps2": out.long_accel_mps2,
+                    "gear": out.gear,
+                    **e.label.as_row(),
+                    **e.reading.as_row(),
+                }
+            )
+
+    start_egos(world, [stack])
+    run_loop(world, [stack], n, [Rows()], stop_on_collision=False)
     frame = pd.DataFrame(rows)
     cols = [f"{c}_os{j}" for c in sp.oversampled_channels for j in range(sp.oversample_factor)]
     return frame, pd.DataFrame(over.reshape(n, -1), columns=cols)
