@@ -7,6 +7,11 @@ SUMO step of the episode loop (0.02 s by default); the background drivers decide
 
     python benchmarks/bench_density.py [--road twisty_rolling] [--densities 40 100]
         [--duration 10] [--rounds 1]
+
+Measured on the project's 2-core machine (3 rounds, another SUMO run beside it, so read the
+ratios): at 40 veh/km/lane (861 vehicles) 32 ms per tick with the default settings, 28 with
+plain Krauss, 20 without sublanes; at 100 veh/km/lane (2,152 vehicles) 92, 70 and 52 ms. Bare
+SUMO at 8 veh/km/lane costs about 0.25 ms per tick: the cost per vehicle grows with density.
 """
 
 from __future__ import annotations

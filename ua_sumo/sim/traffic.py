@@ -113,9 +113,11 @@ class TrafficParams:
     max_speed_factor: float = 1.4
     car_follow_model: Literal["KraussPS", "Krauss"] = "KraussPS"
     """SUMO car-following model of the background vehicles: ``KraussPS`` feels the grade (trucks
-    slow on a climb); plain ``Krauss`` ignores it but steps a jam about 3x faster (1700
-    vehicles at 80 % of jam density on oval_climb: 17 against 57 ms per step without sublanes).
-    Both keep the same safe gap, so the insertion plan holds for either."""
+    slow on a climb); plain ``Krauss`` ignores it but steps dense traffic faster (1,700
+    vehicles at 80 % of jam density on oval_climb, 0.1 s steps: 17 against 57 ms per step
+    without sublanes, 58 against 143 with; ``benchmarks/bench_density.py`` at 0.02 s steps:
+    70 against 92 ms per tick at 100 veh/km/lane). Both keep the same safe gap, so the
+    insertion plan holds for either."""
 
     def __post_init__(self) -> None:
         if self.density_veh_per_km_lane < 0:
