@@ -169,8 +169,11 @@ def test_automatic_driver_follows_the_lead_and_ua_accelerates_the_car():
     first = int(np.flatnonzero(on)[0])
     np.testing.assert_array_equal(faulty["speed_mps"][:first], f["speed_mps"][:first])
     # The first error meets the same state in both runs (later ones do not: the runs diverge):
-    # 0.4-0.5 of extra pedal for 1 s at 20 m/s (measured: +0.70 m/s^2 at the point).
-    assert faulty["accel_mps2"][first] - f["accel_mps2"][first] > 0.4
+    # 0.4-0.5 of extra pedal for 1 s at 20 m/s: the car gains speed over the block (measured:
+    # +0.37 m/s, and +0.32 m/s^2 at the point, which comes just after the driver released the
+    # brake that it now uses to stay on its reference, with the engine still spooling up).
+    assert faulty["speed_mps"][first] - f["speed_mps"][first] > 0.25
+    assert faulty["accel_mps2"][first] - f["accel_mps2"][first] > 0.2
 
 
 def test_bad_car_following_config_is_named(tmp_path, capsys):

@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from ua_sumo.drivers.car_model import car_model
 from ua_sumo.drivers.human import (
     HumanDriver,
     HumanParams,
@@ -14,10 +15,10 @@ from ua_sumo.drivers.human import (
     pedal_changes_per_minute,
 )
 from ua_sumo.drivers.lead_traces import epa_cycle
-from ua_sumo.drivers.pedals import PedalParams
 from ua_sumo.drivers.population import draw_humans
 from ua_sumo.signals import EgoPose, Neighbour, PlantInput, WorldSnapshot
 from ua_sumo.vehicle import Vehicle
+from ua_sumo.vehicle.pedal import pedal_for_force
 from ua_sumo.vehicle.point_mass import PointMassPlant
 
 DT = 0.02
@@ -55,8 +56,8 @@ def run(
 ):
     """Closed loop; ``lead(t) -> (x, v)``; ``ua(t) -> engine torque offset`` [N m];
     ``pedal_ua(t) -> accelerator error GP_err`` (eq. 2.16) [0, 1]."""
-    driver = HumanDriver(params, np.random.default_rng(seed))
     plant = PointMassPlant()
+    driver = HumanDriver(params, np.random.default_rng(seed), car=car_model(plant))
     out = plant.reset(v0, 0.0)
     x = 0.0
     driver.reset(snapshot(0.0, x, v0, 0.0, lead(0.0) if lead else None), out)
@@ -137,8 +138,10 @@ def test_reacts_to_ua_notice_shock_then_brake():
     assert braking - shock == pytest.approx(1.0, abs=2 * DT)
     in_shock = (t >= shock + p.pedals.pedal_lag_s * 5) & (t < braking)
     assert np.all(acc[in_shock] < 0.01) and np.all(brk[in_shock] == 0.0)
-    # The foot reaches the brake after the pedal switch and presses it hard.
-    assert brk[t > braking + p.pedals.pedal_switch_s + 0.5].max() >= 0.85
+    # The foot reaches the brake after the pedal switch and presses it hard, as far as the
+    # driver's strength (in panic) reaches.
+    reach = min(ua.hard_brake, pedal_for_force(p.max_brake_force_n * p.panic_force_factor))
+    assert brk[t > braking + p.pedals.pedal_switch_s + 0.5].max() == pytest.approx(reach, abs=0.01)
     assert not np.any((acc > 0) & (brk > 0))
 
 
@@ -150,7 +153,10 @@ def test_keeps_braking_harder_when_the_brake_is_ineffective():
     )
     t, x, v, acc, brk, gap, reaction = cols(rows)
     assert "braking" in reaction
-    assert brk.max() == pytest.approx(1.0, abs=0.01)
+    # Full pedal, as far as the driver's strength (in panic) reaches.
+    reach = pedal_for_force(p.max_brake_force_n * p.panic_force_factor)
+    assert brk.max() == pytest.approx(min(1.0, reach), abs=0.01)
+    assert brk.max() > ua.soft_brake + 0.2
     # With effective brakes the same soft driver stays at its moderate level.
     rows = run(p, 4, 40.0, v0=25.0, ua=lambda t: 250.0 if t >= 20.0 else 0.0)
     t, x, v, acc, brk, gap, reaction = cols(rows)
@@ -207,8 +213,8 @@ def test_ua_of_a_third_to_half_pedal_is_noticed_within_a_second_or_so():
 def test_grade_is_expected_not_noticed():
     """Rolling down a 7 % grade with the foot off is what the driver expects from the slope."""
     params = HumanParams(desired_speed_factor=1.2)
-    driver = HumanDriver(params, np.random.default_rng(0))
     plant = PointMassPlant()
+    driver = HumanDriver(params, np.random.default_rng(0), car=car_model(plant))
     out = plant.reset(25.0, -0.07)
     x = 0.0
     driver.reset(snapshot(0.0, x, 25.0, 0.0, grade=-0.07), out)
@@ -271,17 +277,17 @@ def test_trace_row_keys_and_factory():
 # --------------------------------------------------------------- braking on the full vehicle
 
 
-@pytest.mark.parametrize("pedal", [0.05, 0.1, 0.2])
-def test_brake_model_matches_the_full_vehicle(pedal):
-    # Deceleration less coasting, per pedal: the driver's brake_decel_per_pedal_mps2.
-    v = 30.0
+@pytest.mark.parametrize(("pedal", "speed"), [(0.05, 25.0), (0.1, 12.0), (0.2, 25.0)])
+def test_brake_model_matches_the_full_vehicle(pedal, speed):
+    # The driver's brake model (measured at 10, 20, 30 m/s for 0.6 s) predicts the full
+    # vehicle's deceleration beyond coasting at other speeds and after a longer press.
     car = Vehicle()
-    car.reset(v, 0.0)
+    car.reset(speed, 0.0)
     for _ in range(50):
         out = car.step(PlantInput(0.0, pedal, 0.0, 0.0), DT)
-    coast = -UaReactionParams().coast_accel_mps2(out.speed_mps, 0.0)
-    gain = (-out.long_accel_mps2 - coast) / pedal
-    assert gain == pytest.approx(PedalParams().brake_decel_per_pedal_mps2, rel=0.12)
+    model = car_model("vehicle")
+    decel = model.coast_accel_mps2(out.speed_mps, 0.0) - out.long_accel_mps2
+    assert model.brake_pedal_for(decel, out.speed_mps) == pytest.approx(pedal, rel=0.12)
 
 
 def test_cut_in_gets_early_moderate_braking():

@@ -34,17 +34,21 @@ import numpy as np
 import pandas as pd
 
 from ua_sumo.constants import STEP_S
+from ua_sumo.drivers.car_model import CarModel, car_model
 from ua_sumo.drivers.gipps import GippsParams, GippsTrack, advance_track, equilibrium_gap_m
 from ua_sumo.drivers.lead_traces import EPA_CYCLES, LeadTrace, epa_cycle, synthetic_freeway_trace
 from ua_sumo.drivers.pedals import (
+    Foot,
     PedalDemand,
     PedalParams,
     PedalState,
+    brake_demand_for,
     combine,
-    following_demand,
     initial_state,
     move_foot,
+    pedal_map_for,
     pedal_step,
+    rule_c_pedal_demand,
     safe_distance_m,
 )
 from ua_sumo.faults.config import FaultConfig, build_fault
@@ -211,10 +215,22 @@ def follower_step(
     lead_position_m: float,
     lead_speed_mps: float,
     hesitate: bool = False,
+    car: CarModel | None = None,
 ) -> FollowerState:
     """One 50 Hz step of the automatic driver of Fig. 2.5 (positions are front bumpers).
 
+    Throttle: the PID of eq. 2.12 on the error of eq. 2.13 against the Gipps car. Brake: rule c
+    (eq. 2.10-2.11 against the real lead within the safe distance, the position read as a
+    fraction of the travel that brakes fully), and braking towards the reference when it slows
+    faster than coasting or the car runs ahead of it: the wanted acceleration is the reference's
+    plus ``(v_ref - v) / reference_brake_time_s`` plus ``reference_brake_gain_1ps2`` times the
+    error, turned into a pedal by what the driver knows of its car (``car``: the plant's
+    ``CarModel``, measured once; ``car_model(p.plant)`` when not given). A driver that could
+    only lift off ran far ahead of its reference behind a slowing lead and then braked at the
+    ABS limit, into the lead.
+
     ``hesitate``: the scripted hesitation of Fig. 2.8, neither pedal pressed."""
+    car = car if car is not None else car_model(p.plant)
     track = advance_track(
         s.track,
         dt_s,
@@ -224,15 +240,40 @@ def follower_step(
         lead_speed_mps,
         p.lead_length_m,
     )
+    pp = p.pedals
+    off = pp.max_reference_offset_m
+    if abs(track.position_m - position_m) > off:
+        clamped = min(max(track.position_m, position_m - off), position_m + off)
+        track = GippsTrack(clamped, track.speed_mps)
     if hesitate:
         return FollowerState(track, move_foot(s.pedals, p.pedals, dt_s, 0.0, 0.0))
     gap = lead_position_m - p.lead_length_m - position_m
-    demand = following_demand(speed_mps, lead_speed_mps, gap, p.pedals)
-    if speed_mps < p.standstill_speed_mps and lead_speed_mps < p.standstill_speed_mps:
-        hold = PedalDemand(theta=-math.log1p(-p.standstill_brake), lift=True)
-        demand = combine(demand, hold)
     error = track.position_m - position_m  # eq. 2.13
-    pedals = pedal_step(s.pedals, p.pedals, dt_s, error, track.speed_mps - speed_mps, demand)
+    demand = rule_c_pedal_demand(speed_mps, lead_speed_mps, gap, pp, car.full_brake_pedal)
+    ref_accel = (track.speed_mps - s.track.speed_mps) / dt_s
+    want = (
+        ref_accel
+        + (track.speed_mps - speed_mps) / pp.reference_brake_time_s
+        + pp.reference_brake_gain_1ps2 * error
+    )
+    on_brake = s.pedals.foot in (Foot.BRAKE, Foot.TO_BRAKE)
+    engage = 0.0 if on_brake else pp.brake_engage_mps2
+    if want < car.coast_accel_mps2(speed_mps, 0.0) - engage:
+        demand = combine(demand, brake_demand_for(want, speed_mps, 0.0, car))
+    if speed_mps < p.standstill_speed_mps and lead_speed_mps < p.standstill_speed_mps:
+        # Pressed down over the last half metre per second, not at once: the full hold
+        # pedal at 0.5 m/s stopped the car with a -4 m/s^2 jolt.
+        hold = p.standstill_brake * (1.0 - max(speed_mps, 0.0) / p.standstill_speed_mps)
+        demand = combine(demand, PedalDemand(lift=True, brake_pedal=hold))
+    pedals = pedal_step(
+        s.pedals,
+        pp,
+        dt_s,
+        error,
+        track.speed_mps - speed_mps,
+        demand,
+        pedal_map=pedal_map_for(car, speed_mps, 0.0, pp),
+    )
     return FollowerState(track, pedals)
 
 

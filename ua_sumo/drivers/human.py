@@ -13,10 +13,14 @@ given; without one the human keeps its lane with a PD law on the lateral offset.
 
 Reactions to UA (Fig. 2.7-2.8): the human notices UA only from what it feels, never from a
 fault label. Its internal model of the car is an *upper bound* on the acceleration its own pedals
-can give (``expected_accel_mps2``): the coast-down of the car, the slope it sees (grade), and the
-most the accelerator it has pressed over the last moments can give (a peak hold covers the
-engine lag, a kick-down and a gear shift). The brake only ever lowers the acceleration, so it
-does not enter the bound. The surplus of felt over expected acceleration, held above
+can give (``expected_accel_mps2``), taken from the car it drives: the steady acceleration of that
+plant over accelerator, speed and grade (``ua_sumo.drivers.car_model``, measured once from the
+plant model: launch and creep in first gear, every gear, coasting and engine braking), at the
+most the accelerator it has pressed over the last moments (a peak hold covers the engine lag, a
+kick-down and a gear shift), plus a margin. A driver is not surprised by its own car: a
+hand-set model 2-3 times too weak in first gear made the human notice "UA" at every launch of
+the full vehicle. The brake only ever lowers the acceleration, so it does not enter the bound.
+The surplus of felt over expected acceleration, held above
 ``notice_threshold_mps2`` for ``notice_persistence_s``, is noticed. A UA therefore shows up at
 once when it is large, and at the latest when the driver lifts off because the car runs ahead
 of where the driver wants it and the car keeps accelerating. After ``reaction_delay_s`` the
@@ -24,6 +28,11 @@ driver is shocked: no pedal for ``shock_s``. Then it brakes, hard or not; if, on
 held for ``ineffective_after_s``, the car still does not slow (acceleration above
 ``slowing_mps2``: brakes weak or lost), it presses the brake fully. When the surplus has been
 gone for ``release_after_s`` (or the car has stopped) it drives normally again.
+
+Stops: stopped behind a stopped leader (or with nowhere to go), the driver holds the brake
+(``standstill_hold_decel_mps2``, pressed in over the last half metre per second), so the creep of
+the automatic gearbox does not roll it into the leader; it pulls away only once the leader is
+moving off and has left room (``pull_away_gap_m`` beyond the standstill gap).
 
 Styles (Fig. 2.11, section 2.4.1): driver one changes the accelerator smoothly, driver two
 frequently; ``pedal_changes_per_minute`` counts the reversals of the accelerator.
@@ -43,8 +52,9 @@ from typing import Protocol
 
 import numpy as np
 
-from ua_sumo.constants import GRAVITY_MPS2, STEP_S
+from ua_sumo.constants import STEP_S
 from ua_sumo.drivers.acc import AccParams, AccState, Mode, acc_step
+from ua_sumo.drivers.car_model import CarModel, car_model
 from ua_sumo.drivers.desired_speed import (
     DesiredSpeedParams,
     DesiredSpeedState,
@@ -53,15 +63,17 @@ from ua_sumo.drivers.desired_speed import (
 )
 from ua_sumo.drivers.gipps import GippsParams, target_accel_mps2
 from ua_sumo.drivers.pedals import (
+    Foot,
     PedalDemand,
     PedalParams,
     PedalState,
-    brake_position,
+    brake_demand_for,
     combine,
-    following_demand,
     initial_state,
     move_foot,
+    pedal_map_for,
     pedal_step,
+    rule_c_pedal_demand,
 )
 from ua_sumo.signals import DriverCommand, Neighbour, PlantOutput, WorldSnapshot
 from ua_sumo.vehicle.pedal import pedal_for_force
@@ -114,27 +126,15 @@ class UaReactionParams:
     peak_hold_s: float = 0.6
     """Internal model: time constant over which the acceleration the pressed accelerator can
     give is still expected (engine lag, kick-down, gear shift) [s]."""
-    accel_per_pedal_mps2: float = 4.5
-    """Internal model: most acceleration over coasting at full accelerator at low speed
+    model_margin_mps2: float = 0.15
+    """Internal model: the expected acceleration is the car model's plus this (the car's state
+    between two table points, a gear held a little longer than in the measuring runs)
     [m/s^2]."""
-    power_per_mass_wpkg: float = 83.0
-    """Internal model: full-accelerator power per mass, which caps it at speed [W/kg]."""
-    pedal_exponent: float = 0.6
-    """Internal model: the expected acceleration grows as the accelerator to this power; below
-    one, a light pedal may already give much (kick-down of an automatic) [-]."""
-    resistance_mps2: float = 0.12
-    """Internal model: rolling resistance as a deceleration [m/s^2] (a lower bound)."""
-    drag_per_speed2_1pm: float = 2.8e-4
-    """Internal model: aerodynamic deceleration per speed squared [1/m] (a lower bound)."""
+    model_margin_fraction: float = 0.1
+    """... plus this share of the pull over coasting the pedal gives [-]."""
 
     def __post_init__(self) -> None:
-        for name in (
-            "notice_threshold_mps2",
-            "peak_hold_s",
-            "accel_per_pedal_mps2",
-            "power_per_mass_wpkg",
-            "pedal_exponent",
-        ):
+        for name in ("notice_threshold_mps2", "peak_hold_s"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"UaReactionParams.{name} must be finite and > 0, got {v}")
@@ -142,18 +142,15 @@ class UaReactionParams:
             v = getattr(self, name)
             if not 0.0 < v <= 1.0:
                 raise ValueError(f"UaReactionParams.{name} must be in (0, 1], got {v}")
+        for name in ("model_margin_mps2", "model_margin_fraction"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0):
+                raise ValueError(f"UaReactionParams.{name} must be finite and >= 0, got {v}")
 
-    def pedal_accel_mps2(self, accel_pedal: float, speed_mps: float) -> float:
-        """Most acceleration over coasting that ``accel_pedal`` can give at ``speed_mps``."""
-        full = min(self.accel_per_pedal_mps2, self.power_per_mass_wpkg / max(speed_mps, 1.0))
-        return full * max(accel_pedal, 0.0) ** self.pedal_exponent
-
-    def coast_accel_mps2(self, speed_mps: float, grade: float) -> float:
-        """Acceleration of the coasting car on ``grade`` (rise over run), an upper bound."""
-        v = max(speed_mps, 0.0)
-        resistance = self.resistance_mps2 if v > 0.1 else 0.0
-        slope = GRAVITY_MPS2 * grade / math.sqrt(1.0 + grade * grade)
-        return -resistance - self.drag_per_speed2_1pm * v * v - slope
+    def expected_accel_mps2(self, coast_mps2: float, pull_mps2: float) -> float:
+        """The bound of the internal model from the car's coasting and the pull over coasting
+        of the pedal (both from the car model) [m/s^2]."""
+        return coast_mps2 + pull_mps2 * (1.0 + self.model_margin_fraction) + self.model_margin_mps2
 
 
 @dataclass(frozen=True, slots=True)
@@ -187,6 +184,15 @@ class HumanParams:
     leader's speed) behind it [s]."""
     anticipation_min_decel_mps2: float = 0.8
     """Below this needed deceleration the driver lets the car coast instead [m/s^2]."""
+    standstill_speed_mps: float = 0.5
+    """Below this speed, with the leader stopped (or the intended trajectory at rest), the
+    driver holds the brake [m/s]."""
+    standstill_hold_decel_mps2: float = 3.0
+    """Deceleration the held brake would give beyond coasting: it holds the car against the
+    creep of the automatic gearbox and a grade [m/s^2]."""
+    pull_away_gap_m: float = 2.0
+    """Stopped behind a leader, the driver pulls away only once the leader is moving and the
+    gap exceeds the standstill gap of rule a by this [m]."""
     ego_width_m: float = 1.8
     """Width of the own car (``ua_sumo.sim.sumo_world.EgoBody``): with the body this close to
     the other lane, its leader counts too [m]."""
@@ -282,13 +288,23 @@ class HumanDriver:
         rng: np.random.Generator,
         lateral: LateralDriverLike | None = None,
         desired_speed: DesiredSpeedParams | None = None,
+        car: CarModel | None = None,
     ) -> None:
         self.params = params
         self.rng = rng
         self.lateral = lateral
         self.desired_speed_params = desired_speed or DesiredSpeedParams()
+        self._car = car
         self.state: HumanState | None = None
         self.last_decision: LateralDecisionLike | None = None
+
+    @property
+    def car(self) -> CarModel:
+        """What the driver knows of its car: the ``CarModel`` it was given, else that of the
+        default plant (the full vehicle), measured on first use."""
+        if self._car is None:
+            self._car = car_model("vehicle")
+        return self._car
 
     def desired_speed_mps(self, snapshot: WorldSnapshot) -> float:
         """The driver's own (true) desired speed [m/s]."""
@@ -303,12 +319,17 @@ class HumanDriver:
 
     def reset(self, snapshot: WorldSnapshot, plant: PlantOutput) -> None:
         pose = snapshot.pose
+        pedals = initial_state(plant.accel_pedal)
+        if self._held_at_stop(pose.s_m, pose.speed_mps, _leader(snapshot, None)):
+            # Starting stopped behind a stopped leader: the foot is already on the brake.
+            hold = self._hold_pedal(pose.speed_mps)
+            pedals = replace(pedals, foot=Foot.BRAKE, brake_cmd=hold, brake_pedal=hold)
         self.state = HumanState(
             time_s=snapshot.time_s,
             reference_m=pose.s_m,
             reference_speed_mps=pose.speed_mps,
             acc=AccState(),
-            pedals=initial_state(plant.accel_pedal),
+            pedals=pedals,
             desired=initial_desired_speed(
                 snapshot.speed_limit_mps, self.desired_speed_params, snapshot.time_s
             ),
@@ -338,7 +359,7 @@ class HumanDriver:
         self.last_decision = decision
         leader = _leader(snapshot, decision, p.ego_width_m)
 
-        s = self._advance_reference(s, dt, x, desired, leader, decision)
+        s = self._advance_reference(s, dt, x, v, desired, leader, decision)
         s = self._perceive(s, dt, snapshot, plant)
         jitter = float(self.rng.normal(0.0, p.pedal_noise_std))
         pedals = self._pedals(s, dt, x, v, leader, jitter, snapshot.grade)
@@ -387,6 +408,7 @@ class HumanDriver:
         s: HumanState,
         dt: float,
         x: float,
+        v: float,
         desired: float,
         leader: Neighbour | None,
         decision: LateralDecisionLike | None,
@@ -406,7 +428,26 @@ class HumanDriver:
         new_v = max(vr + accel * dt, 0.0)
         ref = s.reference_m + 0.5 * (vr + new_v) * dt
         ref = min(max(ref, x - p.max_reference_offset_m), x + p.max_reference_offset_m)
+        if self._held_at_stop(x, v, leader):
+            # Stopped with no room to go: the intended trajectory waits where the car is.
+            ref, new_v = min(ref, x), 0.0
         return replace(s, reference_m=ref, reference_speed_mps=new_v, acc=acc_state)
+
+    def _hold_pedal(self, v: float) -> float:
+        """Brake held at a stop: half of it at ``standstill_speed_mps``, all of it at rest
+        (the whole hold at once stopped the car with a jolt)."""
+        p = self.params
+        ramp = 1.0 - 0.5 * min(max(v, 0.0) / p.standstill_speed_mps, 1.0)
+        return self.car.brake_pedal_for(p.standstill_hold_decel_mps2, 0.0) * ramp
+
+    def _held_at_stop(self, x: float, v: float, leader: Neighbour | None) -> bool:
+        """Whether the car is (nearly) stopped and stays so: the leader is stopped or has not
+        yet left room to pull away (``pull_away_gap_m`` beyond rule a's standstill gap)."""
+        p = self.params
+        if v >= p.standstill_speed_mps or leader is None:
+            return False
+        room = p.pedals.standstill_gap_m + p.pull_away_gap_m
+        return leader.speed_mps < p.standstill_speed_mps or leader.gap_m < room
 
     def _pedals(
         self,
@@ -424,16 +465,15 @@ class HumanDriver:
         if s.reaction is Reaction.BRAKING:
             return move_foot(s.pedals, p.pedals, dt, 0.0, s.brake_level)
         error = s.reference_m - x
+        car = self.car
         demands = [PedalDemand()]
         if leader is not None:
-            rule_c = following_demand(v, leader.speed_mps, leader.gap_m, p.pedals)
-            # Eq. 2.10's position as a fraction of the pedal that brakes the car fully: on the
-            # full vehicle the ABS limit comes at about a third of the travel, and 1 - exp(-theta)
-            # of the whole travel would make every closing within the safe distance a full stop.
-            full = p.pedals.full_brake_pedal
-            pedal = full * brake_position(rule_c.theta) if rule_c.theta > 0.0 else 0.0
-            demands.append(PedalDemand(lift=rule_c.lift, brake_pedal=pedal))
+            # Eq. 2.10's position as a fraction of the pedal that brakes the car fully.
+            full = car.full_brake_pedal
+            demands.append(rule_c_pedal_demand(v, leader.speed_mps, leader.gap_m, p.pedals, full))
             demands.append(self._anticipation(v, leader, grade))
+        if self._held_at_stop(x, v, leader):
+            demands.append(PedalDemand(lift=True, brake_pedal=self._hold_pedal(v)))
         if error < -p.reference_slack_m and v > s.reference_speed_mps:
             # Ahead of the intended trajectory: brake as a person does, with a comfortable
             # deceleration turned into a pedal by what the driver knows of its brakes. (The
@@ -445,34 +485,47 @@ class HumanDriver:
             decel = min(decel, p.pedals.comfort_decel_mps2)
             demands.append(self._brake_for(decel, v, grade))
         return pedal_step(
-            s.pedals, p.pedals, dt, error, s.reference_speed_mps - v, combine(*demands), jitter
+            s.pedals,
+            p.pedals,
+            dt,
+            error,
+            s.reference_speed_mps - v,
+            combine(*demands),
+            jitter,
+            pedal_map=pedal_map_for(car, v, grade, p.pedals),
         )
 
     def _anticipation(self, v: float, leader: Neighbour, grade: float) -> PedalDemand:
         """Brake early for a closing leader (a cut-in, a slower car ahead) with the constant
         deceleration that matches its speed ``anticipation_gap_s`` behind it (kinematics,
-        closing^2 / (2 margin)); a driver does not wait for the safe distance of rule a and
-        then brake by eq. 2.10 at the ABS limit."""
+        closing^2 / (2 margin)), or, behind a leader that is slowing, the deceleration that
+        stops the car the standstill gap behind the point where the leader will stop
+        (v^2 / (2 (gap - s0 + v_lead^2 / (2 b_lead)))); a driver does not wait for the safe
+        distance of rule a and then brake by eq. 2.10 at the ABS limit (seen at every stop
+        behind a slowing leader: -6 m/s^2 at the end)."""
         p = self.params
+        s0 = p.pedals.standstill_gap_m
         closing = v - leader.speed_mps
-        if closing <= 0.0:
-            return PedalDemand()
-        margin = leader.gap_m - p.pedals.standstill_gap_m - p.anticipation_gap_s * leader.speed_mps
-        if margin <= 0.0:
-            return PedalDemand()  # within the margin, eq. 2.10 decides
-        decel = closing * closing / (2.0 * margin)
+        decel = 0.0
+        margin = leader.gap_m - s0 - p.anticipation_gap_s * leader.speed_mps
+        if closing > 0.0 and margin > 0.0:
+            decel = closing * closing / (2.0 * margin)
+        lead_decel = -leader.accel_mps2
+        if lead_decel > 0.3 and v > 0.0:
+            room = leader.gap_m - s0 + leader.speed_mps**2 / (2.0 * lead_decel)
+            if room > 0.0:
+                decel = max(decel, v * v / (2.0 * room))
         if decel < p.anticipation_min_decel_mps2:
-            return PedalDemand()  # coasting does it
+            return PedalDemand()  # coasting does it (or, within the margin, eq. 2.10 decides)
         demand = self._brake_for(decel, v, grade)
         return PedalDemand(lift=True, brake_pedal=demand.brake_pedal)
 
     def _brake_for(self, decel_mps2: float, v: float, grade: float) -> PedalDemand:
         """The brake pedal that gives ``decel_mps2`` in all: what coasting does not give,
-        through the driver's model of its brakes."""
-        p = self.params
-        coast = -p.ua.coast_accel_mps2(v, grade)  # a deceleration, > 0 on the level
-        pedal = max(decel_mps2 - coast, 0.0) / p.pedals.brake_decel_per_pedal_mps2
-        return PedalDemand(brake_pedal=pedal)
+        through the driver's model of its car."""
+        return PedalDemand(
+            brake_pedal=brake_demand_for(-decel_mps2, v, grade, self.car).brake_pedal
+        )
 
     # ------------------------------------------------------------------ UA reaction
 
@@ -481,14 +534,17 @@ class HumanDriver:
     ) -> HumanState:
         ua = self.params.ua
         v = max(snapshot.pose.speed_mps, 0.0)
-        # Upper bound of what the driver's own pedals can give: the accelerator pressed over
-        # the last moments (peak hold), plus coasting on the slope it sees. Braking only lowers
-        # the acceleration, so an unexplained surplus is never hidden by the brake model.
-        now = ua.pedal_accel_mps2(s.pedals.accel_pedal, v)
+        # Upper bound of what the driver's own pedals can give, from its car's model: coasting
+        # on the slope it sees plus the pull of the accelerator pressed over the last moments
+        # (peak hold). Braking only lowers the acceleration, so an unexplained surplus is never
+        # hidden by the brake model.
+        car = self.car
+        coast = car.coast_accel_mps2(v, snapshot.grade)
+        now = car.accel_mps2(s.pedals.accel_pedal, v, snapshot.grade) - coast
         # Pressing is expected at once; lifting off only after the car's lag (a kick-down or
         # the converter in a low gear keeps pulling for about a second).
         peak = max(now, now + (s.pedal_peak_mps2 - now) * math.exp(-dt / ua.peak_hold_s))
-        expected = ua.coast_accel_mps2(v, snapshot.grade) + peak
+        expected = ua.expected_accel_mps2(coast, peak)
         surplus = plant.long_accel_mps2 - expected
         above = surplus > ua.notice_threshold_mps2
         at_level = s.reaction is Reaction.BRAKING and s.pedals.brake_pedal >= 0.9 * s.brake_level
@@ -600,13 +656,17 @@ def pedal_changes_per_minute(
     return count * 60.0 / ((x.size - 1) * dt_s)
 
 
-def build_human_driver(rng: np.random.Generator, params: HumanParams | None = None) -> HumanDriver:
+def build_human_driver(
+    rng: np.random.Generator, params: HumanParams | None = None, car: CarModel | None = None
+) -> HumanDriver:
     """The human of an episode: ``params`` or one drawn from the population with ``rng``, with
-    a lateral driver (lane changes, section 3.3.2) of the driver's own aggressiveness q."""
+    a lateral driver (lane changes, section 3.3.2) of the driver's own aggressiveness q; ``car``
+    is what it knows of the plant it drives (``car_model(plant)``; the full vehicle's when
+    None)."""
     from ua_sumo.drivers.lane_change import LateralDriver, LateralParams
     from ua_sumo.drivers.population import draw_human
 
     if params is None:
         params = draw_human(rng)
     lateral = LateralDriver(LateralParams(), params.aggressiveness_q, rng)
-    return HumanDriver(params, rng, lateral)
+    return HumanDriver(params, rng, lateral, car=car)

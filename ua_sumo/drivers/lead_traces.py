@@ -16,7 +16,7 @@ which cannot be shipped here. Two kinds of trace stand in:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cache
 
 import numpy as np
@@ -35,6 +35,9 @@ class LeadTrace:
     """Speed at the sample times, >= 0 [m/s]."""
     source: str
     """Where the numbers come from."""
+    _distance_m: np.ndarray = field(init=False, repr=False, compare=False)
+    """Distance covered at each sample time (computed once: a replay asks for the position at
+    every 50 Hz step) [m]."""
 
     def __post_init__(self) -> None:
         t, v = np.asarray(self.time_s, float), np.asarray(self.speed_mps, float)
@@ -49,6 +52,9 @@ class LeadTrace:
         v.setflags(write=False)
         object.__setattr__(self, "time_s", t)
         object.__setattr__(self, "speed_mps", v)
+        cum = np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * np.diff(t))])
+        cum.setflags(write=False)
+        object.__setattr__(self, "_distance_m", cum)
 
     @property
     def duration_s(self) -> float:
@@ -71,12 +77,7 @@ class LeadTrace:
     def position_at(self, time_s: float | np.ndarray) -> np.ndarray | float:
         """Distance travelled since the start, exact for the piecewise-linear speed [m]."""
         t = np.asarray(time_s, float)
-        cum = np.concatenate(
-            [
-                [0.0],
-                np.cumsum(0.5 * (self.speed_mps[1:] + self.speed_mps[:-1]) * np.diff(self.time_s)),
-            ]
-        )
+        cum = self._distance_m
         tc = np.clip(t, self.time_s[0], self.time_s[-1])
         i = np.clip(np.searchsorted(self.time_s, tc, side="right") - 1, 0, self.time_s.size - 2)
         h = tc - self.time_s[i]

@@ -25,7 +25,9 @@ from __future__ import annotations
 
 import enum
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, replace
+from typing import Protocol
 
 from ua_sumo.constants import MPH_TO_MPS
 
@@ -63,16 +65,33 @@ class PedalParams:
     throttle_to_leave_brake: float = 0.02
     """Throttle demand that makes the foot leave a released brake pedal [0, 1]."""
     brake_decel_per_pedal_mps2: float = 30.0
-    """What the driver has learnt of its brakes: deceleration per unit brake pedal [m/s^2]
-    (the full vehicle, ``ua_sumo.vehicle``: 3.5 m/s^2 at 0.1, 6.5 at 0.2, ABS from about
-    0.3; measured in tests/drivers/test_human.py)."""
+    """A linear brake model, deceleration per unit brake pedal [m/s^2] (the full vehicle: about
+    3.1 m/s^2 at 0.1). Only ``full_brake_pedal`` uses it: both drivers now take their brake
+    model from the ``CarModel`` measured on the plant they drive
+    (``ua_sumo.drivers.car_model``)."""
     full_brake_decel_mps2: float = 9.5
-    """Deceleration of full braking (the tyres' limit, about 0.97 g on dry asphalt); the
-    human reads the brake position of eq. 2.10 as a fraction of the pedal that reaches it
-    (``full_brake_pedal``) [m/s^2]."""
+    """Deceleration of full braking (the tyres' limit, about 0.97 g on dry asphalt), for
+    ``full_brake_pedal`` [m/s^2]."""
     comfort_decel_mps2: float = 3.0
     """Largest deceleration the driver uses to get back onto its intended trajectory; harder
     braking comes only from a closing leader (eq. 2.10-2.11) or a UA reaction [m/s^2]."""
+    reference_brake_time_s: float = 1.5
+    """The automatic driver brakes towards its reference: it loses its surplus speed over the
+    reference in about this time [s]."""
+    reference_brake_gain_1ps2: float = 0.08
+    """... and this deceleration per metre it is ahead of the reference [1/s^2]."""
+    max_reference_offset_m: float = 10.0
+    """The automatic driver keeps its reference (the Gipps car) within this distance of the car:
+    a reference far ahead (after rule c has kept the foot off) wound the PID up to full
+    throttle [m]."""
+    max_drive_accel_mps2: float = 2.0
+    """Most acceleration a driver asks of its car in normal driving: the throttle is capped at
+    the pedal that gives it (by the driver's model of its car). Without the cap the PID, after
+    rule c had kept the foot off behind a faster car, floored the accelerator [m/s^2]."""
+    brake_engage_mps2: float = 0.25
+    """The foot moves to the brake only when the wanted acceleration is this far below
+    coasting (rule d makes each change of pedal cost 0.6 s, so a driver does not change for
+    less) [m/s^2]."""
 
     def __post_init__(self) -> None:
         for name in (
@@ -82,11 +101,22 @@ class PedalParams:
             "brake_decel_per_pedal_mps2",
             "comfort_decel_mps2",
             "full_brake_decel_mps2",
+            "reference_brake_time_s",
+            "max_reference_offset_m",
+            "max_drive_accel_mps2",
         ):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
                 raise ValueError(f"PedalParams.{name} must be finite and > 0, got {value}")
-        for name in ("k1_per_m", "k2_per_m", "k3_s_per_m", "pedal_switch_s", "standstill_gap_m"):
+        for name in (
+            "k1_per_m",
+            "k2_per_m",
+            "k3_s_per_m",
+            "pedal_switch_s",
+            "standstill_gap_m",
+            "reference_brake_gain_1ps2",
+            "brake_engage_mps2",
+        ):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
                 raise ValueError(f"PedalParams.{name} must be finite and >= 0, got {value}")
@@ -151,6 +181,61 @@ def following_demand(
         return PedalDemand()
     theta = brake_theta(speed_mps, lead_speed_mps, gap_m)
     return PedalDemand(theta=theta, lift=True)
+
+
+def rule_c_pedal_demand(
+    speed_mps: float, lead_speed_mps: float, gap_m: float, p: PedalParams, full_brake_pedal: float
+) -> PedalDemand:
+    """Rule c with eq. 2.10's brake position read as a fraction of the pedal travel that brakes
+    the car fully (``full_brake_pedal``, the ABS limit of the car the driver knows).
+
+    On the full vehicle the ABS limit comes at about 0.4 of the travel, so ``1 - exp(-theta)``
+    of the whole travel made every closing within the safe distance a full stop: behind a gentle
+    stop-and-go leader the car swung between throttle and -9.7 m/s^2."""
+    rule_c = following_demand(speed_mps, lead_speed_mps, gap_m, p)
+    pedal = full_brake_pedal * brake_position(rule_c.theta) if rule_c.theta > 0.0 else 0.0
+    return PedalDemand(lift=rule_c.lift, brake_pedal=pedal)
+
+
+class CarKnowledge(Protocol):
+    """What a driver knows of its car (``ua_sumo.drivers.car_model.CarModel``)."""
+
+    def coast_accel_mps2(self, speed_mps: float, grade: float) -> float: ...
+
+    def brake_pedal_for(self, decel_mps2: float, speed_mps: float) -> float: ...
+
+
+def brake_demand_for(
+    accel_mps2: float, speed_mps: float, grade: float, car: CarKnowledge
+) -> PedalDemand:
+    """The brake pedal that gives the acceleration ``accel_mps2`` (< coasting) in all: what
+    coasting on ``grade`` does not give, through the driver's model of its car; lift off."""
+    missing = car.coast_accel_mps2(speed_mps, grade) - accel_mps2
+    if missing <= 0.0:
+        return PedalDemand()
+    return PedalDemand(lift=True, brake_pedal=car.brake_pedal_for(missing, speed_mps))
+
+
+class CarPedalMap(Protocol):
+    """The accelerator side of ``ua_sumo.drivers.car_model.CarModel``."""
+
+    def pedal_for_share(self, share: float, speed_mps: float, grade: float) -> float: ...
+
+    def pedal_for_accel(self, accel_mps2: float, speed_mps: float, grade: float) -> float: ...
+
+
+def pedal_map_for(
+    car: CarPedalMap, speed_mps: float, grade: float, p: PedalParams
+) -> Callable[[float], float]:
+    """Eq. 2.12's ``u`` as a share of the car's pull, turned into an accelerator position by the
+    driver's model of its car, at most the pedal that gives ``max_drive_accel_mps2``."""
+
+    def press(u: float) -> float:
+        cap = car.pedal_for_accel(p.max_drive_accel_mps2, speed_mps, grade)
+        return min(car.pedal_for_share(u, speed_mps, grade), cap)
+
+    # Called only at a revision (every reaction time), so the lookups are not paid each step.
+    return press
 
 
 def combine(*demands: PedalDemand) -> PedalDemand:
@@ -238,6 +323,7 @@ def pedal_step(
     error_rate_mps: float,
     demand: PedalDemand = PedalDemand(),
     throttle_jitter: float = 0.0,
+    pedal_map: Callable[[float], float] | None = None,
 ) -> PedalState:
     """One step of the pedal driver.
 
@@ -245,6 +331,9 @@ def pedal_step(
     derivative (reference speed minus own speed); ``demand`` is rule c. Once every reaction time
     the driver revises the throttle by eq. 2.12 and the brake by eq. 2.10; ``throttle_jitter``
     (pedal noise of the "human") is added to the throttle held until the next revision.
+    ``pedal_map`` turns eq. 2.12's ``u`` into the accelerator position at each revision (a
+    driver's knowledge of its car's pedal map, ``CarModel.pedal_for_share``: ``u`` is then the
+    share of the car's pull); without it the position is ``u`` itself.
     """
     if not (math.isfinite(error_m) and math.isfinite(error_rate_mps)):
         raise ValueError(f"pedal error must be finite, got {error_m}, {error_rate_mps}")
@@ -259,11 +348,12 @@ def pedal_step(
             + p.k3_s_per_m * (error_rate_mps - s.prev_error_rate_mps)
         )
         throttle = 0.0 if demand.lift else min(max(s.throttle_cmd + du, 0.0), 1.0)
+        held = min(max(throttle + throttle_jitter, 0.0), 1.0)
         # Pedal noise goes into the held pedal only, so it does not accumulate in u.
         s = replace(
             s,
             throttle_cmd=throttle,
-            throttle_held=min(max(throttle + throttle_jitter, 0.0), 1.0),
+            throttle_held=held if pedal_map is None else pedal_map(held),
             brake_cmd=max(
                 brake_position(demand.theta) if demand.theta > 0.0 else 0.0,
                 min(max(demand.brake_pedal, 0.0), 1.0),

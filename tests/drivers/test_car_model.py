@@ -1,0 +1,95 @@
+"""The driver's model of its own car, measured from the plant (issue 9, item 2; case A)."""
+
+import numpy as np
+import pytest
+
+from ua_sumo.constants import GRAVITY_MPS2
+from ua_sumo.drivers.car_model import car_model
+from ua_sumo.drivers.human import UaReactionParams
+from ua_sumo.signals import PlantInput
+from ua_sumo.vehicle import Vehicle
+from ua_sumo.vehicle.point_mass import PointMassPlant
+
+DT = 0.02
+
+
+@pytest.fixture(scope="module")
+def model():
+    return car_model("vehicle")
+
+
+def _launch(pedal: float, until_mps: float, grade: float = 0.0) -> float:
+    """The full vehicle's acceleration when a launch at ``pedal`` passes ``until_mps``."""
+    car = Vehicle()
+    out = car.reset(0.0, grade)
+    for _ in range(int(20.0 / DT)):
+        out = car.step(PlantInput(pedal, 0.0, 0.0, grade), DT)
+        if out.speed_mps >= until_mps:
+            return out.long_accel_mps2
+    raise AssertionError("the launch did not reach the speed")
+
+
+def test_case_a_launch_and_creep_are_what_the_full_vehicle_does(model):
+    """Case A: pedal 0.1 at 1 m/s gives 3.17 m/s^2 on the full vehicle; the hand-set model
+    expected at most 1.01 (creep with no pedal: 0.64-0.8 against -0.12). The measured model
+    (sampled every 0.1 s) is within 0.1 m/s^2 of both at the 50 Hz step, and the driver's bound
+    (model plus margin, ``UaReactionParams.expected_accel_mps2``) covers them."""
+    ua = UaReactionParams()
+    felt = _launch(0.1, 1.0)
+    assert felt == pytest.approx(3.17, abs=0.15)
+    coast = model.coast_accel_mps2(1.0, 0.0)
+    expected = model.accel_mps2(0.1, 1.0, 0.0)
+    assert expected == pytest.approx(felt, abs=0.1)
+    assert ua.expected_accel_mps2(coast, expected - coast) >= felt
+    car = Vehicle()
+    car.reset(0.0, 0.0)
+    creep = max(car.step(PlantInput(0.0, 0.0, 0.0, 0.0), DT).long_accel_mps2 for _ in range(50))
+    assert 0.5 < creep < 1.0
+    assert model.coast_accel_mps2(0.0, 0.0) == pytest.approx(creep, abs=0.1)
+    assert ua.expected_accel_mps2(model.coast_accel_mps2(0.0, 0.0), 0.0) >= creep
+
+
+@pytest.mark.parametrize(("pedal", "speed"), [(0.0, 20.0), (0.2, 10.0), (1.0, 25.0)])
+def test_grade_acts_as_gravity(model, pedal, speed):
+    # Up or down 8 %, the steady acceleration moves by about g sin(atan 0.08) = 0.78 m/s^2.
+    flat = model.accel_mps2(pedal, speed, 0.0)
+    g_sin = GRAVITY_MPS2 * 0.08 / np.hypot(1.0, 0.08)
+    assert flat - model.accel_mps2(pedal, speed, 0.08) == pytest.approx(g_sin, abs=0.15)
+    assert model.accel_mps2(pedal, speed, -0.08) - flat == pytest.approx(g_sin, abs=0.15)
+
+
+def test_more_pedal_never_less_and_the_inverses_agree(model):
+    for v in (0.0, 3.0, 12.0, 30.0):
+        a = [model.accel_mps2(p, v, 0.0) for p in np.linspace(0, 1, 21)]
+        assert np.all(np.diff(a) >= -1e-9)
+        for want in (a[2], 0.5 * (a[0] + a[-1])):
+            assert model.accel_mps2(model.pedal_for_accel(want, v, 0.0), v, 0.0) == (
+                pytest.approx(want, abs=0.02)
+            )
+        # Full pull may come before full travel (traction-limited in first gear).
+        full = model.pedal_for_share(1.0, v, 0.0)
+        assert model.accel_mps2(full, v, 0.0) == pytest.approx(a[-1], abs=1e-9)
+        assert model.pedal_for_share(0.0, v, 0.0) == 0.0
+    # Brakes: 3.1 m/s^2 beyond coasting at a tenth of the travel, the ABS limit (9.4-9.6)
+    # from about 0.4 of it.
+    assert model.brake_pedal_for(3.1, 20.0) == pytest.approx(0.1, abs=0.01)
+    assert model.max_brake_decel_mps2 == pytest.approx(9.5, abs=0.2)
+    assert 0.3 < model.full_brake_pedal < 0.5
+
+
+def test_point_mass_model_meets_its_power_limit():
+    # The stand-in at full power (120 kW) less drag and rolling resistance. A table value is the
+    # upper envelope of the samples between its neighbours (18-24 m/s for 21 m/s): it lies
+    # between the analytic value at 21 m/s and that at 18 m/s.
+    plant = PointMassPlant()
+    p = plant.params
+    m = car_model(plant)
+
+    def analytic(v):
+        drag = 0.5 * 1.2 * p.drag_coefficient * p.frontal_area_m2 * v * v / p.mass_kg
+        power = p.max_drive_power_w / (p.mass_kg * v)
+        return power - drag - p.rolling_resistance * GRAVITY_MPS2
+
+    assert analytic(21.0) - 0.05 <= m.accel_mps2(1.0, 21.0, 0.0) <= analytic(18.0) + 0.05
+    assert car_model(PointMassPlant()) is m  # one measurement per parameter set
+    assert car_model("vehicle") is car_model(Vehicle())

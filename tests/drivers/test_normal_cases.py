@@ -1,0 +1,91 @@
+"""Cases A-D of issue 9 on the full vehicle, through the one loop (``ua_sumo.normal_driving``).
+
+The numbers before the fixes are in each docstring; the bounds fail with the old drivers."""
+
+import numpy as np
+import pytest
+
+from ua_sumo.constants import STEP_S
+from ua_sumo.drivers.human import HumanParams
+from ua_sumo.normal_driving import (
+    LEAD_LENGTH_M,
+    LeadScript,
+    _integrate,
+    metrics,
+    run_script,
+    script_from_speed,
+)
+
+
+def _ticks(duration_s):
+    return np.arange(round(duration_s / STEP_S) + 1) * STEP_S
+
+
+def test_case_d_automatic_driver_brakes_towards_its_reference():
+    """Case D: lead at 34 m/s for 60 s, then -1.4 m/s^2 to 4 m/s. The driver that could only
+    lift off ran 45 m ahead of its Gipps car, first braked at a gap of -1.1 m and hit the lead
+    (259 collision steps). Now it brakes with the reference, moderately."""
+    t = _ticks(100.0)
+    lead = np.where(t < 60.0, 34.0, np.maximum(34.0 - 1.4 * (t - 60.0), 4.0))
+    m = metrics(run_script(script_from_speed("case_d", lead, "case D"), "automatic").frame)
+    assert m["collision_steps"] == 0
+    assert m["min_gap_m"] > 5.0
+    assert m["min_accel_mps2"] > -4.0  # the lead brakes at 1.4; ABS is -9.8
+    assert m["full_throttle_per_h"] == 0.0
+
+
+def test_case_c_automatic_driver_is_smooth_behind_a_gentle_stop_and_go():
+    """Case C: a gentle stop-and-go lead (|a| <= 0.8 m/s^2, 0 to 10 m/s every 40 s). The old
+    driver swung between pedal 0.8 and -9.65 m/s^2; now no throttle-ABS oscillation."""
+    t = _ticks(120.0)
+    lead = 5.0 - 5.0 * np.cos(2.0 * np.pi * t / 40.0)
+    run = run_script(script_from_speed("case_c", lead, "case C"), "automatic")
+    m = metrics(run.frame)
+    assert m["collision_steps"] == 0 and m["min_gap_m"] > 3.0
+    assert m["min_accel_mps2"] > -3.0
+    assert m["max_accel_mps2"] < 2.5
+    assert run.frame["accel_pedal"].max() < 0.5
+    assert m["brake_4_all_per_h"] == 0.0
+    assert m["max_accel_at_stop_mps2"] < 1.0
+
+
+@pytest.fixture(scope="module")
+def case_b():
+    """Case B: a lead stopped 6 m ahead launches after 5 s at 1.5 m/s^2 to 15 m/s."""
+    t = _ticks(80.0)
+    lead = np.clip(1.5 * (t - 5.0), 0.0, 15.0)
+    return run_script(script_from_speed("case_b", lead, "case B"), "human", human=HumanParams())
+
+
+def test_case_b_human_launches_behind_a_lead_without_noticing_ua(case_b):
+    """Case B: the old human made 15 false notices in 80 s, went through shock, stopped,
+    relaunched and ended 720 m behind; now it follows the launch as a driver does."""
+    f = case_b.frame
+    m = metrics(f)
+    assert m["false_notices_per_h"] == 0.0
+    assert set(f["reaction"]) == {"normal"}
+    assert m["collision_steps"] == 0 and m["min_gap_m"] > 2.0
+    assert f["gap_m"].iloc[-1] < 60.0  # about 1.5-2 s behind at 15 m/s
+    assert f["speed_mps"].iloc[-1] == pytest.approx(15.0, abs=1.5)
+    assert m["min_accel_mps2"] > -3.0 and m["max_accel_mps2"] < 3.0
+
+
+def test_human_holds_the_brake_at_a_stop_and_pulls_away_only_with_room():
+    """Stopped 3.5 m behind a stopped lead for 20 s, then the lead leaves at 1.5 m/s^2. Without
+    a brake hold the creep (0.6-0.8 m/s^2) rolled the car into the lead, and it relaunched
+    into the lead 3.5 m ahead."""
+    t = _ticks(40.0)
+    v = np.clip(1.5 * (t - 20.0), 0.0, 10.0)
+    front = 3.5 + LEAD_LENGTH_M + _integrate(v)
+    run = run_script(LeadScript("stopped", front, v, "stopped lead"), "human", human=HumanParams())
+    f = run.frame
+    waiting = f[f["time_s"] < 20.0]
+    moved = np.trapezoid(waiting["speed_mps"], waiting["time_s"])
+    assert moved < 0.1
+    assert (waiting["brake_pedal"].iloc[25:] > 0.03).all()
+    assert (waiting["accel_pedal"] == 0.0).all()
+    assert metrics(f)["collision_steps"] == 0
+    # It pulls away once the lead has left room, and follows.
+    start = f.loc[f["speed_mps"] > 0.5, "time_s"].iloc[0]
+    assert 20.0 < start < 25.0
+    assert f["gap_m"].iloc[-1] > 6.0 and f["speed_mps"].iloc[-1] > 7.0
