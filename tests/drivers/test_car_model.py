@@ -93,3 +93,26 @@ def test_point_mass_model_meets_its_power_limit():
     assert analytic(21.0) - 0.05 <= m.accel_mps2(1.0, 21.0, 0.0) <= analytic(18.0) + 0.05
     assert car_model(PointMassPlant()) is m  # one measurement per parameter set
     assert car_model("vehicle") is car_model(Vehicle())
+
+
+def test_the_car_model_is_kept_on_disk_and_read_back_equal(tmp_path, monkeypatch):
+    """A Monte Carlo worker loads the measured model instead of measuring it again."""
+    import ua_sumo.drivers.car_model as cm
+    from ua_sumo.vehicle.point_mass import PointMassPlant
+
+    monkeypatch.setenv("UA_SUMO_CACHE", str(tmp_path))
+    monkeypatch.setattr(cm, "_CACHE", {})
+    monkeypatch.setattr(cm, "_BY_NAME", {})
+    measured = cm.car_model(PointMassPlant())
+    (saved,) = tmp_path.glob("car_model_PointMassPlant_*.npz")
+    monkeypatch.setattr(cm, "_CACHE", {})
+    monkeypatch.setattr(cm, "measure_car_model", lambda *a, **k: pytest.fail("measured again"))
+    loaded = cm.car_model(PointMassPlant())
+    np.testing.assert_array_equal(loaded.accel_table_mps2, measured.accel_table_mps2)
+    np.testing.assert_array_equal(loaded.brake_decel_table_mps2, measured.brake_decel_table_mps2)
+    assert (loaded.pedals, loaded.speeds_mps, loaded.grades) == (
+        measured.pedals, measured.speeds_mps, measured.grades)  # fmt: skip
+    assert loaded.accel_mps2(0.3, 12.0, 0.02) == measured.accel_mps2(0.3, 12.0, 0.02)
+    # Other parameters, another file.
+    other = cm._disk_path(PointMassPlant, "other params")
+    assert other != saved

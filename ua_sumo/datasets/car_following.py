@@ -353,18 +353,19 @@ class AutomaticFollower:
         if self.state is None:
             raise RuntimeError("AutomaticFollower.reset must be called first")
         lead = snapshot.leader
-        if lead is None:
-            raise ValueError("the automatic follower needs a leader")
         p = self.params
         front = snapshot.pose.s_m + self.half_length_m
+        # Past a lead it drove through (a contact in this one-lane world) it drives on free.
+        lead_front = front + 1e4 if lead is None else front + lead.gap_m + p.lead_length_m
+        lead_speed = p.desired_speed_mps if lead is None else lead.speed_mps
         self.state = follower_step(
             self.state,
             p,
             STEP_S,
             front,
             plant.vx_mps,
-            front + lead.gap_m + p.lead_length_m,
-            lead.speed_mps,
+            lead_front,
+            lead_speed,
             self.hesitating(),
         )
         return DriverCommand(self.state.pedals.accel_pedal, self.state.pedals.brake_pedal, 0.0)

@@ -24,8 +24,10 @@ from __future__ import annotations
 
 import bisect
 import inspect
+import os
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -336,6 +338,78 @@ def car_model(plant: Plant | str = "vehicle") -> CarModel:
         def make() -> Plant:
             return cls(params) if params is not None else cls()  # type: ignore[call-arg]
 
-        model = measure_car_model(make, source=f"{cls.__qualname__} (measured)")
+        path = _disk_path(cls, params)
+        model = _load(path)
+        if model is None:
+            model = measure_car_model(make, source=f"{cls.__qualname__} (measured)")
+            _save(path, model)
         _CACHE[key] = model
     return model
+
+
+# The measurement takes tens of seconds of plant steps; every worker process of a Monte Carlo
+# would repeat it. It is kept on disk, like numba's kernels, under a key of everything it
+# depends on: the plant's class and parameters, the plan, and the source of the plant and of
+# this module (a changed model never reads a stale table).
+
+
+def cache_dir() -> Path:
+    """``$UA_SUMO_CACHE``, else ``$XDG_CACHE_HOME/ua_sumo``, else ``~/.cache/ua_sumo``."""
+    if os.environ.get("UA_SUMO_CACHE"):
+        return Path(os.environ["UA_SUMO_CACHE"])
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "ua_sumo"
+
+
+def _disk_path(cls: type, params: object) -> Path:
+    import hashlib
+
+    h = hashlib.sha256()
+    h.update(repr((cls.__module__, cls.__qualname__, params, CarModelPlan())).encode())
+    plant_module = inspect.getmodule(cls)
+    folders = {Path(__file__).parent}
+    if plant_module is not None:
+        folders.add(Path(inspect.getfile(plant_module)).parent)
+    for folder in sorted(folders):
+        for f in sorted(folder.glob("*.py")):
+            h.update(f.read_bytes())
+    return cache_dir() / f"car_model_{cls.__qualname__}_{h.hexdigest()[:20]}.npz"
+
+
+def _save(path: Path, model: CarModel) -> None:
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.npz")
+        np.savez(
+            tmp,
+            pedals=model.pedals,
+            speeds=model.speeds_mps,
+            grades=model.grades,
+            accel=model.accel_table_mps2,
+            brake_pedals=model.brake_pedals,
+            brake_speeds=model.brake_speeds_mps,
+            brake=model.brake_decel_table_mps2,
+            max_brake=model.max_brake_decel_mps2,
+            source=model.source,
+        )
+        os.replace(tmp, path)
+    except OSError:
+        pass  # a read-only home: measure again next time
+
+
+def _load(path: Path) -> CarModel | None:
+    try:
+        with np.load(path) as z:
+            return CarModel(
+                pedals=tuple(z["pedals"].tolist()),
+                speeds_mps=tuple(z["speeds"].tolist()),
+                grades=tuple(z["grades"].tolist()),
+                accel_table_mps2=z["accel"].copy(),
+                brake_pedals=tuple(z["brake_pedals"].tolist()),
+                brake_speeds_mps=tuple(z["brake_speeds"].tolist()),
+                brake_decel_table_mps2=z["brake"].copy(),
+                max_brake_decel_mps2=float(z["max_brake"]),
+                source=str(z["source"]),
+            )
+    except (OSError, KeyError, ValueError):
+        return None

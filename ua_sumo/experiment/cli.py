@@ -23,7 +23,7 @@ import pandas as pd
 
 from ua_sumo.config import ConfigError, to_toml
 from ua_sumo.experiment.config import ExperimentConfig, resolve_config
-from ua_sumo.experiment.executors import Executor, make_executor, warm_kernels
+from ua_sumo.experiment.executors import Executor, make_executor, prepare
 from ua_sumo.experiment.store import Store, StoreError
 from ua_sumo.experiment.worker import EpisodeFiles
 
@@ -133,10 +133,13 @@ def run_experiment(
         if todo:
             t_warm = time.perf_counter()
             if progress:
-                say("preparing the compiled kernels (a fresh checkout compiles them once) ...")
-            warm_kernels()
+                say(
+                    "preparing the compiled kernels and the drivers' car model (a fresh "
+                    "checkout builds them once, then they load from disk) ..."
+                )
+            prepare(config)
             if progress:
-                say(f"kernels ready in {time.perf_counter() - t_warm:.1f} s")
+                say(f"ready in {time.perf_counter() - t_warm:.1f} s")
         bar = tqdm(
             total=n, initial=len(rows), unit="episode", disable=not progress,
             desc=f"{config.experiment.name} [{executor.name} x{executor.workers}]",

@@ -42,6 +42,17 @@ def warm_kernels() -> None:
     warm_all()
 
 
+def prepare(config: ExperimentConfig) -> None:
+    """What every episode of ``config`` needs and the first would otherwise pay for: the
+    kernels, and the car model of the plant its drivers drive (measured once, then kept on
+    disk for the workers, ``ua_sumo.drivers.car_model``)."""
+    from ua_sumo.drivers.car_model import car_model
+
+    warm_kernels()
+    kind = config.experiment.kind
+    car_model(config.car_following.plant if kind == "car_following" else config.episode.plant)
+
+
 def available_cores() -> int:
     if hasattr(os, "sched_getaffinity"):
         return len(os.sched_getaffinity(0))

@@ -251,22 +251,19 @@ def make_driver(
     plant: str = "vehicle",
 ) -> Driver:
     """The ego's driver. A human is drawn from ``rng`` (``index`` < 0) or is driver ``index``
-    of the population of ``population_seed``; it learns the brakes of the plant it drives."""
+    of the population of ``population_seed``; it knows the plant it drives (its car model)."""
     if name == "simple":
         from ua_sumo.drivers.simple_follower import SimpleFollower
 
         return SimpleFollower()
     if name == "human":
-        from dataclasses import replace
-
+        from ua_sumo.drivers.car_model import car_model
         from ua_sumo.drivers.human import build_human_driver
         from ua_sumo.drivers.population import draw_human, draw_humans
 
         params = draw_human(rng) if index < 0 else draw_humans(population_seed, index + 1)[index]
-        if plant == "point_mass":
-            # The stand-in brakes linearly, 0.9 g at full pedal.
-            params = replace(params, pedals=replace(params.pedals, brake_decel_per_pedal_mps2=8.8))
-        return build_human_driver(rng, params)
+        # It knows the car it drives: the model measured on that plant (cached on disk).
+        return build_human_driver(rng, params, car=car_model(plant))
     raise ValueError(f"unknown driver {name!r}; known: simple, human")
 
 

@@ -125,7 +125,7 @@ class LeadTraceWorld:
             for other in cars:
                 if other[0] == ego_id:
                     continue
-                ahead = other[2] >= me[2]  # its rear is ahead of ours
+                ahead = other[1] >= me[1]  # its front is ahead of ours (overlap: a contact)
                 gap = other[2] - me[1] if ahead else me[2] - other[1]
                 near = Neighbour(other[0], gap, other[3], other[4], 0, other[1] - other[2])
                 if ahead and (leader is None or gap < leader.gap_m):
