@@ -278,8 +278,8 @@ def _lane_layout(
     equilibrium of the ring: the v at which the equilibrium gaps of every follower/leader pair
     (``equilibrium_gap_m``) and the jam spacings fill the lane exactly, capped at
     ``speed_cap_mps``. Slack left under the cap goes first to the ego's clearance (up to
-    ``ego_clearance_m`` between the ego's centre and the nearest fronts), then evenly to the gaps,
-    with the seeded jitter moving vehicles inside their own slack only.
+    ``ego_clearance_m`` between the ego's centre and the nearest fronts), then evenly to all the
+    gaps (the ego's included), with the seeded jitter moving vehicles inside their own slack only.
     """
     n = len(classes)
     lengths = np.array([ego.length_m] + [c.length_m for c in classes])
@@ -317,10 +317,12 @@ def _lane_layout(
     share = min(1.0, slack / want) if want > 0.0 else 0.0
     extra_ahead, extra_behind = want_ahead * share, want_behind * share
     slack -= extra_ahead + extra_behind
-    inner = slack / (n - 1) if n > 1 else 0.0
-    gaps[1:-1] += inner
+    # The rest evenly over all n + 1 gaps, the ego's two included: in light traffic the ego
+    # sits in a gap like any other (not at the clearance with a platoon spread behind it).
+    inner = slack / (n + 1)
+    gaps += inner
     gaps[0] += extra_ahead
-    gaps[-1] += extra_behind + (slack if n == 1 else 0.0)
+    gaps[-1] += extra_behind
     # fronts: ego's centre + half the ego + its gap + each vehicle in turn.
     backs = np.empty(n)
     fronts = np.empty(n)
