@@ -62,8 +62,9 @@ class LeadTraceWorld:
             raise ValueError("lead positions and speeds must be finite")
         self.lead_length_m = float(lead_length_m)
         self.step_s = float(step_s)
-        length = float(self.lead_front_m.max()) + 500.0
-        self.road = road or straight_road(round(length, -2) + 100.0)
+        # Room for an ego that leaves the lead behind (past it after a contact) at 45 m/s.
+        length = float(self.lead_front_m.max()) + self.ticks * self.step_s * 45.0 + 500.0
+        self.road = road or straight_road(math.ceil(length / 100.0) * 100.0)
         self.k = 0
         self.time_s = 0.0
         self.has_lead = True
