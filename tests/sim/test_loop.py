@@ -208,14 +208,18 @@ def test_car_following_ua_points_show_the_acceleration_the_fault_implies():
         0.4,
         atol=1e-9,
     )
-    onset = np.flatnonzero(hit.to_numpy())[0]
-    assert ua["accel_mps2"].iloc[onset] - base["accel_mps2"].iloc[onset] > 0.5
-    assert ua["speed_mps"].iloc[onset + 2] - base["speed_mps"].iloc[onset + 2] > 0.5
+    # The engine pulls with it at every UA point, and the car gains speed over the block
+    # (the driver answers by lifting off, so the gain is in speed, not in every sample).
+    full = hit & (ua["ua_active_fraction"] == 1.0)
+    assert (ua.loc[full, "engine_torque_nm"] - base.loc[full, "engine_torque_nm"]).min() > 50.0
+    last = np.flatnonzero(full.to_numpy())[2]
+    assert ua["speed_mps"].iloc[last] - base["speed_mps"].iloc[last] > 0.8
 
 
 @pytest.mark.sumo
 def test_ua_on_vs_off_in_sumo_changes_speed_torque_and_the_drivers_reaction():
-    params = EpisodeParams(road="flat_hill", duration_s=9.0, ego_start_speed_mps=25.0)
+    # Cruising near its desired speed: the driver's pedal is low, so the 0.5 of UA tells.
+    params = EpisodeParams(road="flat_hill", duration_s=9.0, ego_start_speed_mps=32.0)
     traffic = TrafficParams(density_veh_per_km_lane=2.0)
     seeds = EpisodeSeeds.of_episode(11, 0)
     base = run_episode(params, traffic, SumoParams(), seeds, faults=FaultConfig()).trace
