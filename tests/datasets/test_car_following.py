@@ -100,11 +100,13 @@ def test_labels_are_consistent_with_the_pedals(small_independent):
 
 def test_combined_fault_loses_the_brake_and_the_driver_hesitates(tmp_path):
     out = tmp_path / "c"
+    # Four cars: a 1.5-s hesitation spans two 1-s points only in some of them (and the gentler
+    # normal driving of issue 9 presses the brake hard enough to set the fault off less often).
     _run(
         "car_following_combined.toml",
         out,
         "--episodes",
-        "2",
+        "4",
         "--workers",
         "1",
         "--set",
