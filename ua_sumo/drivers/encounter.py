@@ -132,15 +132,22 @@ def _lane_of(lat: float) -> int:
     return 1 if lat > 0.0 else 0
 
 
-def _keeper_accel(car: _Car, leader: _Car | None, time_gap_s: float) -> float:
-    """Simple speed and gap keeper for cars that are not playing the game."""
-    if car.desired is None:
+def _keeper(v: float, desired: float | None, gap: float | None, leader_v: float, tg: float):
+    """Simple speed and gap keeper for cars that are not playing the game (``gap`` None: no
+    leader)."""
+    if desired is None:
         return 0.0
-    a = 0.5 * (car.desired - car.v)
-    if leader is not None:
-        gap = leader.s - car.s - 0.5 * (leader.length + car.length)
-        a = min(a, 0.2 * (gap - 2.0 - time_gap_s * car.v) + 0.6 * (leader.v - car.v))
+    a = 0.5 * (desired - v)
+    if gap is not None:
+        a = min(a, 0.2 * (gap - 2.0 - tg * v) + 0.6 * (leader_v - v))
     return float(np.clip(a, -6.0, 2.0))
+
+
+def _keeper_accel(car: _Car, leader: _Car | None, time_gap_s: float) -> float:
+    if leader is None:
+        return _keeper(car.v, car.desired, None, 0.0, time_gap_s)
+    gap = leader.s - car.s - 0.5 * (leader.length + car.length)
+    return _keeper(car.v, car.desired, gap, leader.v, time_gap_s)
 
 
 def _neighbour(name: str, car: _Car, ego: _Car, ahead: bool) -> Neighbour:
@@ -260,13 +267,10 @@ class EncounterEgo:
 
 
 def _keeper_accel_gap(v: float, desired: float | None, leader: Neighbour | None, tg: float):
-    """``_keeper_accel`` from a snapshot's view of the leader."""
-    if desired is None:
-        return 0.0
-    a = 0.5 * (desired - v)
-    if leader is not None:
-        a = min(a, 0.2 * (leader.gap_m - 2.0 - tg * v) + 0.6 * (leader.speed_mps - v))
-    return float(np.clip(a, -6.0, 2.0))
+    """``_keeper`` from a snapshot's view of the leader."""
+    if leader is None:
+        return _keeper(v, desired, None, 0.0, tg)
+    return _keeper(v, desired, leader.gap_m, leader.speed_mps, tg)
 
 
 class EncounterWorld:

@@ -12,7 +12,7 @@ import dataclasses
 import tempfile
 import time
 import traceback
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -57,7 +57,6 @@ class EpisodeFailure:
     error: str
     cause: str
     wall_s: float = 0.0
-    extra: dict = field(default_factory=dict)
 
 
 def _meta(config: ExperimentConfig, index: int, seeds: EpisodeSeeds, **more) -> dict:

@@ -169,9 +169,12 @@ class LeadTraceWorld:
         self.time_s = self.k * self.step_s
 
     def gap_m(self, ego_id: str) -> float:
-        """Bumper-to-bumper gap from the ego to the car ahead of it now [m]."""
-        snap = self.snapshots()[ego_id]
-        return math.inf if snap.leader is None else snap.leader.gap_m
+        """Bumper-to-bumper gap from the ego to the car ahead of it now [m] (the snapshot's
+        leader gap, without building the snapshots)."""
+        cars = self._cars()
+        me = next(c for c in cars if c[0] == ego_id)
+        ahead = [o[2] - me[1] for o in cars if o[0] != ego_id and o[1] >= me[1]]
+        return min(ahead) if ahead else math.inf
 
     def collisions(self, ego_id: str) -> list[Collision]:
         cars = self._cars()
