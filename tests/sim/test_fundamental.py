@@ -6,13 +6,16 @@ import pytest
 
 from ua_sumo.sim.fundamental import (
     REFERENCES,
+    DensityPoint,
     FundamentalParams,
+    congested_branch_slope_mps,
     measure,
     speed_field,
     wave_speed,
     write_report,
+    write_summary,
 )
-from ua_sumo.sim.traffic import TrafficParams, free_speed_mps
+from ua_sumo.sim.traffic import TrafficParams, congested_wave_speed_mps, free_speed_mps
 
 
 @pytest.mark.parametrize("c_mps", [-4.2, -5.6, 3.0])
@@ -80,3 +83,46 @@ def test_flow_near_the_critical_density_is_in_the_freeway_band():
     # Well past it the queue carries less: the congested branch.
     jam, _ = measure(params, 60.0, TrafficParams())
     assert jam.flow_veh_per_h_lane < 0.85 * cap.flow_veh_per_h_lane
+
+
+def _point(density, flow, **kw):
+    base = dict(
+        density_veh_per_km_lane=density,
+        vehicles=round(17 * density),
+        flow_veh_per_h_lane=flow,
+        mean_speed_mps=flow / 3.6 / density,
+        equilibrium_flow_veh_per_h_lane=flow,
+        amplitude_mps=0.5,
+        stopped_share=0.0,
+        wave_speed_mps=0.0,
+        wave_correlation=0.0,
+        wall_s=1.0,
+    )
+    return DensityPoint(**{**base, **kw})
+
+
+def test_congested_branch_slope_of_a_triangle():
+    # A triangle with its peak of 2,000 veh/h/lane at 25 /km and -20 km/h past it: the slope
+    # is fitted from the peak on, the free branch left out.
+    points = [_point(10.0, 800.0), _point(25.0, 2000.0)]
+    points += [_point(d, 2000.0 - 20.0 * (d - 25.0)) for d in (40.0, 60.0, 80.0)]
+    assert congested_branch_slope_mps(points) == pytest.approx(-20.0 / 3.6, rel=1e-9)
+    assert congested_branch_slope_mps(points[:2]) is None  # nothing past the peak
+    assert congested_wave_speed_mps(TrafficParams()) == pytest.approx(-7.98, abs=0.005)
+
+
+def test_summary_of_several_circuits(tmp_path):
+    results = {
+        "oval_climb": [
+            _point(25.0, 2000.0),
+            _point(60.0, 1300.0, wave_speed_mps=-6.0, wave_correlation=0.8, amplitude_mps=3.5),
+        ],
+        "flat_hill": [_point(25.0, 1950.0), _point(60.0, 1250.0, stopped_share=0.02)],
+    }
+    md = write_summary(results, TrafficParams(), tmp_path)
+    text = md.read_text()
+    rows = [line for line in text.splitlines() if line.startswith("| oval") or "flat_hill" in line]
+    assert rows[0] == "| oval_climb | 2000 | 25 | -20 | -22 (60) | 3.5 | 0.0 | 60 |"
+    assert rows[1] == "| flat_hill | 1950 | 25 | -20 | none | 0.5 | 2.0 | none |"
+    assert "-29 km/h" in text  # the Krauss triangle's slope beside them
+    assert (tmp_path / "fd_summary.png").read_bytes()[:4] == b"\x89PNG"

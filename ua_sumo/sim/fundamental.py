@@ -38,6 +38,7 @@ import numpy as np
 from ua_sumo.road import CIRCUIT_NAMES, load_road, net_path
 from ua_sumo.sim.traffic import (
     TrafficParams,
+    congested_wave_speed_mps,
     critical_density_veh_per_km_lane,
     equilibrium_flow_veh_per_h_lane,
     free_speed_mps,
@@ -355,7 +356,8 @@ def write_report(
     out_dir: Path,
     command: str = "",
 ) -> tuple[Path, Path]:
-    """Write ``fd_<road>.md``, ``fd_<road>.png`` and ``fd_<road>.csv`` into ``out_dir``."""
+    """Write ``fd_<road>.md``, ``fd_<road>.png``, ``fd_<road>.csv`` and the speed fields
+    ``fd_<road>_fields.npz`` (one array per density, samples x cells) into ``out_dir``."""
     road = load_road(params.road)
     out_dir.mkdir(parents=True, exist_ok=True)
     stem = f"fd_{params.road}"
@@ -367,6 +369,10 @@ def write_report(
         [{**_asdict(p), "waves": p.waves, "stop_and_go": p.stop_and_go} for p in points]
     )
     frame.to_csv(out_dir / f"{stem}.csv", index=False)
+    # The speed fields, for measuring the waves again without rerunning SUMO.
+    np.savez_compressed(
+        out_dir / f"{stem}_fields.npz", **{f"{d:.3f}": f for d, f in fields.items()}
+    )
     limit = road.speed_limit_mps
     cap_point = max(points, key=lambda p: p.flow_veh_per_h_lane)
     waves = [p for p in points if p.waves]
@@ -514,6 +520,95 @@ def _plot(params, traffic, road_length_m, limit, points, fields, path: Path) -> 
     plt.close(fig)
 
 
+def congested_branch_slope_mps(points: Sequence[DensityPoint]) -> float | None:
+    """Least-squares slope dq/drho of the measured diagram past its highest flow [m/s]
+    (negative), or None with fewer than two such points.
+
+    Kinematic-wave theory (Lighthill-Whitham-Richards) says a disturbance in congested traffic
+    travels at this slope: it is what the wave speed read off the speed field should agree
+    with. For the deterministic Krauss triangle it is minus the mean jam spacing over the
+    reaction time, -7.98 m / 1 s (-29 km/h) with 10 % trucks.
+    """
+    cap = max(points, key=lambda p: p.flow_veh_per_h_lane)
+    past = [p for p in points if p.density_veh_per_km_lane > cap.density_veh_per_km_lane]
+    pts = [cap, *past]
+    if len(pts) < 2:
+        return None
+    rho = np.array([p.density_veh_per_km_lane for p in pts]) / 1000.0  # veh/m
+    q = np.array([p.flow_veh_per_h_lane for p in pts]) / 3600.0  # veh/s
+    return float(np.polyfit(rho, q, 1)[0])
+
+
+def write_summary(
+    results: dict[str, list[DensityPoint]], traffic: TrafficParams, out_dir: Path
+) -> Path:
+    """``fd_summary.md`` and ``fd_summary.png``: the circuits' diagrams side by side, with
+    capacity, critical density, the congested branch's slope and the waves per circuit."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    rows = [
+        "| circuit | capacity [veh/h/lane] | at [veh/km/lane] | congested-branch slope [km/h] "
+        "| wave speed [km/h] (densities) | amplitude [m/s] | stopped [%] | stop-and-go at |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for road, points in results.items():
+        cap = max(points, key=lambda p: p.flow_veh_per_h_lane)
+        slope = congested_branch_slope_mps(points)
+        dense = [p for p in points if p.density_veh_per_km_lane > cap.density_veh_per_km_lane]
+        waves = [p for p in dense if p.waves]
+        sg = [p for p in points if p.stop_and_go]
+        rows.append(
+            f"| {road} | {cap.flow_veh_per_h_lane:.0f} | {cap.density_veh_per_km_lane:.0f} "
+            f"| {'-' if slope is None else f'{3.6 * slope:+.0f}'} "
+            f"| {', '.join(f'{3.6 * p.wave_speed_mps:+.0f}' for p in waves) or 'none'}"
+            f"{' (' + ', '.join(f'{p.density_veh_per_km_lane:.0f}' for p in waves) + ')' if waves else ''} "  # noqa: E501
+            f"| {', '.join(f'{p.amplitude_mps:.1f}' for p in dense) or '-'} "
+            f"| {', '.join(f'{100 * p.stopped_share:.1f}' for p in dense) or '-'} "
+            f"| {', '.join(f'{p.density_veh_per_km_lane:.0f}' for p in sg) or 'none'} |"
+        )
+    lines = [
+        "# Fundamental diagrams of the three circuits",
+        "",
+        "![flow against density](fd_summary.png)",
+        "",
+        *rows,
+        "",
+        "Amplitude and stopped share are listed for each density past the highest flow, in "
+        "order. The wave speed is read off the speed field (negative: upstream) where it is "
+        "coherent (correlation above 0.5); kinematic-wave theory says it should agree with "
+        "the slope of the congested branch. The deterministic Krauss triangle's slope is "
+        f"{3.6 * congested_wave_speed_mps(traffic):+.0f} km/h (minus the mean jam spacing over "
+        "the reaction time). Freeway figures with sources: each circuit's fd_<circuit>.md.",
+        "",
+    ]
+    md = out_dir / "fd_summary.md"
+    md.write_text("\n".join(lines))
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 5), dpi=110)
+    for i, (road, points) in enumerate(results.items()):
+        ax.plot(
+            [p.density_veh_per_km_lane for p in points],
+            [p.flow_veh_per_h_lane for p in points],
+            "o-",
+            color=f"C{i}",
+            label=road,
+        )
+    ax.axhline(HCM_CAPACITY_VEH_PER_H_LANE, color="0.5", ls="--", lw=1, label="HCM capacity")
+    ax.axvspan(*JAM_DENSITY_BAND_VEH_PER_KM_LANE, color="C1", alpha=0.12, label="jam density")
+    ax.set_xlabel("density [veh/km/lane]")
+    ax.set_ylabel("flow [veh/h/lane]")
+    ax.set_xlim(0, 155)
+    ax.set_ylim(0, None)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out_dir / "fd_summary.png")
+    plt.close(fig)
+    return md
+
+
 # ---------------------------------------------------------------- command
 
 
@@ -521,7 +616,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(
         prog="python -m ua_sumo.sim.fundamental", description=__doc__.splitlines()[0]
     )
-    ap.add_argument("--road", choices=CIRCUIT_NAMES, help="circuit (default: the config's road)")
+    ap.add_argument(
+        "--road",
+        nargs="+",
+        choices=(*CIRCUIT_NAMES, "all"),
+        help="circuit(s), or all three (default: the config's road); several also write "
+        "fd_summary.md",
+    )
     ap.add_argument("--out", type=Path, default=Path("outputs/fd"), help="output folder")
     ap.add_argument(
         "--config",
@@ -543,20 +644,30 @@ def main(argv: Sequence[str] | None = None) -> int:
         config = resolve_config(args.config)
         traffic, road = config.traffic, config.episode.road
         lateral_m = config.sumo.lateral_resolution_m
-    params = FundamentalParams(
-        road=args.road or road,
-        densities_veh_per_km_lane=tuple(args.densities or DEFAULT_DENSITIES),
-        warmup_s=args.warmup,
-        measure_s=args.measure,
-        step_s=args.step,
-        seed=args.seed,
-    )
-    points, fields = sweep(params, traffic, lateral_m, progress=True)
+    roads = args.road or [road]
+    roads = list(CIRCUIT_NAMES) if "all" in roads else list(dict.fromkeys(roads))
+    runs = [
+        FundamentalParams(
+            road=name,
+            densities_veh_per_km_lane=tuple(args.densities or DEFAULT_DENSITIES),
+            warmup_s=args.warmup,
+            measure_s=args.measure,
+            step_s=args.step,
+            seed=args.seed,
+        )
+        for name in roads
+    ]  # all checked before the first SUMO run
     command = "python -m ua_sumo.sim.fundamental " + " ".join(
         argv if argv is not None else sys.argv[1:]
     )
-    md, _ = write_report(params, traffic, points, fields, args.out, command.strip())
-    print(f"wrote {md}")
+    results = {}
+    for params in runs:
+        points, fields = sweep(params, traffic, lateral_m, progress=True)
+        md, _ = write_report(params, traffic, points, fields, args.out, command.strip())
+        results[params.road] = points
+        print(f"wrote {md}")
+    if len(results) > 1:
+        print(f"wrote {write_summary(results, traffic, args.out)}")
     return 0
 
 

@@ -273,6 +273,14 @@ def equilibrium_flow_veh_per_h_lane(
     return 3600.0 * rho * speed
 
 
+def congested_wave_speed_mps(params: TrafficParams) -> float:
+    """Slope of the congested branch of ``equilibrium_flow_veh_per_h_lane``, the speed at which
+    kinematic waves travel in the queue [m/s]: minus the mean jam spacing over the mean reaction
+    time (-7.98 m / 1 s with 10 % trucks, -29 km/h)."""
+    spacing, tau = _mean_spacing_and_tau(params)
+    return -spacing / tau
+
+
 def critical_density_veh_per_km_lane(params: TrafficParams, speed_limit_mps: float) -> float:
     """Density where the two branches of ``equilibrium_flow_veh_per_h_lane`` meet [1/km]."""
     spacing, tau = _mean_spacing_and_tau(params)
