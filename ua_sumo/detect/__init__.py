@@ -10,6 +10,7 @@
   ``protocol``: the repeated split of 2.5.1 with a Markdown report; ``sim_protocol``: the
   simulator-set protocols of 2.5.2 (Table 2.7, leave-one-out, styles, the real-time tests);
 * ``metrics``: 2.18-2.19, 2.27-2.30 and intervals; ``cusum``: the known-size optimal test;
+  ``limit``: the cascade's reaction time against it at equal false alarms (its report);
 * ``data``: data-set folders to points; ``synthetic``: scripted drives on the full vehicle.
 
 Importing this package is light: nothing is imported here, and the modules need numpy, scipy

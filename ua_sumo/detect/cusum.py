@@ -23,6 +23,12 @@ from it is the room left.
 
 ``PedalModel`` is the MA_hat: a least-squares fit of MA on the pedal and speed features of normal
 points (the linear part of what the pedals imply; an honest stand-in, not the plant's inverse).
+
+Counting false alarms as a detector in the loop would: the CUSUM restarts from zero after every
+alarm (``alarm_indices``), so over a long stretch of normal driving the alarms form a renewal
+process and their rate per sample tends to 1 / ARL_0 (``alarm_rate``). ``alarms_over_thresholds``
+runs one CUSUM per threshold of a grid over the same residual at once, which is how the report
+(``ua_sumo.detect.limit``) finds the threshold that gives a detector's own false-alarm count.
 """
 
 from __future__ import annotations
@@ -70,6 +76,48 @@ def cusum(residual: np.ndarray, p: CusumParams) -> tuple[np.ndarray, int]:
         if alarm < 0 and acc >= p.h:
             alarm = t
     return s, alarm
+
+
+def alarm_indices(residual: np.ndarray, p: CusumParams) -> np.ndarray:
+    """Every alarm of a CUSUM that restarts from zero after each alarm (NaN residuals add
+    nothing: the statistic holds its value)."""
+    return np.nonzero(alarms_over_thresholds(residual, p.delta, p.sigma, np.array([p.h]))[:, 0])[0]
+
+
+def alarms_over_thresholds(
+    residual: np.ndarray, delta: float, sigma: float, thresholds: np.ndarray
+) -> np.ndarray:
+    """Alarm flags (samples, thresholds) of restarting CUSUMs, one per threshold, on one
+    residual series."""
+    if not (delta != 0 and sigma > 0):
+        raise ValueError("alarms_over_thresholds needs delta != 0 and sigma > 0")
+    h = np.asarray(thresholds, dtype=float)
+    if h.ndim != 1 or not np.all(h > 0):
+        raise ValueError("thresholds must be a 1-D array of positive values")
+    k = delta / sigma**2
+    z = np.nan_to_num(k * (np.asarray(residual, dtype=float) - 0.5 * delta), nan=0.0)
+    out = np.zeros((len(z), len(h)), dtype=bool)
+    if len(h) == 1:  # one threshold: plain floats, several times faster than 1-element arrays
+        acc, hh = 0.0, float(h[0])
+        for t, v in enumerate(z.tolist()):
+            acc = max(0.0, acc + v)
+            if acc >= hh:
+                out[t, 0] = True
+                acc = 0.0
+        return out
+    s = np.zeros(len(h))
+    for t, v in enumerate(z):
+        s = np.maximum(0.0, s + v)
+        hit = s >= h
+        out[t] = hit
+        s[hit] = 0.0
+    return out
+
+
+def alarm_rate(p: CusumParams, n_samples: int, rng: np.random.Generator) -> float:
+    """Alarms per sample of a restarting CUSUM on ``n_samples`` of fault-free Gaussian noise."""
+    r = p.sigma * rng.standard_normal(n_samples)
+    return len(alarm_indices(r, p)) / n_samples
 
 
 def run_lengths(
