@@ -91,3 +91,49 @@ def test_rational_driver_holds_the_speed_limit_on_a_free_road():
     assert f.speed_mps.max() < limit + 1.0
     assert f.lateral_m.sub(world.road.lane_lateral_m(0)).abs().max() < 1e-6
     assert math.isfinite(f.accel_pedal_cmd.sum()) and np.all(f.brake_pedal_cmd >= 0)
+
+
+def _copies_in_step(steps, grade, curvature, lead_speed, start_speed):
+    """Two copies on the same inputs, one with the compiled step, one with the Python one."""
+    from ua_sumo.detect.rational import MeasuredState, RationalCopy, RoadInfo
+
+    road = RoadInfo(grade, curvature, 30.0, 3.5)
+    copies = (RationalCopy(), RationalCopy())
+    m = MeasuredState(100.0, -1.75, 0.01, start_speed, 0.0, 0.0)
+    out = ([], [])
+    for k in range(steps):
+        t = k * 0.02
+        lead = SensedCar(0, 25.0 - 0.2 * t, lead_speed - start_speed, 0.0, 4.5, 0, True)
+        nb = reading(lead)
+        for i, c in enumerate(copies):
+            if k % 150 == 0:
+                c.reset_to(t, m, 0.0, nb, road, accel_mps2=0.3 if k else None)
+            pose = c.step(t, nb, start_speed, road) if i == 0 else c.step_reference(
+                t, nb, start_speed, road)  # fmt: skip
+            b = c.body
+            out[i].append(
+                (
+                    pose.s_m,
+                    pose.lateral_m,
+                    pose.heading_rad,
+                    pose.speed_mps,
+                    b.vx_mps,
+                    b.vy_mps,
+                    b.yaw_rate_radps,
+                    c.accel_mps2,
+                )
+            )
+    return np.array(out[0]), np.array(out[1])
+
+
+@pytest.mark.parametrize(
+    "grade, curvature, lead_speed, start_speed",
+    [(0.04, 0.002, 20.0, 27.0), (-0.03, -0.004, 0.0, 3.0), (0.0, 0.0, 30.0, 25.0)],
+)
+def test_compiled_copy_step_equals_the_python_step_bit_for_bit(
+    grade, curvature, lead_speed, start_speed
+):
+    fast, ref = _copies_in_step(400, grade, curvature, lead_speed, start_speed)
+    assert np.array_equal(fast, ref)
+    # The run is not trivial: the copy changes speed (and, behind a stopped car, stops).
+    assert np.ptp(fast[:, 3]) > 0.5

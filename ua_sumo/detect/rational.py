@@ -57,6 +57,7 @@ from ua_sumo.sensors.neighbours import (
 )
 from ua_sumo.signals import DriverCommand, EgoPose, Neighbour, PlantOutput, WorldSnapshot
 from ua_sumo.sim.pose import advance_pose
+from ua_sumo.vehicle._jit import njit
 from ua_sumo.vehicle.single_track import SingleTrackParams, SingleTrackState, derivatives
 
 
@@ -282,6 +283,7 @@ class RationalCopy:
         self.pose = EgoPose(0.0, 0.0, 0.0, 0.0)
         self.accel_mps2 = 0.0
         self.started = False
+        self._kernel_params = kernel_params(self.params.vehicle)
 
     @property
     def lane(self) -> int:
@@ -315,16 +317,38 @@ class RationalCopy:
         neighbours = place_neighbours(nb, car_speed_mps, self.pose.s_m, lane, ego_len)
         return copy_snapshot(time_s, self.pose, self.accel_mps2, lane, road, neighbours)
 
+    def _decide(
+        self, time_s: float, nb: NeighbourReading, car_speed_mps: float, road: RoadInfo
+    ) -> tuple[RationalParams, SingleTrackState, Decision]:
+        """The rational driver's decision at the start of the step."""
+        if not self.started:
+            raise RuntimeError("RationalCopy.reset_to must be called before step")
+        snap = self._snapshot(time_s, nb, car_speed_mps, road)
+        b = self.body
+        return self.params, b, self.model.decide(snap, b.vx_mps, b.vy_mps, car_speed_mps)
+
     def step(
         self, time_s: float, nb: NeighbourReading, car_speed_mps: float, road: RoadInfo
     ) -> EgoPose:
         """Advance the copy over one step; returns its predicted pose at the end."""
-        if not self.started:
-            raise RuntimeError("RationalCopy.reset_to must be called before step")
-        p = self.params
-        snap = self._snapshot(time_s, nb, car_speed_mps, road)
-        b = self.body
-        d = self.model.decide(snap, b.vx_mps, b.vy_mps, car_speed_mps)
+        p, b, d = self._decide(time_s, nb, car_speed_mps, road)
+        pose = self.pose
+        vx, vy, w, ax, s_m, lat_m, head, speed = _copy_kernel(
+            b.vx_mps, b.vy_mps, b.yaw_rate_radps, d.force_n, d.delta_rad, p.dt_s,
+            self._kernel_params, road.grade, pose.s_m, pose.lateral_m, pose.heading_rad,
+            road.curvature_1pm,
+        )  # fmt: skip
+        self.body = SingleTrackState(0.0, 0.0, 0.0, vx, vy, w)
+        self.accel_mps2 = ax
+        self.pose = EgoPose(s_m, lat_m, head, speed)
+        return self.pose
+
+    def step_reference(
+        self, time_s: float, nb: NeighbourReading, car_speed_mps: float, road: RoadInfo
+    ) -> EgoPose:
+        """``step`` in plain Python (``body_rk4`` and ``advance_pose``): the reference the
+        compiled kernel is tested against, bit for bit."""
+        p, b, d = self._decide(time_s, nb, car_speed_mps, road)
         new = body_rk4(b, d.force_n, d.delta_rad, p.dt_s, p.vehicle, road.grade)
         if new.vx_mps < 0.0:
             # The rational driver stops; it does not reverse.
@@ -333,6 +357,54 @@ class RationalCopy:
         self.body, self.accel_mps2 = new, ax
         self.pose = _advance(self.pose, new, road.curvature_1pm, p.dt_s)
         return self.pose
+
+
+def kernel_params(p: SingleTrackParams) -> np.ndarray:
+    """The single-track constants ``_copy_kernel`` reads, in its order."""
+    return np.array([
+        p.min_speed_mps, p.cornering_stiffness_front_n_per_rad,
+        p.cornering_stiffness_rear_n_per_rad, p.cg_to_front_m, p.cg_to_rear_m, p.mass_kg,
+        p.yaw_inertia_kgm2, p.drag_area_m2, AIR_DENSITY_KGPM3, GRAVITY_MPS2,
+    ])  # fmt: skip
+
+
+@njit
+def _body_derivs(vx, vy, w, fx, delta, k, slope):  # pragma: no cover - compiled
+    # single_track.derivatives' body rows, term for term in its order (bit-identical results).
+    v = max(vx, k[0])
+    cf, cr, lf, lr, m, iz = k[1], k[2], k[3], k[4], k[5], k[6]
+    beta = vy / v  # (3.7)
+    drag = 0.5 * k[8] * k[7] * vx * math.hypot(vx, vy)
+    dvx = (fx - drag - slope) / m + w * vy  # (3.2)
+    dvy = (-lf * cf + lr * cr) * w / (m * v) - (cf + cr) * beta / m + cf * delta / m - w * vx
+    dw = (-(lf * lf) * cf - (lr * lr) * cr) * w / (iz * v) - (lf * cf - lr * cr) * beta / iz
+    dw += lf * cf * delta / iz  # (3.6)
+    return dvx, dvy, dw
+
+
+@njit
+def _copy_kernel(vx, vy, w, fx, delta, dt, k, grade, s, d, psi, kappa):  # pragma: no cover
+    """One step of the copy's car, compiled: ``body_rk4``, the stop, the longitudinal
+    acceleration and ``advance_pose``, the same operations in the same order."""
+    slope = k[5] * k[9] * math.sin(math.atan(grade))
+    h = 0.5 * dt
+    a1, b1, c1 = _body_derivs(vx, vy, w, fx, delta, k, slope)
+    a2, b2, c2 = _body_derivs(vx + h * a1, vy + h * b1, w + h * c1, fx, delta, k, slope)
+    a3, b3, c3 = _body_derivs(vx + h * a2, vy + h * b2, w + h * c2, fx, delta, k, slope)
+    a4, b4, c4 = _body_derivs(vx + dt * a3, vy + dt * b3, w + dt * c3, fx, delta, k, slope)
+    g = dt / 6.0
+    nvx = vx + g * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+    nvy = vy + g * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
+    nw = w + g * (c1 + 2.0 * c2 + 2.0 * c3 + c4)
+    if nvx < 0.0:
+        nvx, nvy, nw = 0.0, 0.0, 0.0
+    ax = (nvx - vx) / dt - nvy * nw
+    c, sn = math.cos(psi), math.sin(psi)
+    s_dot = (nvx * c - nvy * sn) / (1.0 - kappa * d)
+    d_dot = nvx * sn + nvy * c
+    psi_dot = nw - kappa * s_dot
+    return (nvx, nvy, nw, ax, s + s_dot * dt, d + d_dot * dt, psi + psi_dot * dt,
+            math.hypot(nvx, nvy))  # fmt: skip
 
 
 def body_rk4(
