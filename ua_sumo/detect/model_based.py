@@ -24,9 +24,13 @@ Readings of the print (chosen to agree with the text and figures):
   constant when ex = ey = 0. We add a forgetting factor exp(-window_s / q_decay_s) on
   q(t_{k-1}), the smallest change that makes q decay to zero (Fig. 3.20: it "keeps increasing
   and reaches a big value before it decays"). q is clipped to the aggressiveness limits (+-3).
-* The warning. Eq. 3.35 is symmetric; UA pushes the car ahead of the copy, while a driver who
-  brakes harder than the rational model falls behind it. With ``forward_only`` (default) the
-  score is the value while D_fx > 0 and 0 otherwise; the warning is score >= ``threshold``.
+* The warning: score = the value of 3.35 as printed (symmetric), warning when score >=
+  ``threshold``. UA pushes the car ahead of the copy, but the human answers it within about a
+  second by lifting off and braking harder than the rational model would, so that under UA the
+  car mostly ends up *behind* the copy (measured on the model report's episodes: the event-level
+  ROC AUC of the peak score over each UA event against 4-s stretches of normal driving is 0.87
+  for the symmetric value and 0.73 when only D_fx > 0 counts). ``forward_only`` keeps the
+  one-sided reading available.
 * A lane change of the car is its measured lane changing with a hysteresis of
   ``lane_hysteresis_m`` past the lane line (the localiser's noise must not count as changes).
 
@@ -93,17 +97,19 @@ class ModelBasedParams:
     """q is kept within +-q_limit (the population's +-3 std, ``AggressivenessParams``) [-]."""
     w1_per_m2: float = 1.0
     """w1 of eq. 3.35 [1/m^2]: the value is in metres of longitudinal error."""
-    w2_per_m2: float = 4.0
-    """w2 of eq. 3.35 [1/m^2]: chosen, not fitted: a lateral metre counts as two longitudinal
-    ones. In normal driving on the circuits D_fy spreads about an eighth of D_fx (std 0.5 m
-    against 4 m with the printed reading), so the value follows D_fx, where UA acts, while an
-    unexplained lane change (D_fy up to a lane width, 3.5 m: value 7 m) nears the threshold."""
+    w2_per_m2: float = 1.0
+    """w2 of eq. 3.35 [1/m^2]: equal to w1, so the value is the distance between the car and
+    the copy in metres. Chosen by measurement (event-level AUC on the model report's episodes,
+    symmetric value: 0.871 with w2 = 1, 0.869 with 0.25, 0.867 with 0, 0.856 with 4): under UA
+    D_fy carries almost nothing, while an unexplained lane change (D_fy up to a lane width,
+    3.5 m) should not alone reach the threshold."""
     threshold: float = 9.0
     """Warning threshold on the score [m-equivalent]: the report's choice (the lowest with at
     most 10 false-alarm events per hour of normal driving on two circuits, each circuit held
     out in turn: 9 to 9.75 m with the bumpless reset; 21-26 m as printed)."""
-    forward_only: bool = True
-    """Warn only while the car is ahead of the copy (UA accelerates)."""
+    forward_only: bool = False
+    """True: the score is the value only while the car is ahead of the copy (D_fx > 0), 0
+    otherwise (the one-sided reading, measured worse: see the module's notes)."""
     bumpless_reset: bool = True
     """At each reset the copy's lower PID restarts at the car's measured acceleration (mean of
     the last ``accel_average_s``) instead of carrying its own integral: a human who lets the
@@ -174,7 +180,7 @@ class StepInput:
 
 OUTPUT_FIELDS = (
     ("warning", "bool", "-", "model-based UA warning (score >= threshold)"),
-    ("score", "f8", "m", "detector value while the car is ahead of the copy (forward_only)"),
+    ("score", "f8", "m", "the warning's score: the value of 3.35 (forward_only: only if D_fx > 0)"),
     ("value", "f8", "m", "detector value of eq. 3.35"),
     ("dfx_m", "f8", "m", "car minus copy position along the road (D_fx)"),
     ("dfy_m", "f8", "m", "car minus copy lateral position (D_fy)"),
