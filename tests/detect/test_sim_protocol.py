@@ -51,3 +51,22 @@ def test_split_command_writes_a_report(tmp_path, drives, steps_per_point):
     text = (out / "REPORT.md").read_text()
     assert "Table 2.7, row 1" in text and "97.21%" in text  # the dissertation beside ours
     assert text.count("| repeat ") == 2 and (out / "folds.png").stat().st_size > 0
+
+
+def test_miss_table_counts_errors_by_headroom_pedal_and_speed():
+    f = _fold(4, 2, 0, 1.0, [0.5, 0.6])
+    f.extra["events"] = {
+        "found": np.array([True, False, True, False]),
+        # 0.4 on a free pedal; 0.3 on a pedal at 0.98 leaves 0.02; ...
+        "headroom": np.minimum(np.array([0.4, 0.3, 0.2, 0.1]), 1 - np.array([0.0, 0.98, 0.5, 0.0])),
+        "pedal": np.array(["none", "gas", "gas", "brake"]),
+        "speed": np.array([5.0, 25.0, 15.0, 35.0]),
+    }
+    lines = sp.miss_lines([f])
+    text = "\n".join(lines)
+    assert "| headroom min(GP_err, 1 - GP_d) 0.0-0.05 | 1 | 0 | 0.00%" in text
+    assert "| headroom min(GP_err, 1 - GP_d) 0.3-0.5 | 1 | 1 | 100.00%" in text
+    assert "| pedal pressed: gas | 2 | 1 | 50.00%" in text
+    assert "| pedal pressed: brake | 1 | 0 |" in text
+    assert "| speed at onset [m/s] 30-60 | 1 | 0 |" in text
+    assert sp.miss_lines([_fold(1, 1, 0, 1.0, [0.5])]) == []  # no event facts: no table

@@ -97,7 +97,11 @@ class FoldResult:
 def score_series(series, model: SequentialModel, tau: float, name: str) -> FoldResult:
     """Run the detector over ``series`` (one per trial) and count as sections 2.4-2.5 do."""
     ua_parts, warn_parts, trial_parts, t_parts, dec_parts, mag_parts = [], [], [], [], [], []
+    onset = {"gp": [], "bp": [], "speed": []}
     for i, s in enumerate(series):
+        onset["gp"].append(s.gp)
+        onset["bp"].append(s.bp)
+        onset["speed"].append(s.speed_mps)
         d = detect_series(s, model)
         ua_parts.append(s.ua)
         warn_parts.append(d.warning)
@@ -118,6 +122,16 @@ def score_series(series, model: SequentialModel, tau: float, name: str) -> FoldR
         [dec[a + np.nonzero(warn[a:b])[0][0]] - (t[a] - tau) for a, b in runs if warn[a:b].any()]
     )
     c = confusion(ua, warn)
+    gp, bp, v = (np.concatenate(onset[k]) for k in ("gp", "bp", "speed"))
+    first = np.array([a for a, _ in runs], dtype=np.int64)
+    mags = np.array([mag[a:b].max() for a, b in runs])
+    events = {
+        "found": found,
+        "headroom": np.minimum(mags, 1.0 - gp[first]) if len(runs) else np.array([]),
+        "pedal": np.where(bp[first] > PEDAL_ON, "brake", np.where(gp[first] > PEDAL_ON, "gas",
+                                                                  "none")),
+        "speed": v[first],
+    }  # fmt: skip
     return FoldResult(
         name=name,
         errors=ev.n_error,
@@ -131,8 +145,44 @@ def score_series(series, model: SequentialModel, tau: float, name: str) -> FoldR
         fp=c.fp,
         fn=c.fn,
         tn=c.tn,
-        extra={"ua": ua, "warn": warn, "mag": mag, "trial": trial},
+        extra={"ua": ua, "warn": warn, "mag": mag, "trial": trial, "events": events},
     )
+
+
+PEDAL_ON = 0.02
+"""A pedal above this at an error's first point counts as pressed [0, 1]."""
+
+
+def miss_lines(folds: Sequence[FoldResult]) -> list[str]:
+    """Detection rate by what the car was doing at each error's first point: the headroom
+    min(GP_err, 1 - GP_d) (2.16 bounds GP_d + GP_err at one, so a pedal near full travel leaves
+    the error little to add), the pedal pressed, the speed."""
+    ev = [f.extra.get("events") for f in folds]
+    if not ev or any(e is None for e in ev):
+        return []
+    found = np.concatenate([e["found"] for e in ev])
+    groups = [
+        ("headroom min(GP_err, 1 - GP_d)", np.concatenate([e["headroom"] for e in ev]),
+         [0.0, 0.05, 0.1, 0.2, 0.3, 0.5]),
+        ("speed at onset [m/s]", np.concatenate([e["speed"] for e in ev]), [0, 10, 20, 30, 60]),
+    ]  # fmt: skip
+    lines = ["| condition at the error's first point | errors | detected | DR (Wilson 95 %) |",
+             "|---|---|---|---|"]  # fmt: skip
+
+    def row(label: str, m: np.ndarray) -> None:
+        k, n = int(found[m].sum()), int(m.sum())
+        lo, hi = wilson_interval(k, n)
+        lines.append(f"| {label} | {n} | {k} | {_pct(k / n if n else math.nan)} "
+                     f"({_pct(lo)}-{_pct(hi)}) |")  # fmt: skip
+
+    for name, x, edges in groups:
+        for lo, hi in zip(edges[:-1], edges[1:], strict=True):
+            last = hi == edges[-1]
+            row(f"{name} {lo}-{hi}", (x >= lo) & ((x < hi) | (last & (x <= hi))))
+    pedal = np.concatenate([e["pedal"] for e in ev])
+    for state in ("none", "gas", "brake"):
+        row(f"pedal pressed: {state}", pedal == state)
+    return lines
 
 
 def poisson_interval(k: int, exposure: float) -> tuple[float, float]:
@@ -432,6 +482,9 @@ def report(kind: str, folds: Sequence[FoldResult], facts: dict, setup: Setup, ou
     lines += _summary_lines(s, DISSERTATION_TABLE_2_7.get(kind))
     lines += ["", "## Per fold", ""] + _fold_table(folds)
     lines += ["", "## Detection rate over UA magnitude", ""] + _magnitude_lines(folds)
+    misses = miss_lines(folds)
+    if misses:
+        lines += ["", "## Which errors are missed", ""] + misses
     lines += ["", *extra_lines]
     lines += ["", *_figures(folds, s, out, TITLES[kind])]
     return "\n".join(lines) + "\n"
@@ -470,6 +523,7 @@ def realtime(sets: Sequence[Path], out: Path, weights: Path | None, seed: int = 
         "|---|---|---|---|---|---|---|---|---|",
     ]
     figs = []
+    realtime_folds: list[FoldResult] = []
     for folder in sets:
         folder = Path(folder)
         trials = load_trials(folder)
@@ -479,6 +533,7 @@ def realtime(sets: Sequence[Path], out: Path, weights: Path | None, seed: int = 
             for tr in trials
         ]
         f = score_series(series, model, tau, folder.name)
+        realtime_folds.append(f)
         s = summarise([f], seed)
         lo, hi = s["dr_ci"]
         flo, fhi = s["fa_per_h_ci"]
@@ -493,6 +548,9 @@ def realtime(sets: Sequence[Path], out: Path, weights: Path | None, seed: int = 
         tr = trials[int(np.argmax(ua_share))]
         det = detect_trace(tr.frame, tr.oversampled, model, steps_per_point=rows_per_point)
         figs.append(_condition_figure(tr, det, out / f"{folder.name}.png", label))
+    if any(f.errors for f in realtime_folds):
+        lines += ["", "## Which errors are missed (all sets with UA)", ""]
+        lines += miss_lines([f for f in realtime_folds if f.errors])
     lines += ["", *[f"![{p.stem}]({p.name})" for p in figs]]
     return "\n".join(lines) + "\n"
 
