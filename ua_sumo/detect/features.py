@@ -282,6 +282,16 @@ class OnlineFeatures:
             tuple(j * sp for j in range(n)) for n in (p.speed_taps, p.ma_taps, p.gear_ratio_taps)
         )
         self._keep = params.history_points() + 2
+        # Once this many points are stored every tap is known: the fast path of ``push`` reads
+        # them by fixed negative indices, (near, far, fraction) for a pedal tap.
+        self._full = max(
+            [k + 2 for taps in self._pedal_taps for k, _ in taps]
+            + [j + 1 for taps in self._taps for j in taps]
+        )
+        self._fast_pedal = tuple(
+            tuple((-1 - k, -2 - k, f) for k, f in taps) for taps in self._pedal_taps
+        )
+        self._fast_taps = tuple(tuple(-1 - j for j in taps) for taps in self._taps)
         self._hist: tuple[list[float], ...] = ()
         self.reset()
 
@@ -315,6 +325,15 @@ class OnlineFeatures:
             for values in h:
                 del values[0]
         n = len(h[0])
+        if n >= self._full:
+            # The same arithmetic as below (_interp) with every tap known.
+            g, b = h[0], h[1]
+            tg, tb = self._fast_pedal
+            out = [g[i] + f * (g[j] - g[i]) for i, j, f in tg]
+            out += [b[i] + f * (b[j] - b[i]) for i, j, f in tb]
+            for x, taps in zip(h[2:], self._fast_taps, strict=True):
+                out += [x[i] for i in taps]
+            return np.array(out)
         out: list[float] = []
         for x, taps in zip(h[:2], self._pedal_taps, strict=True):
             for k, f in taps:

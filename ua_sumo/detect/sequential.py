@@ -281,10 +281,10 @@ class ChainState:
         ma_prev, ma_j, ma_next = self._ma[-3], self._ma[-2], self._ma[-1]
         f_j = self._feat[0]
         peak = ma_j >= ma_prev and ma_j > ma_next
-        armed = any(j - p.peak_window_points + 1 <= i <= j for i in self._fires)
+        armed = peak and any(j - p.peak_window_points + 1 <= i <= j for i in self._fires)
         score = 0.0
         shift_prob = math.nan
-        if peak and armed and math.isfinite(float(f_j.sum())):
+        if armed and math.isfinite(float(f_j.sum())):
             p2 = m.peak.prob(f_j)
             near = any(j - self._window <= s <= k for s in self._shifts)
             passed = True
