@@ -60,25 +60,7 @@ def test_keeps_its_lane_and_changes_only_by_decision(episodes, road):
     assert not wrong.any()
 
 
-def _known(road: str, failing: tuple[str, ...], reason: str):
-    """``road`` as a parameter, marked as a known failure where ``failing`` names it."""
-    if road in failing:
-        return pytest.param(road, marks=pytest.mark.xfail(strict=True, reason=reason))
-    return road
-
-
-# Known failures since the calibrated time gaps (population t0 about 1.4 s instead of 3 s) and
-# the imperfect background drivers (SUMO sigma 0.7) landed together: both come from the
-# lane-change game's negotiation back to the inner lane (issue 9, open). strict: a fix that
-# makes them pass must remove the mark.
-_NEGOTIATION = (
-    "issue 9: negotiating the return to the inner lane, the pedal driver overshoots the "
-    "game's -3 m/s^2 request (measured -4.04 m/s^2 at 30 m/s with the leader 107 m ahead) "
-    "and waits 3.6 s with room in the inner lane (bound 3 s)"
-)
-
-
-@pytest.mark.parametrize("road", [_known(r, ("twisty_rolling",), _NEGOTIATION) for r in CIRCUITS])
+@pytest.mark.parametrize("road", CIRCUITS)
 def test_returns_from_the_passing_lane(episodes, road):
     d = episodes[road][0].trace
     lane = d["lane"].to_numpy()
@@ -99,7 +81,7 @@ def test_returns_from_the_passing_lane(episodes, road):
     assert np.count_nonzero(np.diff(lane) == -1) >= 2
 
 
-@pytest.mark.parametrize("road", [_known(r, ("oval_climb",), _NEGOTIATION) for r in CIRCUITS])
+@pytest.mark.parametrize("road", CIRCUITS)
 def test_brakes_like_a_person(episodes, road):
     d = episodes[road][0].trace
     # The driver's braking: never harder than -4 m/s^2 unless the leader braked hard (the

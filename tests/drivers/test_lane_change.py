@@ -1,6 +1,7 @@
 """The lateral driver and the Appendix C encounters (scripted, no SUMO)."""
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -184,3 +185,56 @@ def test_yield_request_is_comfortable(results):
         assert r.ego_accel_mps2.min() >= -limit - 1e-9, name
     timid = results["timid_vs_aggressive"]
     assert timid.ego_accel_mps2.min() < -1.0  # it does brake to yield
+
+
+def _returning_driver(params: LateralParams):
+    """A driver at 31 m/s in the passing lane that has started its return: the inner lane looked
+    free (no A), with a truck C 39 m behind there (oval_climb, seed 1, at 21.6 s)."""
+    d = LateralDriver(params, 0.6, np.random.default_rng(0))
+    b = Neighbour("B", 110.5, 26.7, 0.7, 1, 4.7)
+    c = Neighbour("C", 38.7, 15.8, -0.9, 0, 12.0)
+    s = _snap(lane=1, leader=b, adj_follower=c, speed=31.0)
+    d.reset(s)
+    assert d.step(s, PLANT, 38.4).changing
+    return d, b, c
+
+
+def test_return_is_not_worth_braking_for():
+    # The slow truck A (15 m/s, 75 m ahead in the inner lane and braking) comes into view after
+    # the return has started: squeezing in behind it means braking in the passing lane (on
+    # oval_climb the game asked for -3 m/s^2 and the pedal driver reached -4 m/s^2). The driver
+    # goes on in the passing lane instead and returns later.
+    def answer(params):
+        d, b, c = _returning_driver(params)
+        a = Neighbour("A", 75.0, 15.0, -2.0, 0, 12.0)
+        s = _snap(lane=1, leader=b, adj_leader=a, adj_follower=c, lateral=1.4, speed=31.0)
+        return d.step(replace(s, time_s=1.1, accel_mps2=-1.5), PLANT, 38.4)
+
+    dec = answer(LateralParams())
+    assert not dec.changing and dec.target_lane == 1 and dec.accel_request_mps2 is None
+    # Flip: a driver that brakes for its return keeps the change and asks for -3 m/s^2.
+    eager = answer(LateralParams(return_max_decel_mps2=100.0))
+    assert eager.changing and eager.target_lane == 0
+    assert eager.accel_request_mps2 == pytest.approx(-3.0)
+
+
+def test_remembers_a_slow_car_in_the_inner_lane_it_lost_sight_of():
+    # SUMO's neighbour search loses cars 50-200 m ahead in the other lane for 0.1-4 s at a time:
+    # the inner lane looks free, but a driver remembers the slow car it saw a moment ago.
+    def first_return(params):
+        d = LateralDriver(params, 0.0, np.random.default_rng(0))
+        a = Neighbour("A", 108.0, 15.0, 0.0, 0, 4.5)
+        s = _snap(lane=1, adj_leader=a, speed=31.0)
+        d.reset(s)
+        for k in range(300):  # 6 s; A out of sight after the first step
+            s = replace(
+                _snap(lane=1, adj_leader=a if k == 0 else None, speed=31.0), time_s=0.02 * k
+            )
+            if d.step(s, PLANT, 38.4).changing:
+                return 0.02 * k
+        return math.inf
+
+    remembered = LateralParams().adjacent_memory_s
+    assert first_return(LateralParams()) == pytest.approx(remembered, abs=0.03)
+    # Flip: without the memory the return starts the moment A drops out of the snapshot.
+    assert first_return(LateralParams(adjacent_memory_s=1e-3)) == pytest.approx(0.02)

@@ -82,6 +82,18 @@ class LateralParams:
     (assumed; the rule of thumb for keeping right is 15-20 s) [s]."""
     leader_memory_s: float = 1.0
     """How long the driver keeps B in mind when the snapshot loses it mid-change [s]."""
+    adjacent_memory_s: float = 5.0
+    """How long the driver keeps the other lane's leader A in mind when the snapshot loses it
+    while it is still ahead (object permanence: the car is still in view). SUMO's search of the
+    neighbouring lane loses cars 50-200 m ahead for 0.1-4 s at a time (seen on the circuits);
+    each time the inner lane looked free, and the driver started a return towards a car 11-16
+    m/s slower than itself [s]."""
+    return_max_decel_mps2: float = 1.0
+    """A return to the inner lane is not worth braking for: when the game's choice for it asks
+    for more deceleration than its best way of staying in the passing lane (which keeps close
+    to the car's present acceleration), by more than this, the driver stays and returns later
+    (assumed). Braking at the game's -3 m/s^2 in the passing lane to squeeze back in behind a
+    slower car was where the pedal driver reached -4 m/s^2 [m/s^2]."""
     min_inner_lane_s: float = 8.0
     """Once back in the inner lane the driver stays there at least this long before it
     starts another overtaking (no swinging between the lanes; assumed) [s]."""
@@ -115,6 +127,8 @@ class LateralParams:
             "return_min_headway_s",
             "min_inner_lane_s",
             "leader_memory_s",
+            "adjacent_memory_s",
+            "return_max_decel_mps2",
             "yield_decel_mps2",
             "min_horizon_s",
             "complete_tolerance_m",
@@ -178,6 +192,9 @@ class LateralState:
     """The own-lane leader B last seen, and when (``last_leader_s``): SUMO loses it for a
     moment while the ego's body straddles the line."""
     last_leader_s: float = -math.inf
+    last_adjacent_leader: Neighbour | None = None
+    """The other lane's leader A last seen, and when (``last_adjacent_leader_s``)."""
+    last_adjacent_leader_s: float = -math.inf
 
 
 def lane_centre_m(lane: int, lane_width_m: float) -> float:
@@ -264,7 +281,7 @@ class LateralDriver:
         if not math.isfinite(desired_speed_mps):
             raise ValueError(f"desired_speed_mps must be finite, got {desired_speed_mps}")
         p = self.params
-        snapshot = self._hold_leader(snapshot)
+        snapshot = self._hold_adjacent_leader(self._hold_leader(snapshot))
         lw = snapshot.lane_width_m
         lane = snapshot.lane_index
         speed = snapshot.pose.speed_mps
@@ -334,14 +351,32 @@ class LateralDriver:
         if b is not None:
             st.last_leader, st.last_leader_s = b, snap.time_s
             return snap
-        old = st.last_leader
-        age = snap.time_s - st.last_leader_s
-        if not (st.changing and old is not None and 0.0 < age <= p.leader_memory_s):
+        old = _moved_on(st.last_leader, st.last_leader_s, snap, p.leader_memory_s)
+        if not st.changing or old is None or snap.lane_index != old.lane_index:
             return snap
-        if snap.lane_index != old.lane_index:
+        return replace(snap, leader=old)
+
+    def _hold_adjacent_leader(self, snap: WorldSnapshot) -> WorldSnapshot:
+        """Keep A for up to ``adjacent_memory_s`` when the snapshot loses it while it is still
+        ahead in the other lane, moved on at the speeds last seen (a driver does not forget
+        the slow car it saw a moment ago in the lane it wants to go back to)."""
+        st, p = self.state, self.params
+        assert st is not None
+        a = snap.adjacent_leader
+        if a is not None:
+            st.last_adjacent_leader, st.last_adjacent_leader_s = a, snap.time_s
             return snap
-        gap = old.gap_m + (old.speed_mps - snap.pose.speed_mps) * age
-        return replace(snap, leader=replace(old, gap_m=gap))
+        old = _moved_on(
+            st.last_adjacent_leader, st.last_adjacent_leader_s, snap, p.adjacent_memory_s
+        )
+        if old is None or old.lane_index != snap.adjacent_lane_index:
+            return snap  # forgotten, or it (or the ego) changed lanes
+        if old.gap_m <= 0.0 or any(
+            n is not None and n.vehicle_id == old.vehicle_id
+            for n in (snap.leader, snap.adjacent_follower)
+        ):
+            return snap  # alongside by now, or seen elsewhere
+        return replace(snap, adjacent_leader=old)
 
     def _wants_change(
         self, snap: WorldSnapshot, desired_speed_mps: float, relaxed: bool = False
@@ -432,6 +467,10 @@ class LateralDriver:
                 start = False
         if start and not self._gaps_acceptable(snap):
             start = False
+        if start and other == 0:
+            # Not worth braking for: go on in the passing lane and return later.
+            staying = min(sol.stay_accel_mps2, 0.0)
+            start = sol.ego_accel_mps2 >= staying - p.return_max_decel_mps2
         accel = sol.ego_accel_mps2
         if sol.change and not start:
             # Holding the lane (yielding, or gaps too small): the best way to stay, which
@@ -550,6 +589,17 @@ class CompetitorPolicy:
             self.params,
             competitor.accel_mps2,
         )
+
+
+def _moved_on(
+    old: Neighbour | None, seen_s: float, snap: WorldSnapshot, memory_s: float
+) -> Neighbour | None:
+    """A car last seen at ``seen_s``, moved on at the speeds then seen, while it is remembered
+    (up to ``memory_s``); None when there is none or it is forgotten."""
+    age = snap.time_s - seen_s
+    if old is None or not 0.0 < age <= memory_s:
+        return None
+    return replace(old, gap_m=old.gap_m + (old.speed_mps - snap.pose.speed_mps) * age)
 
 
 def _passing_lane_better(
