@@ -337,10 +337,24 @@ class Road:
 
         Same values as ``to_xyz`` and ``at`` (one bisection instead of six numpy calls).
         """
+        # One-entry memo: a tick asks for the ego's frame several times (pose to SUMO,
+        # contacts, trace row) at the same point.
+        memo = self._frame_memo
+        if memo[0] == s_m and memo[1] == lateral_m:
+            return memo[2]
         if not (math.isfinite(s_m) and math.isfinite(lateral_m)):
             raise ValueError(
                 f"road {self.name!r}: s and lateral must be finite, got {s_m!r}, {lateral_m!r}"
             )
+        out = self._frame(s_m, lateral_m)
+        memo[:] = (s_m, lateral_m, out)
+        return out
+
+    @cached_property
+    def _frame_memo(self) -> list:
+        return [math.nan, math.nan, None]  # NaN equals nothing: the first call computes
+
+    def _frame(self, s_m: float, lateral_m: float) -> tuple[float, ...]:
         cs, cx, cy, cz, ch, cg, ck = self._columns
         s = self._wrap_scalar(s_m)
         i = min(max(bisect_right(cs, s) - 1, 0), len(cs) - 2)

@@ -96,9 +96,10 @@ class GpsReceiver:
         if fresh:
             p = self.params
             truth = earth_velocity(vx_mps, vy_mps, vz_mps)
-            noise = self._rng.standard_normal(3)
-            std = (p.horizontal_noise_std_mps, p.horizontal_noise_std_mps, p.vertical_noise_std_mps)
-            self._last = tuple(float(v + s * n) for v, s, n in zip(truth, std, noise, strict=True))
+            n = self._rng.standard_normal(3).tolist()
+            h = p.horizontal_noise_std_mps
+            self._last = (truth[0] + h * n[0], truth[1] + h * n[1],
+                          truth[2] + p.vertical_noise_std_mps * n[2])  # fmt: skip
             # Fixes on a fixed grid from the first one, so holding does not drift.
             if math.isinf(self._next_fix_s):
                 self._next_fix_s = time_s

@@ -22,6 +22,7 @@ so that a UA error on the ECU's pedal signal (eq. 2.16) does not show in the ped
 from __future__ import annotations
 
 import math
+import operator
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -103,6 +104,13 @@ _NOISE_FIELDS: dict[str, str] = {
 """Noise field of each non-GPS channel."""
 
 _BUS_NAMES = tuple(name for name in CHANNEL_NAMES if name in _NOISE_FIELDS)
+_N_BUS = len(_BUS_NAMES)
+if CHANNEL_NAMES[:_N_BUS] != _BUS_NAMES:  # step() takes the bus channels as the leading ones
+    raise AssertionError("the bus channels must lead CHANNEL_NAMES")
+_TRUTH = operator.attrgetter(*CHANNEL_NAMES)
+_RANGES = tuple((c.min_value, c.max_value) for c in CHANNELS)
+_ACCEL, _BRAKE = CHANNEL_INDEX["accel_pedal"], CHANNEL_INDEX["brake_pedal"]
+_ROW_KEYS = tuple((f"meas_{name}", f"meas_{name}_valid") for name in CHANNEL_NAMES)
 
 
 @dataclass(frozen=True, slots=True)
@@ -160,9 +168,11 @@ class SensorReading:
     def as_row(self) -> dict[str, float | bool]:
         """Flat trace columns: ``meas_<channel>``, ``meas_<channel>_valid`` and the grade."""
         row: dict[str, float | bool] = {}
-        for name, ok in zip(CHANNEL_NAMES, self.valid, strict=True):
-            row[f"meas_{name}"] = getattr(self, name)
-            row[f"meas_{name}_valid"] = bool(ok)
+        for (key, key_valid), value, ok in zip(
+            _ROW_KEYS, _TRUTH(self), self.valid.tolist(), strict=True
+        ):
+            row[key] = value
+            row[key_valid] = ok
         row["meas_grade_est_rad"] = self.grade_est_rad
         row["meas_grade_valid"] = self.grade_valid
         row["meas_gps_fresh"] = self.gps_fresh
@@ -180,6 +190,9 @@ class SensorSuite:
         self._os_index = np.array(
             [_BUS_NAMES.index(n) for n in self.params.oversampled_channels], dtype=int
         )
+        self._os_std = self._std[self._os_index]
+        n_os = self.params.oversample_factor
+        self._frac = (np.arange(n_os) + 1.0) / n_os
         self._rng: np.random.Generator | None = None
         self._prev_truth: np.ndarray | None = None
         self._prev_time_s = math.nan
@@ -201,45 +214,41 @@ class SensorSuite:
             raise RuntimeError("SensorSuite needs reset(rng) before step")
         if not math.isfinite(time_s):
             raise ValueError(f"time_s must be finite, got {time_s}")
-        truth = {name: float(getattr(plant, name)) for name in CHANNEL_NAMES}
+        truth = [float(v) for v in _TRUTH(plant)]
         if command is not None:
-            truth["accel_pedal"] = command.accel_pedal
-            truth["brake_pedal"] = command.brake_pedal
-        ok = {spec.name: spec.in_range(truth[spec.name]) for spec in CHANNELS}
-        clean = {n: (v if ok[n] else math.nan) for n, v in truth.items()}
+            truth[_ACCEL] = command.accel_pedal
+            truth[_BRAKE] = command.brake_pedal
+        # Out of range or NaN (which fails both comparisons): invalid, reported as NaN.
+        clean = [
+            v if lo <= v <= hi else math.nan for v, (lo, hi) in zip(truth, _RANGES, strict=True)
+        ]
 
-        bus_truth = np.array([clean[n] for n in _BUS_NAMES])
+        bus_truth = np.array(clean[:_N_BUS])
         n_os = self.params.oversample_factor
         # Fixed draw shape every step, so the stream does not depend on validity.
-        noise = self._rng.standard_normal((n_os, len(_BUS_NAMES)))
+        noise = self._rng.standard_normal((n_os, _N_BUS))
         measured = bus_truth + self._std * noise[-1]
         oversampled = self._oversample(time_s, bus_truth, noise)
         self._prev_truth, self._prev_time_s = bus_truth, time_s
 
-        fix = self.gps.step(time_s, clean["vx_mps"], clean["vy_mps"], clean["vz_mps"])
+        fix = self.gps.step(time_s, clean[-3], clean[-2], clean[-1])
         grade_rad, grade_ok = self.grade.step(time_s, fix)
-        values = dict(zip(_BUS_NAMES, measured.tolist(), strict=True))
-        values.update(vx_mps=fix.vx_mps, vy_mps=fix.vy_mps, vz_mps=fix.vz_mps)
-        valid = np.array([math.isfinite(values[n]) for n in CHANNEL_NAMES])
+        values = [*measured.tolist(), fix.vx_mps, fix.vy_mps, fix.vz_mps]
+        valid = np.array([math.isfinite(v) for v in values])
         return SensorReading(
-            time_s=time_s,
-            **values,
-            valid=valid,
-            grade_est_rad=grade_rad,
-            grade_valid=grade_ok,
-            gps_fresh=fix.fresh,
-            oversampled=oversampled,
-        )
+            time_s, *values, valid=valid, grade_est_rad=grade_rad, grade_valid=grade_ok,
+            gps_fresh=fix.fresh, oversampled=oversampled,
+        )  # fmt: skip
 
     def _oversample(self, time_s: float, truth: np.ndarray, noise: np.ndarray) -> np.ndarray:
-        n_os = self.params.oversample_factor
         idx = self._os_index
+        now = truth[idx]
         if self._prev_truth is None or not time_s > self._prev_time_s:
-            start = truth[idx]  # first step: nothing to interpolate from
+            start = now  # first step: nothing to interpolate from
         else:
             # After an invalid step, start from the current truth rather than from NaN.
-            prev = self._prev_truth[idx]
-            start = np.where(np.isfinite(prev), prev, truth[idx])
-        frac = (np.arange(n_os) + 1.0) / n_os
-        base = start[None, :] + frac[:, None] * (truth[idx] - start)[None, :]
-        return (base + self._std[idx] * noise[:, idx]).T
+            start = self._prev_truth[idx]
+            if not np.isfinite(start).all():
+                start = np.where(np.isfinite(start), start, now)
+        base = start[None, :] + self._frac[:, None] * (now - start)[None, :]
+        return (base + self._os_std * noise[:, idx]).T

@@ -25,10 +25,6 @@ def _gap(n) -> float:
     return math.nan if n is None else n.gap_m
 
 
-def _speed(n) -> float:
-    return math.nan if n is None else n.speed_mps
-
-
 class TraceRecorder:
     """One trace per ego: a row per tick with the columns of ``ua_sumo.trace.COLUMNS``, then
     the columns the ego's mitigation and detectors declare (``<detector>_warning``,
@@ -56,6 +52,7 @@ class TraceRecorder:
             pose, snap, cmd, inp, out = e.pose, e.snapshot, e.command, e.faulted, e.output
             x, y, z, _, _, _ = road.frame_at(pose.s_m, pose.lateral_m)
             hits = e.collisions
+            lead, fol, nan = snap.leader, snap.follower, math.nan
             row = {
                 "time_s": e.time_s,
                 "step": e.step,
@@ -84,17 +81,17 @@ class TraceRecorder:
                 "gear": out.gear,
                 "engine_torque_nm": out.engine_torque_nm,
                 "brake_torque_nm": out.brake_torque_nm,
-                "leader_id": "" if snap.leader is None else snap.leader.vehicle_id,
-                "leader_gap_m": _gap(snap.leader),
-                "leader_speed_mps": _speed(snap.leader),
-                "follower_gap_m": _gap(snap.follower),
-                "follower_speed_mps": _speed(snap.follower),
+                "leader_id": "" if lead is None else lead.vehicle_id,
+                "leader_gap_m": nan if lead is None else lead.gap_m,
+                "leader_speed_mps": nan if lead is None else lead.speed_mps,
+                "follower_gap_m": nan if fol is None else fol.gap_m,
+                "follower_speed_mps": nan if fol is None else fol.speed_mps,
                 "adjacent_leader_gap_m": _gap(snap.adjacent_leader),
                 "adjacent_follower_gap_m": _gap(snap.adjacent_follower),
                 "sumo_speed_mps": snap.sumo_speed_mps,
                 "sumo_lane": snap.sumo_lane_index,
                 "collision": bool(hits),
-                "collision_with": ";".join(sorted({h.other_id for h in hits})),
+                "collision_with": ";".join(sorted({h.other_id for h in hits})) if hits else "",
             }
             row.update(e.label.as_row())
             row.update(e.reading.as_row() if e.reading is not None else _NO_SENSORS)

@@ -132,14 +132,28 @@ def _pack(vp: VehicleParams) -> np.ndarray:
 
 
 def _check_input(inp: PlantInput) -> None:
+    # The common case in two comparisons a field (NaN fails them); the full check names the
+    # cause.
+    if (
+        0.0 <= inp.accel_pedal <= 1.0
+        and 0.0 <= inp.brake_pedal <= 1.0
+        and 0.0 <= inp.brake_effectiveness <= 1.0
+        and 0.0 <= inp.assist_brake <= 1.0
+        and 0.0 <= inp.throttle_limit <= 1.0
+        and math.isfinite(inp.steering_wheel_rad)
+        and math.isfinite(inp.grade)
+        and math.isfinite(inp.engine_torque_offset_nm)
+        and math.isfinite(inp.drive_wheel_speed_offset_mps)
+    ):
+        return
     vals = (inp.accel_pedal, inp.brake_pedal, inp.steering_wheel_rad, inp.grade,
             inp.engine_torque_offset_nm, inp.drive_wheel_speed_offset_mps,
             inp.brake_effectiveness, inp.assist_brake, inp.throttle_limit)  # fmt: skip
-    if not math.isfinite(math.fsum(vals)):
-        names = ("accel_pedal", "brake_pedal", "steering_wheel_rad", "grade",
-                 "engine_torque_offset_nm", "drive_wheel_speed_offset_mps",
-                 "brake_effectiveness", "assist_brake", "throttle_limit")  # fmt: skip
-        bad = [n for n, v in zip(names, vals, strict=True) if not math.isfinite(v)]
+    names = ("accel_pedal", "brake_pedal", "steering_wheel_rad", "grade",
+             "engine_torque_offset_nm", "drive_wheel_speed_offset_mps",
+             "brake_effectiveness", "assist_brake", "throttle_limit")  # fmt: skip
+    bad = [n for n, v in zip(names, vals, strict=True) if not math.isfinite(v)]
+    if bad:
         raise ValueError(f"PlantInput has non-finite values: {', '.join(bad)}")
     for name in ("accel_pedal", "brake_pedal", "brake_effectiveness", "assist_brake",
                  "throttle_limit"):  # fmt: skip
@@ -324,9 +338,13 @@ class Vehicle:
         return self._aux[k.A_MZ0 : k.A_MZ0 + 4].copy()
 
     def _output(self, inp: PlantInput) -> PlantOutput:
-        x, a = self._x, self._aux
+        # Python floats read once from the state and aux arrays (indexing numpy scalars one by
+        # one costs more than the rest of the output); same values.
+        x, aux = self._x.tolist(), self._aux
+        a = aux.tolist()
         vx, vy = x[k.X_VX], x[k.X_VY]
         gamma = math.atan(inp.grade)
+        b = k.A_TB0
         return PlantOutput(
             accel_pedal=inp.accel_pedal,
             throttle=x[k.X_THR],
@@ -341,10 +359,11 @@ class Vehicle:
             vz_mps=vx * math.sin(gamma),
             gear=int(x[k.X_GEAR]),
             engine_torque_nm=a[k.A_TE],
-            wheel_torque_nm=a[k.A_TW0 : k.A_TW0 + 4].copy(),
-            tyre_fx_n=a[k.A_FX0 : k.A_FX0 + 4].copy(),
-            tyre_fy_n=a[k.A_FY0 : k.A_FY0 + 4].copy(),
-            tyre_fz_n=a[k.A_FZ0 : k.A_FZ0 + 4].copy(),
-            # magnitude: a holding brake resists roll-back with a negative wheel torque
-            brake_torque_nm=float(np.abs(a[k.A_TB0 : k.A_TB0 + 4]).sum()),
+            wheel_torque_nm=aux[k.A_TW0 : k.A_TW0 + 4].copy(),
+            tyre_fx_n=aux[k.A_FX0 : k.A_FX0 + 4].copy(),
+            tyre_fy_n=aux[k.A_FY0 : k.A_FY0 + 4].copy(),
+            tyre_fz_n=aux[k.A_FZ0 : k.A_FZ0 + 4].copy(),
+            # magnitude: a holding brake resists roll-back with a negative wheel torque (summed
+            # in order, as numpy sums four values)
+            brake_torque_nm=abs(a[b]) + abs(a[b + 1]) + abs(a[b + 2]) + abs(a[b + 3]),
         )
