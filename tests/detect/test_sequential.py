@@ -16,15 +16,18 @@ from ua_sumo.detect.sequential import (
 )
 from ua_sumo.detect.train import (
     TrainParams,
+    early_or_normal,
     load_model,
     mlp_from_state,
     save_model,
     train_sequential,
+    training_sets,
 )
 
 FP = FeatureParams(point_interval_s=1.0, engine_lag_s=0.0, brake_lag_s=0.0)
 N_F = len(FP.names)
 MA0 = FP.names.index("ma_lag0")
+N_F_DRIVES = len(FeatureParams(point_interval_s=0.1).names)
 
 
 def _const(p: float) -> Mlp:
@@ -161,3 +164,21 @@ def test_trained_chain_finds_ua_on_its_drives_and_labels_matter(table, feature_p
 def test_feature_matrix_of_the_model_covers_its_names(table, trained):
     f = feature_matrix(table.series[0], trained.model.features)
     assert f.shape[1] == len(trained.model.features.names) == trained.model.rise.mean.shape[0]
+
+
+def test_ua_window_keeps_normal_points_and_the_first_points_of_each_error(table, feature_params):
+    ua = np.array([0, 1, 1, 1, 1, 0, 0, 1, 1, 0], dtype=bool)
+    keep = early_or_normal(ua, 2)
+    np.testing.assert_array_equal(keep, [1, 1, 1, 0, 0, 1, 1, 1, 1, 1])
+    assert early_or_normal(ua, None).all()
+    # On the drives: the window leaves the normal training points as they were and drops UA
+    # points (10 points = 1 s of every 3-s error).
+    series = table.select(np.arange(4)).series
+    full = training_sets(series, feature_params, SequentialParams())
+    early = training_sets(series, feature_params, SequentialParams(), ua_window_s=1.0)
+    for name in ("rise", "peak"):
+        a, b = full.stacked(name, N_F_DRIVES), early.stacked(name, N_F_DRIVES)
+        assert (~b.y).sum() == (~a.y).sum()
+        assert 0 < b.y.sum() < a.y.sum()
+    with pytest.raises(ValueError, match="ua_window_s"):
+        TrainParams(ua_window_s=0.0)

@@ -54,6 +54,7 @@ def test_importing_the_detector_pulls_in_neither_torch_nor_sklearn():
         "import sys\n"
         "import ua_sumo.detect, ua_sumo.detect.online, ua_sumo.detect.train\n"
         "import ua_sumo.detect.baselines, ua_sumo.detect.rules, ua_sumo.detect.cusum\n"
+        "import ua_sumo.detect.limit\n"
         "import ua_sumo.detect.fnn, ua_sumo.detect.metrics\n"
         "bad = [m for m in ('torch', 'sklearn', 'libsumo', 'rerun', 'matplotlib')"
         " if m in sys.modules]\n"

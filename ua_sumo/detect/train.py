@@ -36,6 +36,7 @@ from ua_sumo.detect.data import load_trials, point_table, row_interval_s, split_
 from ua_sumo.detect.features import FeatureParams, PointSeries, feature_matrix
 from ua_sumo.detect.metrics import (
     confusion,
+    event_runs,
     event_score,
     false_alarms_per_hour,
     reaction_times,
@@ -82,6 +83,15 @@ class TrainParams:
     peak_beta: float = 1.0
     """The peak threshold maximises F-beta on the held-out points (1: F1, "a balance between
     the detection rate and accuracy"; below 1 favours precision) [-]."""
+    ua_window_s: float | None = None
+    """UA points later than this after their error's first point are left out of the
+    classifiers' training and threshold points (None: every UA point counts). A 3-s error's
+    later points follow the driver's reaction (gas released, brakes on) and look like normal
+    driving; the warning that counts (2.18, 2.30) comes from the first ones."""
+
+    def __post_init__(self) -> None:
+        if self.ua_window_s is not None and not self.ua_window_s > 0:
+            raise ValueError("TrainParams.ua_window_s must be > 0 (or None)")
 
 
 @dataclass(frozen=True, slots=True)
@@ -103,16 +113,28 @@ class TrainingSets:
         return StageData(np.concatenate([p.x for p in parts]), np.concatenate([p.y for p in parts]))
 
 
+def early_or_normal(ua: np.ndarray, window_points: int | None) -> np.ndarray:
+    """Normal points and the first ``window_points`` points of every error (all: None)."""
+    keep = np.ones(len(ua), dtype=bool)
+    if window_points is None:
+        return keep
+    for a, b in event_runs(ua):
+        keep[a + window_points : b] = False
+    return keep
+
+
 def training_sets(
     series: Sequence[PointSeries], fp: FeatureParams, sp: SequentialParams,
-    expected: Mlp | None = None,
+    expected: Mlp | None = None, ua_window_s: float | None = None,
 ) -> TrainingSets:  # fmt: skip
     sets = TrainingSets()
+    window = None if ua_window_s is None else max(1, round(ua_window_s / fp.point_interval_s))
     for s in series:
         feats = augmented_matrix(s, fp, sp, expected)
         sel = stage_sets(s, feats, fp.names, sp, fp.point_interval_s)
+        keep = early_or_normal(s.ua, window)
         for name in ("rise", "peak", "shift"):
-            mask = getattr(sel, name)
+            mask = getattr(sel, name) & keep
             getattr(sets, name).append(StageData(feats[mask], s.ua[mask]))
     return sets
 
@@ -299,10 +321,11 @@ def train_sequential(
             states["expected"] = {"state": state, "mean": mean, "scale": scale,
                                   "threshold": math.nan}  # fmt: skip
         expected = mlps["expected"]
-        sets = training_sets(fitting, features, chain, expected)
+        sets = training_sets(fitting, features, chain, expected, tp.ua_window_s)
         val_sets = training_sets(
-            [s for i, s in enumerate(series) if i in val_idx], features, chain, expected
-        )
+            [s for i, s in enumerate(series) if i in val_idx], features, chain, expected,
+            tp.ua_window_s,
+        )  # fmt: skip
         n_feat = n_feat + chain.residual_taps
         counts: dict = {}
         notes: list[str] = []
@@ -491,6 +514,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--peak-window", type=int, default=None, help="points to find a peak in")
     ap.add_argument("--residual-taps", type=int, default=None, help="expected-MA residual taps")
     ap.add_argument("--peak-beta", type=float, default=1.0, help="F-beta of the peak threshold")
+    ap.add_argument("--ua-window", type=float, default=None,
+                    help="train on the first S s of each error only [s]")  # fmt: skip
     ap.add_argument("--note", action="append", default=[], help="a line for the card")
     args = ap.parse_args(argv)
 
@@ -499,7 +524,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     fp, sp = params_for_interval(
         tau, args.tap_spacing, args.rise_span, args.rise_min, args.peak_window, args.residual_taps
     )
-    tp = TrainParams(seed=args.seed, epochs=args.epochs, peak_beta=args.peak_beta)
+    tp = TrainParams(
+        seed=args.seed, epochs=args.epochs, peak_beta=args.peak_beta, ua_window_s=args.ua_window
+    )
     table = point_table(trials, fp, args.rows_per_point)
     n_train = args.train_trials or max(1, round(0.7 * len(trials)))
     split_seed, _ = np.random.SeedSequence(args.seed).spawn(2)
