@@ -115,15 +115,15 @@ def test_ex_of_a_car_accelerating_away_from_the_copy():
     # Eq. 3.35 just before the reset: D_fx = 2.98^2; the score is the value.
     assert out[149][2] == pytest.approx(2.98**2, rel=1e-3)
     assert out[149][1] == out[149][2] and out[149][0]
-    # The same car falling behind the copy: the same value and score (3.35 is symmetric), and
-    # a warning; with forward_only the score is zero and there is none.
+    # The same car falling behind the copy: the same value, but a zero score and no warning
+    # (forward_only); with the symmetric value the score is the value and it warns.
     _, out = drive_core(lambda t: 100.0 + LIMIT * t - t * t, lambda t: -1.75, 3.0)
     assert out[149][2] == pytest.approx(2.98**2, rel=1e-3)
-    assert out[149][1] == out[149][2] and out[149][0]
-    one_sided = ModelBasedCore(ModelBasedParams(threshold=1.0, forward_only=True))
-    _, out = drive_core(lambda t: 100.0 + LIMIT * t - t * t, lambda t: -1.75, 3.0, one_sided)
-    assert out[149][2] == pytest.approx(2.98**2, rel=1e-3)
     assert out[149][1] == 0.0 and not any(o[0] for o in out)
+    both = ModelBasedCore(ModelBasedParams(threshold=1.0, forward_only=False))
+    _, out = drive_core(lambda t: 100.0 + LIMIT * t - t * t, lambda t: -1.75, 3.0, both)
+    assert out[149][2] == pytest.approx(2.98**2, rel=1e-3)
+    assert out[149][1] == out[149][2] and out[149][0]
 
 
 def test_an_unexplained_lane_change_counts_in_ey():
@@ -133,12 +133,12 @@ def test_an_unexplained_lane_change_counts_in_ey():
     core, out = drive_core(lambda t: 100.0 + LIMIT * t, lateral, 3.02)
     assert out[150][10] and out[150][8] == 1.0  # ey = car's changes - copy's = 1
     assert core.q == pytest.approx(P.kiy_per_change, abs=1e-3)
-    # D_fy is the car's lateral move; w2 = w1 = 1: the value is the 3.5 m at the window's end.
+    # D_fy is the car's lateral move; its weight w2 = 4: value = 2 * 3.5 at the window's end.
     assert out[149][4] == pytest.approx(3.5, abs=1e-3)
-    assert out[149][2] == pytest.approx(3.5, abs=2e-3)
-    w2 = ModelBasedCore(ModelBasedParams(threshold=1.0, w2_per_m2=4.0))
-    _, out = drive_core(lambda t: 100.0 + LIMIT * t, lateral, 3.02, w2)
     assert out[149][2] == pytest.approx(7.0, abs=2e-3)
+    w2 = ModelBasedCore(ModelBasedParams(threshold=1.0, w2_per_m2=1.0))
+    _, out = drive_core(lambda t: 100.0 + LIMIT * t, lateral, 3.02, w2)
+    assert out[149][2] == pytest.approx(3.5, abs=2e-3)
 
 
 def test_q_decays_to_zero_when_nothing_deviates():

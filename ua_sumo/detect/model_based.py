@@ -24,13 +24,15 @@ Readings of the print (chosen to agree with the text and figures):
   constant when ex = ey = 0. We add a forgetting factor exp(-window_s / q_decay_s) on
   q(t_{k-1}), the smallest change that makes q decay to zero (Fig. 3.20: it "keeps increasing
   and reaches a big value before it decays"). q is clipped to the aggressiveness limits (+-3).
-* The warning: score = the value of 3.35 as printed (symmetric), warning when score >=
-  ``threshold``. UA pushes the car ahead of the copy, but the human answers it within about a
-  second by lifting off and braking harder than the rational model would, so that under UA the
-  car mostly ends up *behind* the copy (measured on the model report's episodes: the event-level
-  ROC AUC of the peak score over each UA event against 4-s stretches of normal driving is 0.87
-  for the symmetric value and 0.73 when only D_fx > 0 counts). ``forward_only`` keeps the
-  one-sided reading available.
+* The warning. Eq. 3.35 is symmetric; UA pushes the car ahead of the copy, while a driver who
+  brakes harder than the rational model falls behind it. With ``forward_only`` (default) the
+  score is the value while D_fx > 0 and 0 otherwise; the warning is score >= ``threshold``.
+  Chosen at the operating point (model report, 24 episodes, each circuit held out, thresholds
+  at <= 10 false alarms per hour on the other two): one-sided with w2 = 4 found 3 of 32 UA
+  events at 6.9 false alarms/h; the symmetric value (w2 = 1) needs 13-17.5 m there and found
+  1 of 32 at 13.7/h, although its event-level ROC AUC is higher (0.87 against 0.73: the
+  human's answer to UA often leaves the car behind the copy, but normal driving does that too,
+  and more often at large values). Both are far from useful; the report says why.
 * A lane change of the car is its measured lane changing with a hysteresis of
   ``lane_hysteresis_m`` past the lane line (the localiser's noise must not count as changes).
 
@@ -97,19 +99,20 @@ class ModelBasedParams:
     """q is kept within +-q_limit (the population's +-3 std, ``AggressivenessParams``) [-]."""
     w1_per_m2: float = 1.0
     """w1 of eq. 3.35 [1/m^2]: the value is in metres of longitudinal error."""
-    w2_per_m2: float = 1.0
-    """w2 of eq. 3.35 [1/m^2]: equal to w1, so the value is the distance between the car and
-    the copy in metres. Chosen by measurement (event-level AUC on the model report's episodes,
-    symmetric value: 0.871 with w2 = 1, 0.869 with 0.25, 0.867 with 0, 0.856 with 4): under UA
-    D_fy carries almost nothing, while an unexplained lane change (D_fy up to a lane width,
-    3.5 m) should not alone reach the threshold."""
-    threshold: float = 9.0
+    w2_per_m2: float = 4.0
+    """w2 of eq. 3.35 [1/m^2]: a lateral metre counts as two longitudinal ones. In normal
+    driving on the circuits D_fy spreads about an eighth of D_fx, so the value follows D_fx,
+    where UA acts, while an unexplained lane change (D_fy up to a lane width, 3.5 m: value
+    7 m) nears the threshold. Measured beside w2 = 1 for the symmetric value only (event-level
+    AUC 0.856 with 4, 0.871 with 1, 0.867 with 0): the weight matters little."""
+    threshold: float = 9.75
     """Warning threshold on the score [m-equivalent]: the report's choice (the lowest with at
     most 10 false-alarm events per hour of normal driving on two circuits, each circuit held
-    out in turn: 9 to 9.75 m with the bumpless reset; 21-26 m as printed)."""
-    forward_only: bool = False
-    """True: the score is the value only while the car is ahead of the copy (D_fx > 0), 0
-    otherwise (the one-sided reading, measured worse: see the module's notes)."""
+    out in turn: 9 to 10 m with the bumpless reset, the median 9.75 m; 23.5-28 m with the
+    copy's PID carried over its resets as printed)."""
+    forward_only: bool = True
+    """Warn only while the car is ahead of the copy (UA accelerates); False: the symmetric
+    value of 3.35 (measured worse at the operating point, see the module's notes)."""
     bumpless_reset: bool = True
     """At each reset the copy's lower PID restarts at the car's measured acceleration (mean of
     the last ``accel_average_s``) instead of carrying its own integral: a human who lets the
