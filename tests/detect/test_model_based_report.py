@@ -76,3 +76,81 @@ def test_quick_report_runs(tmp_path):
     text = (tmp_path / "REPORT.md").read_text()
     assert "Fig. 3.19" in text and "Fig. 3.21" in text
     assert (tmp_path / "distributions_roc.png").stat().st_size > 10_000
+
+
+def _episode(ua, warnings):
+    import pandas as pd
+
+    n = len(ua)
+    frame = pd.DataFrame({"time_s": np.arange(1, n + 1) * 0.02, "ua_active": ua})
+    ep = Episode(Spec("x", "r", 0, 0, n * 0.02), frame)
+    ep.warnings.update(warnings)
+    return ep
+
+
+def test_paired_gain_is_the_difference_of_the_pooled_rates():
+    from ua_sumo.detect.model_report import paired_gain
+
+    ua = np.zeros(1000, bool)
+    ua[100:250] = ua[600:750] = True
+    a = np.zeros(1000, bool)
+    a[120] = a[620] = True  # detects both
+    b = np.zeros(1000, bool)
+    b[130] = True  # detects one, and raises a false alarm
+    b[500:510] = True
+    eps = [_episode(ua, {"a": a, "b": b}) for _ in range(4)]
+    g = paired_gain(eps, "a", "b", np.random.default_rng(0), n_boot=200)
+    assert g["dr"][0] == pytest.approx(0.5)
+    # Normal rows: 1000 - 300 UA - 2 x 150 grace = 400 rows = 8 s per episode.
+    assert g["fa_per_h"][0] == pytest.approx(-4 / (4 * 8.0 / 3600.0))
+    # Identical episodes: every resample gives the same difference.
+    assert g["dr"][1] == pytest.approx(0.5) and g["dr"][2] == pytest.approx(0.5)
+    # A detector against itself gains nothing.
+    assert paired_gain(eps, "a", "a", np.random.default_rng(0), n_boot=50)["dr"] == (0, 0, 0)
+
+
+def test_the_gas_increasing_case_has_the_simulator_sets_fault_settings():
+    import tomllib
+    from pathlib import Path
+
+    from ua_sumo.config import from_mapping
+    from ua_sumo.detect.model_report import GAS_INCREASING_FAULTS, cases
+    from ua_sumo.faults.config import FaultConfig
+
+    path = Path(__file__).parents[2] / "experiments" / "condition_gas_increasing.toml"
+    table = tomllib.loads(path.read_text())["faults"]
+    assert from_mapping(FaultConfig, table, "faults") == GAS_INCREASING_FAULTS
+    case = cases()["gas_increasing"]
+    assert case.faults == GAS_INCREASING_FAULTS and case.gas_ramps
+
+
+def test_miss_text_counts_events_over_their_roads_threshold():
+    import pandas as pd
+
+    from ua_sumo.detect.model_report import _miss_text
+
+    n = 1000
+    ua = np.zeros(n, bool)
+    ua[100:250] = ua[600:750] = True
+    value = np.full(n, 1.0)
+    value[200] = 12.0  # event 1 peaks over the 10 m threshold, car behind the copy
+    value[700] = 6.0  # event 2 stays under it, car ahead
+    dfx = np.where(np.arange(n) < 400, -value, value)
+    reaction = np.array(["normal"] * n, dtype=object)
+    reaction[150:200] = "braking"  # the driver answers event 1 only
+    ends = np.zeros(n, bool)
+    ends[::150] = True
+    frame = pd.DataFrame({
+        "time_s": np.arange(1, n + 1) * 0.02, "ua_active": ua, "mbdet_value": value,
+        "mbdet_dfx_m": dfx, "driver_reaction": reaction, "accel_pedal_cmd": 0.1,
+        "brake_pedal_cmd": 0.2, "mbdet_window_end": ends, "mbdet_ex_m": 1.0,
+    })  # fmt: skip
+    ep = Episode(Spec("ua3", "r", 0, 0, n * 0.02), frame)
+    text = "\n".join(_miss_text([ep], {"r": 10.0}))
+    assert "Over 2 UA events: the peak detector value inside the event reaches the " in text
+    assert "threshold in 1;" in text and "median peak is 0.90 of the threshold" in text
+    assert "(D_fx < 0) in 1 events" in text
+    assert "| driver answered (1) | 1 | 0 |" in text
+    assert "| driver did not answer (1) | 0 | 1 |" in text
+    # A lower threshold on that road detects both.
+    assert "threshold in 2;" in "\n".join(_miss_text([ep], {"r": 5.0}))

@@ -14,8 +14,9 @@ the online detector), and the fused detector (``fusion``). Cases:
   notice and react, noisy pedal, Fig. 3.22);
 * item 4 of the issue: ``careful``: 3-s UA with a driver who notices early and brakes gently
   (little position error); ``pattern``: normal driving with sudden gas-pedal ramps (a driver who
-  changes pattern suddenly, no fault); ``gas_rising``: UA while the gas pedal rises (the
-  ``gas_increasing`` condition of section 2.5.2 with ramps).
+  changes pattern suddenly, no fault); ``gas_increasing``: UA while the gas pedal rises (the
+  ``gas_increasing`` condition of section 2.5.2 with ramps, the settings of
+  ``experiments/condition_gas_increasing.toml``).
 
 Episodes are cached under ``<out>/episodes`` (a rerun with the same settings reuses them).
 Metrics (``ua_sumo.detect.metrics``): event detection rate and precision (2.18-2.19), reaction
@@ -66,12 +67,19 @@ class Case:
     doc: str = ""
 
 
+GAS_INCREASING_FAULTS = FaultConfig(
+    kind="gas_increasing", mechanism="ua_pedal", start_s=5.0, square_amplitude=0.5,
+    square_on_s=3.0, condition_onset_rate_per_s=0.2, brake_effectiveness=0.5,
+)  # fmt: skip
+"""The ``[faults]`` of ``experiments/condition_gas_increasing.toml`` (the simulator set's third
+test condition, tested equal): 3-s pulses of half the pedal travel while the gas pedal rises."""
+
+
 def cases() -> dict[str, Case]:
     ua3 = FaultConfig(kind="ua_blocks", start_s=10.0, block_s=3.0, block_probability=0.2,
                       magnitude_min=0.2, magnitude_max=0.5)  # fmt: skip
     ua7 = replace(ua3, block_s=7.0, block_probability=0.25)
-    rising = FaultConfig(kind="gas_increasing", start_s=10.0, square_amplitude=0.4,
-                         square_on_s=3.0, condition_onset_rate_per_s=0.1)  # fmt: skip
+    rising = GAS_INCREASING_FAULTS
     return {
         c.name: c
         for c in (
@@ -81,7 +89,12 @@ def cases() -> dict[str, Case]:
             Case("ua7_poor", ua7, driver="poor", doc="7-s UA, a driver with poor control (3.22)"),
             Case("careful", ua3, driver="careful", doc="3-s UA, a driver who brakes carefully"),
             Case("pattern", FaultConfig(), gas_ramps=True, doc="no fault, sudden gas ramps"),
-            Case("gas_rising", rising, gas_ramps=True, doc="UA while the gas pedal rises"),
+            Case(
+                "gas_increasing",
+                rising,
+                gas_ramps=True,
+                doc="UA while the gas pedal rises (section 2.5.2's third test)",
+            ),
         )
     }
 
@@ -417,7 +430,8 @@ def _plot_distributions(episodes: Sequence[Episode], path: Path) -> dict[str, fl
     ax[0].legend()
     aucs = {}
     grid = np.quantile(sc, np.linspace(0, 1, 80))
-    labels = (("mbdet_printed", "model-based, as printed"), ("mbdet", "model-based, bumpless"),
+    labels = (("mbdet_printed", "model-based, PID as printed"),
+              ("mbdet_symmetric", "model-based, symmetric"), ("mbdet", "model-based (default)"),
               ("seqdet", "cascade"), ("fused_gate", "fused: gate"),
               ("fused_logistic", "fused: logistic"))  # fmt: skip
     for key, lab in labels:
@@ -492,12 +506,11 @@ def _choose_gate(train: Sequence[Episode], base, t_mb: float, rng: np.random.Gen
     from dataclasses import replace as dc_replace
 
     best, best_m = base, -math.inf
-    for gate_m in (0.5, 1.0, 2.0):
+    for gate_m in (0.5, 1.0, 2.0, 4.0):
         for hold_s in (1.0, 3.0):
             for solo in (t_mb, 2.0 * t_mb):
                 fp = dc_replace(base, gate_m=gate_m, hold_s=hold_s, solo_m=solo)
-                _apply_fusion(train, fp, "fused_gate")
-                m = _merit(score_detector(train, "fused_gate", rng))
+                m = _merit(_train_score(train, fp, rng))
                 if m > best_m:
                     best, best_m = fp, m
     return best
@@ -512,6 +525,137 @@ def _apply_fusion(episodes: Sequence[Episode], params, key: str) -> None:
         ep.warnings[key] = cols[f"{key}_warning"].to_numpy(bool)
 
 
+def mb_variants() -> dict:
+    """The other readings of the model-based detector scored beside the default (key: label,
+    params)."""
+    from ua_sumo.detect.model_based import ModelBasedParams
+
+    return {
+        "mbdet_printed": ("model-based, copy's PID carried over its resets (as printed)",
+                          ModelBasedParams(bumpless_reset=False)),
+        "mbdet_symmetric": ("model-based, symmetric value of 3.35 with w2 = 1",
+                            ModelBasedParams(forward_only=False, w2_per_m2=1.0)),
+    }  # fmt: skip
+
+
+def _train_score(train: Sequence[Episode], params, rng: np.random.Generator) -> Scores:
+    _apply_fusion(train, params, "fused_fit")
+    return score_detector(train, "fused_fit", rng)
+
+
+def _counts(ep: Episode, key: str) -> tuple[int, int, int, float]:
+    """(UA events, detected, false-alarm events, normal hours) of one episode."""
+    from ua_sumo.detect.metrics import event_score
+
+    ua, w = ep.ua, ep.warnings[key]
+    grace = grace_mask(ua, round(GRACE_S / STEP_S))
+    e = event_score(ua, w)
+    return (e.n_error, e.n_detected, false_alarm_events(ua, w, grace),
+            float(np.sum(~ua & ~grace)) * STEP_S / 3600.0)  # fmt: skip
+
+
+def paired_gain(
+    episodes: Sequence[Episode], a: str, b: str, rng: np.random.Generator, n_boot: int = 4000
+) -> dict[str, tuple[float, float, float]]:
+    """Detection rate and false alarms per hour of detector ``a`` minus those of ``b`` on the
+    same episodes, each with a 95 % bootstrap interval (episodes resampled, pairs kept)."""
+    ca = np.array([_counts(e, a) for e in episodes], float)
+    cb = np.array([_counts(e, b) for e in episodes], float)
+
+    def diffs(idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        ev = ca[idx, 0].sum(axis=-1)
+        h = ca[idx, 3].sum(axis=-1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            dr = (ca[idx, 1].sum(axis=-1) - cb[idx, 1].sum(axis=-1)) / ev
+            fa = (ca[idx, 2].sum(axis=-1) - cb[idx, 2].sum(axis=-1)) / h
+        return dr, fa
+
+    dr0, fa0 = diffs(np.arange(len(episodes)))
+    boot = rng.integers(0, len(episodes), size=(n_boot, len(episodes)))
+    dr, fa = diffs(boot)
+    out = {}
+    for name, point, dist in (("dr", dr0, dr), ("fa_per_h", fa0, fa)):
+        lo, hi = np.nanquantile(dist, [0.025, 0.975]) if np.isfinite(dist).any() else (np.nan,) * 2
+        out[name] = (float(point), float(lo), float(hi))
+    return out
+
+
+def _miss_text(test: Sequence[Episode], thresholds: dict[str, float]) -> list[str]:
+    """Why the model-based detector misses: every UA event's peak value against its
+    held-out threshold, the sign of D_fx at the peak, the driver's answer, and ex under UA
+    against ex in normal driving."""
+    from ua_sumo.detect.metrics import event_runs
+
+    rows = []
+    ex_ua, ex_normal = [], []
+    for ep in test:
+        f, ua = ep.frame, ep.ua
+        value = f["mbdet_value"].to_numpy(float)
+        dfx = f["mbdet_dfx_m"].to_numpy(float)
+        reaction = f["driver_reaction"].to_numpy() if "driver_reaction" in f else None
+        for lo, hi in event_runs(ua):
+            k = lo + int(np.argmax(value[lo:hi]))
+            answered = reaction is not None and bool(np.any(reaction[lo:hi] != "normal"))
+            rows.append((value[k], dfx[k], thresholds[ep.spec.road], answered,
+                         float(f["accel_pedal_cmd"].iloc[lo:hi].mean()),
+                         float(f["brake_pedal_cmd"].iloc[lo:hi].max())))  # fmt: skip
+        ends = np.nonzero(f["mbdet_window_end"].to_numpy(bool))[0]
+        ex = f["mbdet_ex_m"].to_numpy(float)
+        for a, b in zip(ends[:-1], ends[1:], strict=True):
+            (ex_ua if ua[a:b].any() else ex_normal).append(ex[b])
+    if not rows:
+        return []
+    r = np.array(rows, float)
+    hit = r[:, 0] >= r[:, 2]
+    behind = r[:, 1] < 0
+    ans = r[:, 3] > 0
+    ratio = np.median(r[:, 0] / r[:, 2])
+
+    def q(v) -> str:
+        v = np.abs(np.asarray(v, float))
+        if not len(v):
+            return "-"
+        return " / ".join(f"{x:.2f}" for x in np.quantile(v, [0.5, 0.9, 0.99]))
+
+    return [
+        "## Why the model-based detector misses UA events (held-out thresholds)", "",
+        f"Over {len(r)} UA events: the peak detector value inside the event reaches the "
+        f"threshold in {int(hit.sum())}; the median peak is {ratio:.2f} of the threshold. "
+        f"At the peak the car is behind the copy (D_fx < 0) in {int(behind.sum())} events: "
+        "the driver's answer (lifting off, braking) moves it more than the UA does. The driver "
+        f"answered (noticed, shock or braking) in {int(ans.sum())} events; mean accelerator "
+        f"pedal during the events {np.mean(r[:, 4]):.2f}, largest brake pedal "
+        f"{np.median(r[:, 5]):.2f} (median over events).", "",
+        "| events | detected | missed |", "|---|---|---|",
+        f"| driver answered ({int(ans.sum())}) | {int((hit & ans).sum())} | "
+        f"{int((~hit & ans).sum())} |",
+        f"| driver did not answer ({int((~ans).sum())}) | {int((hit & ~ans).sum())} | "
+        f"{int((~hit & ~ans).sum())} |", "",
+        f"|ex| at the end of a 3-s window (eq. 3.32), median / 90th / 99th percentile: "
+        f"windows touching UA {q(ex_ua)} m ({len(ex_ua)} windows), normal windows "
+        f"{q(ex_normal)} m ({len(ex_normal)}). The windows' mean error under UA is of the "
+        "size of normal driving's: the human's own speed changes (a rational copy that holds "
+        "its desired speed does not follow them) and the human's answer to UA give position "
+        "errors of the same few metres within one 3-s window.", "",
+    ]  # fmt: skip
+
+
+HARD_CASES = (("careful", "careful braking during UA"),
+              ("pattern", "sudden pattern changes (gas ramps), normal driving"),
+              ("gas_increasing", "UA while the gas pedal rises"))  # fmt: skip
+
+
+def _hard_cases_text(test: Sequence[Episode], rng, names: dict[str, str]) -> list[str]:
+    """Item 4: the three hard cases, each detector on its held-out episodes."""
+    out = ["## The hard cases (item 4), held-out roads", "", HEADER.rstrip("\n")]
+    for case, label in HARD_CASES:
+        eps = [e for e in test if e.spec.case == case]
+        for k in ("mbdet", "seqdet", "fused_gate", "fused_chosen"):
+            if eps and k in eps[0].warnings:
+                out.append(f"| {label} | {names[k]} | {_fmt_scores(score_detector(eps, k, rng))} |")
+    return [*out, ""]
+
+
 def analyse(
     specs: Sequence[Spec], paths: Sequence[Path], out: Path, cascade: str | None, quick: bool
 ) -> None:
@@ -522,15 +666,16 @@ def analyse(
     from ua_sumo.detect.model_based import ModelBasedParams, detect_trace
 
     episodes = load_episodes(specs, paths)
+    variants = mb_variants()
     for ep in episodes:
-        # Offline on the recorded sensed inputs (identical to online): the default detector,
-        # and the reading as printed (the copy's PID carried over its resets).
+        # Offline on the recorded sensed inputs (identical to online): the default detector
+        # (its columns replace the recorded ones), then the other readings of mb_variants().
         cols = detect_trace(ep.frame, ModelBasedParams())
         for c in cols.columns:
             ep.frame[c] = cols[c].to_numpy()
         ep.scores["mbdet"] = cols["mbdet_score"].to_numpy(float)
-        printed = detect_trace(ep.frame, ModelBasedParams(bumpless_reset=False))
-        ep.scores["mbdet_printed"] = printed["mbdet_score"].to_numpy(float)
+        for key, (_, params) in variants.items():
+            ep.scores[key] = detect_trace(ep.frame, params)["mbdet_score"].to_numpy(float)
     card = add_cascade(episodes, cascade)
     has_cascade = card is not None
     by_case: dict[str, list[Episode]] = {}
@@ -560,34 +705,42 @@ def analyse(
 
     # Thresholds and the fusion fitted on the other roads, evaluated on the held-out one.
     held: dict[str, list[Episode]] = {}
-    chosen: dict[str, list[float]] = {"mbdet": [], "mbdet_printed": []}
-    fusion_choice = {}
+    mb_keys = [*variants, "mbdet"]
+    chosen: dict[str, list[float]] = {k: [] for k in mb_keys}
+    fusion_choice: dict[str, list] = {}
     for r in roads:
         train = [e for e in episodes if e.spec.road != r] or episodes
         test = [e for e in episodes if e.spec.road == r]
-        for key in ("mbdet_printed", "mbdet"):
-            t_mb = choose_threshold(train, key, mb_grid)
-            chosen[key].append(t_mb)
-            _set_warnings(test, key, t_mb)
+        for key in mb_keys:
+            chosen[key].append(choose_threshold(train, key, mb_grid))
+            _set_warnings(test, key, chosen[key][-1])
+        t_mb = chosen["mbdet"][-1]
         if has_cascade:
             fits = _fusion_candidates(train)
             for kind, fp in fits.items():
                 if kind == "gate":
                     fp = _choose_gate(train, fp, t_mb, rng)
                 else:
-                    _apply_fusion(train, fp, f"fused_{kind}")
+                    # Fitted under its own key: a held-out road's fused_* columns must not be
+                    # overwritten when that road trains a later fold.
+                    _apply_fusion(train, fp, "fused_fit")
                     grid = np.linspace(0.05, 0.999, 120)
-                    th = choose_threshold(train, "fused_logistic", grid)
+                    th = choose_threshold(train, "fused_fit", grid)
                     fp = dc_replace(fp, threshold=th)
                 fusion_choice.setdefault(kind, []).append(fp)
                 _apply_fusion(test, fp, f"fused_{kind}")
+            # The combiner of this fold chosen on its training roads, by _merit.
+            best = max(fits, key=lambda k: _merit(_train_score(train, fusion_choice[k][-1], rng)))
+            fusion_choice.setdefault("chosen", []).append(best)
+            _apply_fusion(test, fusion_choice[best][-1], "fused_chosen")
         held[r] = test
     test_all = [e for r in roads for e in held[r]]
-    keys = ["mbdet_printed", "mbdet"]
-    keys += ["seqdet", "fused_gate", "fused_logistic"] if has_cascade else []
-    names = {"mbdet": "model-based, bumpless reset (default)",
-             "mbdet_printed": "model-based, as printed", "seqdet": "cascade (2.4.4)",
-             "fused_gate": "fused: gate", "fused_logistic": "fused: logistic"}  # fmt: skip
+    keys = [*mb_keys]
+    keys += ["seqdet", "fused_gate", "fused_logistic", "fused_chosen"] if has_cascade else []
+    names = {"mbdet": "model-based (default)", "seqdet": "cascade (2.4.4)",
+             "fused_gate": "fused: gate", "fused_logistic": "fused: logistic",
+             "fused_chosen": "fused: combiner chosen per fold"}  # fmt: skip
+    names.update({k: label for k, (label, _) in variants.items()})
 
     # Figures 3.19-3.22.
     lines += ["## Figures 3.19-3.22 regenerated", ""]
@@ -635,7 +788,8 @@ def analyse(
         "on the other two roads' normal rows (UA-free rows of every case, minus "
         f"{GRACE_S:g} s after each UA event). Model-based thresholds chosen (road held out: "
         + ", ".join(roads) + "): default " + ", ".join(f"{t:g} m" for t in chosen["mbdet"])
-        + "; as printed " + ", ".join(f"{t:g} m" for t in chosen["mbdet_printed"])
+        + "".join(f"; {variants[k][0]} " + ", ".join(f"{t:g} m" for t in chosen[k])
+                  for k in variants)
         + ". The cascade keeps its own trained thresholds. A false alarm is a run of "
         "warning rows; DR counts an event detected when a warning falls inside it (2.18); "
         "precision = detected / (detected + false-alarm runs); reaction time (2.30).", "",
@@ -650,21 +804,25 @@ def analyse(
             sc = score_detector(eps, k, rng)
             lines.append(f"| {label} | {names[k]} | {_fmt_scores(sc)} |")
     lines.append("")
+    lines += _miss_text(test_all, dict(zip(roads, chosen["mbdet"], strict=True)))
     if has_cascade:
+        lines += _hard_cases_text(test_all, rng, names)
         lines += _fusion_text(test_all, fusion_choice, rng, names)
     lines += _cost_text(measure_cost(1 if quick else 3, 5.0 if quick else 10.0))
     (out / "REPORT.md").write_text("\n".join(lines) + "\n")
 
 
 def _fusion_text(test_all, fusion_choice, rng, names) -> list[str]:
-    out = ["## Fusion: which combiner", ""]
-    res = {}
-    for k in ("seqdet", "mbdet", "fused_gate", "fused_logistic"):
-        res[k] = score_detector(test_all, k, rng)
-    best = max(("fused_gate", "fused_logistic"), key=lambda k: _merit(res[k]))
+    out = ["## Fusion: which combiner, and its gain", ""]
+    kinds = ("seqdet", "mbdet", "fused_gate", "fused_logistic", "fused_chosen")
+    res = {k: score_detector(test_all, k, rng) for k in kinds}
     for k, v in res.items():
         out.append(f"- {names[k]}: DR {v.detection_rate:.2f}, false alarms {v.fa_per_h:.1f}/h, "
                    f"precision {v.precision:.2f}")  # fmt: skip
+    picks = fusion_choice.get("chosen", [])
+    if picks:
+        out.append(f"- combiner chosen on each fold's training roads (by DR - FA/h/100): "
+                   f"{', '.join(picks)}")  # fmt: skip
     for fp in fusion_choice.get("gate", []):
         out.append(f"- gate chosen on the training roads: gate_m {fp.gate_m:g} m, hold_s "
                    f"{fp.hold_s:g} s, solo_m {fp.solo_m:g} m")  # fmt: skip
@@ -673,9 +831,16 @@ def _fusion_text(test_all, fusion_choice, rng, names) -> list[str]:
         mean = np.mean(np.array(coefs), axis=0)
         out.append(f"- logistic coefficients (b0, s_c, w_c, s_m, q), mean over the three fits: "
                    f"{', '.join(f'{c:.2f}' for c in mean)}")  # fmt: skip
-    out += ["", f"Measured choice (higher DR - FA/h/100 on held-out roads): **{names[best]}**.",
-            ""]  # fmt: skip
-    return out
+    out += ["", "Gain over each detector alone on the held-out roads (paired bootstrap over "
+            "episodes, 95 %):", "", "| fused | against | DR gain [CI] | false alarms/h gain [CI] |",
+            "|---|---|---|---|"]  # fmt: skip
+    for a in ("fused_gate", "fused_logistic", "fused_chosen"):
+        for b in ("seqdet", "mbdet"):
+            g = paired_gain(test_all, a, b, rng)
+            (d, dlo, dhi), (f, flo, fhi) = g["dr"], g["fa_per_h"]
+            out.append(f"| {names[a]} | {names[b]} | {d:+.2f} [{dlo:+.2f}, {dhi:+.2f}] | "
+                       f"{f:+.1f} [{flo:+.1f}, {fhi:+.1f}] |")  # fmt: skip
+    return [*out, ""]
 
 
 def measure_cost(rounds: int = 3, seconds: float = 20.0) -> dict[str, float]:
