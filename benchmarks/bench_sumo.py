@@ -16,7 +16,9 @@ and 24 on oval_climb are about 70, 140 and 400 vehicles) the cases are:
 
 Each case runs in its own fresh process (libsumo is one simulation per process) and the cases
 are interleaved over rounds, so the ratios against bare SUMO compare runs made back to back;
-medians over rounds. The complete cases also give microseconds per tick by loop phase.
+medians over rounds. The complete cases also give microseconds per tick by loop phase, and
+(not in the ratio, as bare SUMO's start is not timed either) what the episode spends outside
+the loop: starting SUMO, building the components and the trace frames after the last tick.
 
     python benchmarks/bench_sumo.py [--duration 30] [--densities 4,8,24] [--rounds 3]
 """
@@ -74,12 +76,16 @@ def run_case(
     params, _ = episode_for(config, 0)
     road = load_road(road_name)
     if isinstance(case, dict):
+        t_episode = time.perf_counter()
         out = run_episode(
             params, config.traffic, config.sumo, seeds, faults=config.faults,
             sensors=config.sensors, record_vehicles=case["record"], road=road, profile=True,
             detectors=config.detector, mitigation=config.mitigation,
         )  # fmt: skip
         phases = dict(out.phase_s)
+        # Not in the ratio (bare SUMO's start is not timed either): starting SUMO, building
+        # the components, and the trace frames built after the last tick.
+        phases["outside loop"] = time.perf_counter() - t_episode - out.wall_s
         if case["record"]:
             import tempfile
             from pathlib import Path

@@ -137,8 +137,9 @@ def test_rear_end_collision_is_seen_by_footprint_and_by_sumo(world):
     world.step()  # SUMO inserts it
     world.command_speed("parked", 0.0)
     ep = Episode(world, PointMassPlant(), ScriptedDriver(15.0))
-    out = ep.run(EpisodeParams(road=ROAD, duration_s=20.0, ego_start_s_m=150.0,
-                               ego_start_speed_mps=15.0))
+    out = ep.run(
+        EpisodeParams(road=ROAD, duration_s=20.0, ego_start_s_m=150.0, ego_start_speed_mps=15.0)
+    )
     tr = out.trace
     assert tr["collision"].iloc[-1] and tr["collision"].sum() == 1  # the episode stops there
     assert tr["collision_with"].iloc[-1] == "parked"
@@ -149,3 +150,28 @@ def test_rear_end_collision_is_seen_by_footprint_and_by_sumo(world):
     front = tr["s_m"].iloc[-1] + 4.8 / 2
     assert front == pytest.approx(260.0 - 4.7, abs=15.0 * 0.02 + 0.05)
     assert tr["leader_gap_m"].iloc[-2] < 1.0
+
+
+@pytest.mark.parametrize(("gap_m", "seen"), [(235.0, True), (245.0, True), (270.0, False)])
+def test_adjacent_follower_is_seen_beyond_sumos_own_search(world, gap_m, seen):
+    # With no traffic SUMO's adjacent-lane follower search looks at the lanes behind that
+    # start within about 120 m (speed limit squared over twice the least deceleration): here
+    # edge e5, not e4. The world looks further, to look_ahead_m (250 m).
+    ego_back = 1230.0  # on edge e6, 20 m past its start: the follower is on e4
+    pose = EgoPose(ego_back + 2.4, world.road.lane_lateral_m(0), 0.0, 25.0)
+    world.add_ego("ego", pose)
+    world.begin()
+    world.add_vehicle("far", ego_back - gap_m, 1, 25.0, lane_changes=False)
+    world.set_ego_pose("ego", pose, 0.0)
+    world.step()
+    assert not [f for f in world._lib.vehicle.getLeftFollowers("ego") if f[0]]  # SUMO: none
+    snap = world.snapshot("ego")
+    far = snap.adjacent_follower
+    if not seen:
+        assert far is None
+        return
+    assert far is not None and far.vehicle_id == "far"
+    # SUMO's gaps are 3-D lengths along the lanes (junction trims of 0.1-0.3 m each)
+    along_m = world.road.length_3d_m(ego_back - gap_m, ego_back)
+    assert far.gap_m == pytest.approx(along_m, abs=0.6)
+    assert far.speed_mps == pytest.approx(25.0, abs=0.5)

@@ -187,6 +187,8 @@ class SumoWorld:
         self._bg_factor = np.zeros(0)
         self._next_speed_update_s = 0.0
         self._edge_index = {e: i for i, e in enumerate(road.edge_ids)}
+        self._types: dict[str, tuple[float, float, float]] = {}
+        self._incoming_lanes: dict[tuple[str, int], tuple] = {}
         self._started = False
         self.time_s = 0.0
 
@@ -346,8 +348,12 @@ class SumoWorld:
             f'minGap="{CAR.min_gap_m}" tau="{CAR.reaction_time_s}" speedDev="0" '
             f'carFollowModel="{self.traffic.car_follow_model}"/>\n'
         )
+        # Speed factor 1: SUMO sizes every driver's follower search by the largest speed
+        # factor that ever departed (braking distance at limit x factor, up to 1000 m), so an
+        # ego of factor 3 made all of them search up to 1000 m back, a third of a step's cost.
+        # The ego's speed is imposed (speed mode 0), so the factor does not cap it.
         parts.append(
-            '  <vType id="ego" vClass="passenger" speedFactor="3" speedDev="0" maxSpeed="90" '
+            '  <vType id="ego" vClass="passenger" speedFactor="1" speedDev="0" maxSpeed="90" '
             'accel="5" carFollowModel="KraussPS"/>\n'
         )
         parts.extend(rows)
@@ -372,6 +378,7 @@ class SumoWorld:
             raise ValueError(f"unknown vehicle class {vclass!r}; known: car, truck")
         if vehicle_id in lib.vehicle.getIDList() or vehicle_id in self.egos:
             raise ValueError(f"vehicle {vehicle_id!r} already exists")
+        self._types.pop(vehicle_id, None)  # an id may come back with another type
         edge, pos = self.road.edge_pos_3d(s_m)
         route_id = f"route_{vehicle_id}"
         edges = self.road.edge_ids
@@ -615,14 +622,22 @@ class SumoWorld:
             speed_mps=v.getSpeed(vid),
             accel_mps2=v.getAcceleration(vid),
             lane_index=v.getLaneIndex(vid),
-            length_m=v.getLength(vid),
+            length_m=self._type_of(vid)[0],
         )
+
+    def _type_of(self, vid: str) -> tuple[float, float, float]:
+        """Length, minGap and width of a vehicle [m]: fixed by its type, asked of SUMO once."""
+        known = self._types.get(vid)
+        if known is None:
+            v = self._lib.vehicle
+            known = self._types[vid] = (v.getLength(vid), v.getMinGap(vid), v.getWidth(vid))
+        return known
 
     def _leader_follower(self, ego_id: str, sumo_lane: int, lane: int):
         """Leader and follower of the ego in ``lane``, given the lane SUMO has it in."""
         v = self._lib.vehicle
         rng = self.params.look_ahead_m
-        ego_gap = v.getMinGap(ego_id)
+        ego_gap = self._type_of(ego_id)[1]
         if lane == sumo_lane:
             lead = v.getLeader(ego_id, rng)
             fol = v.getFollower(ego_id, rng)
@@ -632,6 +647,8 @@ class SumoWorld:
             lead, fol = v.getLeftLeaders(ego_id), v.getLeftFollowers(ego_id)
         else:
             lead, fol = v.getRightLeaders(ego_id), v.getRightFollowers(ego_id)
+        if not any(vid for vid, _ in fol):
+            fol = self._far_follower(ego_id, lane, rng)
         leader = follower = None
         if lead:
             vid, gap = min(lead, key=lambda t: t[1])
@@ -641,8 +658,84 @@ class SumoWorld:
         if fol:
             vid, gap = min(fol, key=lambda t: t[1])
             if gap < rng:
-                follower = self._neighbour(vid, gap + v.getMinGap(vid))
+                follower = self._neighbour(vid, gap + self._type_of(vid)[1])
         return leader, follower
+
+    def _far_follower(self, ego_id: str, lane: int, range_m: float) -> list[tuple[str, float]]:
+        """The nearest vehicle behind the ego in ``lane``, on the lanes before the ego's edge,
+        within about ``range_m`` of its back, as (id, gap less the follower's minGap), or [].
+
+        SUMO's adjacent-lane follower search takes no range: past the ego's own edge it looks
+        at the lanes behind that start within the fleet's braking distance (speed limit x the
+        largest speed factor that departed, squared, over twice the least deceleration; about
+        120 m with no traffic, 200 m at the default), which can be less than ``range_m``; its
+        own-lane search with a range loses, for a few steps, a follower that crosses the
+        junction to the ego's edge. Called only when SUMO's search found nobody. The gap is
+        SUMO's sum in SUMO's order (the lengths of the lanes in between, junction lanes
+        included, less the follower's lane position, plus the ego's back position, less the
+        follower's minGap), so a follower found here is what SUMO finds with a longer search
+        (the default episodes' traces are identical to those with the ego's old factor of 3).
+        """
+        lib = self._lib
+        v = lib.vehicle
+        edge = v.getRoadID(ego_id)
+        k = self._edge_index.get(edge)
+        if k is None:  # the ego's front is inside a junction for this step
+            return []
+        back = v.getLanePosition(ego_id) - self._type_of(ego_id)[0]
+        edges, n = self.road.edge_ids, len(self.road.edge_ids)
+        half_lane = 0.5 * self.road.lane_width_m
+        accum = 0.0  # lane lengths from the start of the ego's lane back to the lane looked at
+        best: tuple[float, str] | None
+        for i in range(1, n):
+            if (not self.road.closed and k - i < 0) or accum + back > range_m:
+                break
+            junction, lane_id, length_m = self._incoming(edges[(k - i + 1) % n], lane)
+            if junction is not None:  # a vehicle crossing the junction lane comes first
+                accum += junction[1]
+                best = None
+                for vid in lib.lane.getLastStepVehicleIDs(junction[0]):
+                    pos = v.getLanePosition(vid)
+                    if vid != ego_id and (best is None or pos > best[0]):
+                        best = (pos, vid)
+                if best is not None:
+                    return [(best[1], accum - best[0] + back - self._type_of(best[1])[1])]
+            accum += length_m
+            best = None
+            for vid in lib.lane.getLastStepVehicleIDs(lane_id):
+                if vid != ego_id:
+                    pos = v.getLanePosition(vid)
+                    if best is None or pos > best[0]:
+                        best = (pos, vid)
+            # SUMO counts a lane changer of the other lane (two lanes) whose body reaches in.
+            other = f"{lane_id[: lane_id.rindex('_')]}_{1 - lane}"
+            for vid in lib.lane.getLastStepVehicleIDs(other):
+                if vid != ego_id:
+                    side = 1.0 if lane == 1 else -1.0  # the lane is left (1) or right (0)
+                    reach = side * v.getLateralLanePosition(vid) + 0.5 * self._type_of(vid)[2]
+                    pos = v.getLanePosition(vid)
+                    if reach > half_lane and (best is None or pos > best[0]):
+                        best = (pos, vid)
+            if best is not None:  # the nearest follower is on the nearest lane that holds one
+                pos, vid = best
+                return [(vid, accum - pos + back - self._type_of(vid)[1])]
+        return []
+
+    def _incoming(self, edge: str, lane: int) -> tuple[tuple[str, float] | None, str, float]:
+        """Of the lane ``lane`` of ``edge``: the id and length of the junction lane that leads
+        into it (None without one), the id of the lane before it on the road and its length."""
+        key = (edge, lane)
+        known = self._incoming_lanes.get(key)
+        if known is None:
+            lib = self._lib
+            k = self._edge_index[edge]
+            prev = f"{self.road.edge_ids[k - 1]}_{lane}"
+            junction = None
+            for link in lib.lane.getLinks(prev):
+                if link[0] == f"{edge}_{lane}" and link[4]:
+                    junction = (link[4], lib.lane.getLength(link[4]))
+            known = self._incoming_lanes[key] = (junction, prev, lib.lane.getLength(prev))
+        return known
 
     def snapshot(self, ego_id: str) -> WorldSnapshot:
         """What the ego's driver can know at the start of the step."""
@@ -654,7 +747,9 @@ class SumoWorld:
         sumo_lane = v.getLaneIndex(ego_id)
         leader, follower = self._leader_follower(ego_id, sumo_lane, lane)
         adj_leader, adj_follower = self._leader_follower(ego_id, sumo_lane, other)
-        _, _, _, _, grade, curvature = self.road.frame_at(p.s_m)
+        # Grade and curvature do not depend on the lateral offset; asking at the ego's own
+        # point finds the frame the last tick computed (road.frame_at keeps one).
+        _, _, _, _, grade, curvature = self.road.frame_at(p.s_m, p.lateral_m)
         return WorldSnapshot(
             time_s=self.time_s,
             ego_id=ego_id,
@@ -712,7 +807,8 @@ class SumoWorld:
         p, b = ego.pose, ego.body
         x, y, _, road_heading, _, _ = self.road.frame_at(p.s_m, p.lateral_m)
         heading = road_heading + p.heading_rad
-        mine = rectangle_corners(x, y, heading, b.length_m, b.width_m)
+        mine = None
+        reach = 0.5 * math.hypot(b.length_m, b.width_m)
         tc = lib.constants
         # The context subscription lists the vehicles within reach of the ego.
         for vid, var in lib.vehicle.getContextSubscriptionResults(ego_id).items():
@@ -720,14 +816,14 @@ class SumoWorld:
                 continue
             xf, yf = var[tc.VAR_POSITION]
             h = math.radians(90.0 - var[tc.VAR_ANGLE])
-            length = var[tc.VAR_LENGTH]
-            theirs = rectangle_corners(
-                xf - 0.5 * length * math.cos(h),
-                yf - 0.5 * length * math.sin(h),
-                h,
-                length,
-                var[tc.VAR_WIDTH],
-            )
+            length, width = var[tc.VAR_LENGTH], var[tc.VAR_WIDTH]
+            xc, yc = xf - 0.5 * length * math.cos(h), yf - 0.5 * length * math.sin(h)
+            # Boxes whose circumscribed circles are apart cannot touch: skip the exact test.
+            if math.hypot(xc - x, yc - y) > reach + 0.5 * math.hypot(length, width) + 1e-6:
+                continue
+            if mine is None:
+                mine = rectangle_corners(x, y, heading, b.length_m, b.width_m)
+            theirs = rectangle_corners(xc, yc, h, length, width)
             if boxes_overlap(mine, theirs):
                 found.append(Collision(self.time_s, ego_id, vid, "footprint"))
         return found
