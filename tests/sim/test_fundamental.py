@@ -12,6 +12,7 @@ from ua_sumo.sim.fundamental import (
     measure,
     speed_field,
     wave_speed,
+    wave_speeds,
     write_report,
     write_summary,
 )
@@ -96,6 +97,7 @@ def _point(density, flow, **kw):
         stopped_share=0.0,
         wave_speed_mps=0.0,
         wave_correlation=0.0,
+        wave_speed_range_mps=0.0,
         wall_s=1.0,
     )
     return DensityPoint(**{**base, **kw})
@@ -126,3 +128,29 @@ def test_summary_of_several_circuits(tmp_path):
     assert rows[1] == "| flat_hill | 1950 | 25 | -20 | none | 0.5 | 2.0 | none |"
     assert "-29 km/h" in text  # the Krauss triangle's slope beside them
     assert (tmp_path / "fd_summary.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_waves_keep_one_speed_over_the_three_lags_and_a_standing_jam_does_not():
+    rng = np.random.default_rng(4)
+    t = np.arange(200.0)[:, None]
+    x = (np.arange(320) * 25.0 + 12.5)[None, :]
+    noise = rng.normal(0.0, 1.0, (200, 320))
+    # A wave at -6.5 m/s under dawdling noise: one speed at 10, 20 and 30 s.
+    moving = 2.0 * np.sin(2 * np.pi * (x + 6.5 * t) / 800.0) + noise
+    c, _, spread = wave_speeds(moving - moving.mean(axis=0), 25.0, 20.0, 1.0, 12.0)
+    assert c == pytest.approx(-6.5, abs=0.3) and spread < 0.2 * 6.5
+    assert _point(60.0, 1300.0, wave_speed_mps=c, wave_speed_range_mps=spread).waves
+    # A queue standing at one place (a climb) that grows and shrinks: no travelling wave.
+    jam = np.exp(-(((x - 4000.0) / 150.0) ** 2)) * 6.0 * np.sin(2 * np.pi * t / 90.0) + noise
+    c, _, spread = wave_speeds(jam - jam.mean(axis=0), 25.0, 20.0, 1.0, 12.0)
+    assert not _point(60.0, 1300.0, wave_speed_mps=c, wave_speed_range_mps=spread).waves
+    # Noise alone: no wave either.
+    c, _, spread = wave_speeds(noise, 25.0, 20.0, 1.0, 12.0)
+    assert not _point(60.0, 1300.0, wave_speed_mps=c, wave_speed_range_mps=spread).waves
+    # A pattern faster than the search (light traffic's spread of desired speeds) is no wave.
+    fast = 2.0 * np.sin(2 * np.pi * (x + 20.0 * t) / 800.0)
+    assert wave_speeds(fast, 25.0, 20.0, 1.0, 12.0)[2] == np.inf
+    # The rule itself: upstream faster than 1 m/s, and the same within 20 %.
+    assert not _point(60.0, 1300.0, wave_speed_mps=-6.0, wave_speed_range_mps=1.3).waves
+    assert not _point(60.0, 1300.0, wave_speed_mps=-0.8, wave_speed_range_mps=0.0).waves
+    assert not _point(60.0, 1300.0, wave_speed_mps=6.0, wave_speed_range_mps=0.0).waves

@@ -15,7 +15,9 @@ everybody is the road, not a wave): their amplitude is the swing of V in one pla
 percentile over time, median over the cells), their speed the shift c that best maps the field
 onto itself one ``wave_lag_s`` later, V(t + T, x + c T) ~ V(t, x) (circular in x; the peak of the
 correlation, refined by a parabola through its neighbours). Congestion waves travel against the
-traffic, so c < 0.
+traffic, so c < 0. The shift is measured at half, one and one and a half ``wave_lag_s``: a wave
+keeps its speed over all three, a jam standing at a climb or the noise of the drivers' dawdling
+does not (``DensityPoint.waves``).
 
 The report sets the measured diagram beside the model's own equilibrium (the triangle of
 ``ua_sumo.sim.traffic.equilibrium_flow_veh_per_h_lane``) and freeway figures (``REFERENCES``),
@@ -181,13 +183,22 @@ class DensityPoint:
     """Speed of the speed pattern along the road (negative: upstream) [m/s]."""
     wave_correlation: float
     """Correlation of the field with itself shifted by the wave [-]; near 1 for a clean wave."""
+    wave_speed_range_mps: float
+    """Spread (largest less smallest) of the wave speeds measured over half, one and one and a
+    half ``wave_lag_s`` [m/s]: small for a pattern that keeps one speed."""
     wall_s: float
     """Wall time of this density [s]."""
 
     @property
     def waves(self) -> bool:
-        """A speed pattern that travels upstream coherently."""
-        return self.wave_speed_mps < 0.0 and self.wave_correlation > 0.5
+        """A speed pattern that travels upstream at one speed: faster than 1 m/s against the
+        traffic, the same within 20 % over the three lags. (Random dawdling decorrelates the
+        field within tens of seconds, so the correlation itself falls with the lag even for
+        clear waves: on twisty_rolling at 60 /km/lane 0.60, 0.46 and 0.34 at 10, 20 and 30 s,
+        all at -23 km/h. A jam standing at a climb moves at about 0.)"""
+        return self.wave_speed_mps < -1.0 and self.wave_speed_range_mps <= 0.2 * abs(
+            self.wave_speed_mps
+        )
 
     @property
     def stop_and_go(self) -> bool:
@@ -242,6 +253,22 @@ def wave_speed(
     return c, float(corr[i])
 
 
+def wave_speeds(
+    field_mps: np.ndarray, cell_m: float, lag_s: float, sample_s: float, max_speed_mps: float
+) -> tuple[float, float, float]:
+    """(c [m/s], correlation [-]) of ``wave_speed`` at ``lag_s``, and the range of c [m/s] over
+    half, one and one and a half ``lag_s`` (each at most half the samples); infinite where a
+    peak lies at the edge of the searched speeds (the pattern's speed is not measured)."""
+    found = []
+    for factor in (0.5, 1.0, 1.5):
+        lag = max(1, min(round(factor * lag_s / sample_s), len(field_mps) // 2))
+        found.append(wave_speed(field_mps, cell_m, lag, sample_s, max_speed_mps))
+    c, corr = found[1]
+    if any(abs(v) >= 0.99 * max_speed_mps for v, _ in found):
+        return c, corr, math.inf
+    return c, corr, max(v for v, _ in found) - min(v for v, _ in found)
+
+
 def measure(
     params: FundamentalParams,
     density_veh_per_km_lane: float,
@@ -283,8 +310,7 @@ def measure(
     moving = field - field.mean(axis=0)
     # Long cells need a longer lag for the search to resolve speeds below the largest one.
     lag_s = max(params.wave_lag_s, 3.0 * cell / params.max_wave_speed_mps)
-    lag = min(round(lag_s / params.sample_s), len(positions) // 2)
-    c, corr = wave_speed(moving, cell, lag, params.sample_s, params.max_wave_speed_mps)
+    c, corr, c_range = wave_speeds(moving, cell, lag_s, params.sample_s, params.max_wave_speed_mps)
     all_v = np.concatenate(speeds)
     point = DensityPoint(
         density_veh_per_km_lane=density,
@@ -300,6 +326,7 @@ def measure(
         stopped_share=float(np.mean(all_v < 1.0)),
         wave_speed_mps=c,
         wave_correlation=corr,
+        wave_speed_range_mps=c_range,
         wall_s=time.perf_counter() - t0,
     )
     return point, (field if keep_field else None)
@@ -333,16 +360,17 @@ def sweep(
 def _table(points: list[DensityPoint]) -> list[str]:
     rows = [
         "| density [veh/km/lane] | vehicles | flow [veh/h/lane] | equilibrium flow [veh/h/lane] "
-        "| mean speed [m/s] | stopped [%] | wave speed [km/h] | wave corr. | amplitude [m/s] "
-        "| upstream waves | stop-and-go |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "| mean speed [m/s] | stopped [%] | wave speed [km/h] | wave corr. "
+        "| wave speed range [km/h] | amplitude [m/s] | upstream waves | stop-and-go |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for p in points:
         rows.append(
             f"| {p.density_veh_per_km_lane:.1f} | {p.vehicles} | {p.flow_veh_per_h_lane:.0f} "
             f"| {p.equilibrium_flow_veh_per_h_lane:.0f} | {p.mean_speed_mps:.1f} "
             f"| {100 * p.stopped_share:.0f} | {3.6 * p.wave_speed_mps:+.1f} "
-            f"| {p.wave_correlation:.2f} | {p.amplitude_mps:.1f} "
+            f"| {p.wave_correlation:.2f} | {3.6 * p.wave_speed_range_mps:.1f} "
+            f"| {p.amplitude_mps:.1f} "
             f"| {'yes' if p.waves else 'no'} | {'yes' if p.stop_and_go else 'no'} |"
         )
     return rows
@@ -428,7 +456,8 @@ def write_report(
         f"{params.cell_m:.0f} m (about four vehicles each), less each cell's time mean; the "
         "amplitude is the 5-95 % swing of a cell's speed over time (median over cells), the "
         f"wave speed the best self-match of the field after {params.wave_lag_s:.0f} s. "
-        "'Upstream waves': a negative wave speed with a correlation above 0.5; 'stop-and-go': "
+        "'Upstream waves': a wave speed below -3.6 km/h that stays within 20 % over half, one "
+        "and one and a half times that lag (the range column); 'stop-and-go': "
         "such waves with an amplitude above 3 m/s. The freeway figures are for comparison, "
         "not fitted.",
         "",
