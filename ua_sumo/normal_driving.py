@@ -295,6 +295,88 @@ def run_script(
     return RunResult(script.name, driver, driver_index, frame)
 
 
+# ----------------------------------------------------------------------------- climbs
+
+
+def climb_power_table(
+    grade: float = 0.07, speeds_mps: Sequence[float] = (25.0, 30.0, 33.0, 36.0, 38.0)
+) -> pd.DataFrame:
+    """What holding a speed on ``grade`` takes of the full vehicle, from its parameters
+    (``midsize_sedan()``): the power at the wheels, m g (sin + C_rr cos) v + rho C_D A v^3 / 2,
+    beside the full-load power each gear gives at the wheels at that speed (full-load torque
+    times engine speed times the driveline efficiency; the converter taken as locked; NaN
+    beyond the redline) [kW]."""
+    from ua_sumo.constants import AIR_DENSITY_KGPM3, GRAVITY_MPS2
+    from ua_sumo.vehicle.params import midsize_sedan
+
+    if not (math.isfinite(grade) and abs(grade) < 1.0):
+        raise ValueError(f"grade must be a finite rise over run below 1, got {grade}")
+    car = midsize_sedan()
+    body, engine, box, tyre = car.body, car.engine, car.gearbox, car.tyre
+    theta = math.atan(grade)
+    rows = []
+    for v in speeds_mps:
+        if not (math.isfinite(v) and v >= 0.0):
+            raise ValueError(f"speeds must be finite and >= 0, got {v}")
+        force = (
+            body.mass_kg
+            * GRAVITY_MPS2
+            * (math.sin(theta) + tyre.rolling_resistance * math.cos(theta))
+            + 0.5 * AIR_DENSITY_KGPM3 * body.drag_coefficient * body.frontal_area_m2 * v * v
+        )
+        row = {"speed_mps": v, "need_kw": force * v / 1e3}
+        for i, ratio in enumerate(box.ratios, start=1):
+            omega = v / tyre.radius_m * ratio * box.final_drive
+            rpm = omega * 60.0 / (2.0 * math.pi)
+            torque = float(np.interp(rpm, engine.map_rpm, engine.full_load_torque_nm))
+            ok = rpm <= engine.redline_rpm
+            row[f"gear{i}_kw"] = torque * omega * box.efficiency / 1e3 if ok else math.nan
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def _climb_section(grade: float = 0.07) -> str:
+    """The report's note on full throttle up a climb, from ``climb_power_table``."""
+    t = climb_power_table(grade)
+    gears = [c for c in t.columns if c.startswith("gear")]
+    rows = []
+    for _, r in t.iterrows():
+        cells = [f"{r['speed_mps']:.0f}", f"{r['need_kw']:.1f}"]
+        for g in gears:
+            cells.append("-" if math.isnan(r[g]) else f"{r[g]:.0f} ({r['need_kw'] / r[g]:.0%})")
+        rows.append("| " + " | ".join(cells) + " |")
+    head = "| speed [m/s] | needed [kW] | " + " | ".join(f"gear {g[4:-3]}" for g in gears) + " |"
+    rule = "|" + "---|" * (2 + len(gears))
+    share = t["need_kw"] / t[gears].max(axis=1)
+    top = t[gears[-1]].to_numpy()
+    holds = "can" if share.max() < 1.0 else "cannot always"
+    top_fails = t["speed_mps"][top < t["need_kw"].to_numpy()]
+    top_note = (
+        f"Top gear cannot hold {top_fails.min():.0f}-{top_fails.max():.0f} m/s "
+        f"(it gives {np.nanmin(top):.0f}-{np.nanmax(top):.0f} kW there). "
+        if top_fails.size
+        else ""
+    )
+    return f"""## Full throttle on a {grade:.0%} climb: what the car needs
+
+Holding {t["speed_mps"].min():.0f}-{t["speed_mps"].max():.0f} m/s on a {grade:.0%} grade takes
+{t["need_kw"].min():.0f}-{t["need_kw"].max():.0f} kW at the wheels, {share.min():.0%}-{
+        share.max():.0%} of what the best gear gives at full load: the car {holds} hold these
+speeds below full throttle. {top_note}The shift schedule picks its upshifts from speed and
+throttle only, so at part throttle the gearbox may go up into a gear that cannot hold the
+speed: the car slows, the driver presses, the gearbox kicks down, and so on. Traced in the
+simulator set of issue 9: its full-throttle events on the climbs came from this hunting and
+from accelerating up the climb, not from the power the speed needs. (Needed: m g (sin + C_rr
+cos) v + rho C_D A v^3 / 2; available: full-load torque times engine speed times the driveline
+efficiency, converter locked; in brackets needed over available.)
+
+{head}
+{rule}
+{chr(10).join(rows)}
+
+"""
+
+
 # ----------------------------------------------------------------------------- metrics
 
 
@@ -639,7 +721,7 @@ Leads: {"; ".join(dict.fromkeys(r.script for r in results))}.
 
 ![distributions](distributions.png)
 
-{REFERENCES}
+{_climb_section()}{REFERENCES}
 ## Runs
 
 {chr(10).join(f"![{p}]({p})" for p in plots if p != "distributions.png")}

@@ -131,3 +131,30 @@ def test_without_the_kinematic_cap_the_human_brakes_harshly_at_stops():
         lambda p: replace(p, leader_need_factor=np.inf, anticipation_lift_decel_mps2=np.inf)
     )
     assert min(metrics(r.frame)["min_accel_mps2"] for r in runs) < -4.0
+
+
+def test_climb_power_table_holds_the_physics():
+    """The report's note on full throttle up a 7 % climb: power needed against what each gear
+    gives at full load, from the plant's parameters."""
+    import math
+
+    from ua_sumo.normal_driving import climb_power_table
+    from ua_sumo.vehicle.params import midsize_sedan
+
+    car = midsize_sedan()
+    t = climb_power_table(0.07, (0.0, 30.0)).set_index("speed_mps")
+    assert t.loc[0.0, "need_kw"] == 0.0
+    # 1450 kg up 7 % with C_rr 0.012 and C_D A 0.616 m^2 at 30 m/s: 993 + 170 + 340 N.
+    theta = math.atan(0.07)
+    grade_n = car.body.mass_kg * 9.80665 * (math.sin(theta) + 0.012 * math.cos(theta))
+    drag_n = 0.5 * 1.225 * 0.28 * 2.2 * 900.0
+    assert t.loc[30.0, "need_kw"] == pytest.approx((grade_n + drag_n) * 30.0 / 1e3, rel=2e-3)
+    # Fourth gear at 30 m/s: 3006 rpm, 205 N m at full load, 92 % through the driveline.
+    omega = 30.0 / 0.315 * 1.02 * 3.24
+    assert t.loc[30.0, "gear4_kw"] == pytest.approx(205.0 * omega * 0.92 / 1e3, rel=5e-3)
+    assert t.loc[30.0, "gear4_kw"] > t.loc[30.0, "need_kw"] > t.loc[30.0, "gear5_kw"]
+    assert math.isnan(t.loc[30.0, "gear1_kw"])  # beyond the redline
+    flat = climb_power_table(0.0, (30.0,)).iloc[0]
+    assert flat["need_kw"] < 0.3 * flat["gear4_kw"]
+    with pytest.raises(ValueError, match="grade"):
+        climb_power_table(float("nan"))
