@@ -499,6 +499,11 @@ class SumoWorld:
         lib.vehicletype.setDecel(type_id, body.max_decel_mps2)
         lib.vehicletype.setEmergencyDecel(type_id, body.max_decel_mps2)
         lib.vehicletype.setMinGap(type_id, body.min_gap_m)
+        if pose.speed_mps > self.road.speed_limit_mps:
+            # SUMO refuses a departure faster than limit x speed factor: raise this ego's
+            # factor just enough (it then sizes SUMO's searches, see _route_xml).
+            factor = 1.01 * pose.speed_mps / self.road.speed_limit_mps
+            lib.vehicletype.setSpeedFactor(type_id, factor)
         ego = _Ego(body=body, pose=pose)
         ego.route_edges = self._route_from(self.road.edge_at(pose.s_m + body.length_m / 2)[0])
         route_id = f"route_{ego_id}"
