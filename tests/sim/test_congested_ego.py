@@ -44,8 +44,11 @@ def test_human_ego_in_congested_traffic_short():
 @pytest.mark.slow
 @pytest.mark.parametrize("road", CIRCUIT_NAMES)
 def test_human_ego_in_congested_traffic_ten_minutes(road):
-    # 30,000 ticks with 680-860 background vehicles: about 15-25 minutes each on the project's
-    # 2-core machine.
+    # 30,000 ticks with 680-860 background vehicles: about 5-6 CPU minutes each (14-37 minutes
+    # of wall time on the project's 2-core machine at a load of 3-12). Measured (seed 1, no
+    # collision on any): oval_climb min gap 2.2 m, a leader within 60 m 90 % of the time, 1.3 %
+    # of the time stopped in the waves, hardest braking -4.27 m/s^2; twisty_rolling 5.9 m,
+    # 83 %, never stopped, -3.12 m/s^2; flat_hill 6.3 m, 93 %, never stopped, -3.17 m/s^2.
     _check_congested(_congested(road, 1, 600.0), 600.0)
 
 
