@@ -44,25 +44,28 @@ class FusionParams:
     """How the two detectors' outputs are combined."""
 
     kind: Literal["logistic", "gate"] = "gate"
-    """The combiner. The gate, by measurement (``model_report``, each circuit held out in
-    turn, 21 UA events, 0.45 h of normal rows): against the cascade alone it kept 15 of its 17
-    detected events and cut false alarms from 19.8 to 15.4 per hour (precision 0.65 -> 0.68);
-    the logistic combiner, fitted with balanced class weights, caught 19 but flickered into
-    about 1000 false-alarm runs per hour at every threshold within its grid."""
-    coef: tuple[float, float, float, float, float] = (-0.28, 1.39, 1.60, 0.24, -0.30)
+    """The combiner. The gate, by measurement (``model_report``, the retrained shipped cascade,
+    24 episodes, 32 UA events, 0.44 h of normal rows; each circuit held out in turn, the
+    combiner and its settings chosen on the other two): the gate won on all three folds' training
+    roads. On the held-out roads against the cascade alone it kept 28 of its 29 detected events
+    (DR 0.91 -> 0.88, paired bootstrap gain -0.03 [-0.10, 0.00]) and cut false alarms from 29.7
+    to 20.6 per hour (gain -9.1 [-18.7, -2.2]; precision 0.69 -> 0.76); the logistic combiner
+    cut them to 6.9 per hour but lost a third of the events (DR 0.62)."""
+    coef: tuple[float, float, float, float, float] = (-0.40, 1.08, 1.87, 0.32, -0.07)
     """logistic: (b0, b1 on s_c, b2 on w_c, b3 on s_m [1/m], b4 on q): the mean of the three
     held-out fits of the report."""
     threshold: float = 0.5
     """logistic: warning when P(UA) >= this [-]."""
     gate_m: float = 0.5
     """gate: a cascade warning counts while the model-based score reached this within
-    ``hold_s`` [m] (chosen on the training circuits: 0.5 m in two fits of three, 1 m in one)."""
-    hold_s: float = 3.0
-    """gate: memory of the model-based score for the confirmation, one window of the copy [s]
-    (3 s in two fits of three)."""
-    solo_m: float = 18.0
+    ``hold_s`` [m] (chosen on the training circuits: 0.5 m in all three fits, the lowest of
+    the grid 0.5, 1, 2, 4 m)."""
+    hold_s: float = 1.0
+    """gate: memory of the model-based score for the confirmation [s] (1 s in two fits of
+    three, 3 s in one)."""
+    solo_m: float = 19.5
     """gate: the model-based score alone warns from this value on [m]; every fit chose twice
-    the model's threshold (18-20.5 m), that is in effect no solo branch."""
+    the model's threshold (18-20 m), that is in effect no solo branch."""
     step_s: float = 0.02
     """The loop's step [s]."""
 
