@@ -20,6 +20,8 @@ episode beside bare SUMO (``--duration 4 --warmup 1 --settings 0 --episode --rou
 machine shared with a dozen other processes, so read the ratios): at 40 veh/km/lane bare SUMO
 40 ms per tick, the episode 57 (1.4x); at 100 veh/km/lane 140 and 152 ms (1.1x). In dense
 traffic SUMO's own step is most of an episode's cost.
+On a quieter machine (load 1-3, same command with ``--rounds 3``): at 40 veh/km/lane bare
+SUMO 6.2 ms per tick, the episode 7.4 (1.20x); at 100 veh/km/lane 17.6 and 21.6 ms (1.23x).
 """
 
 from __future__ import annotations
