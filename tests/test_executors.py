@@ -110,12 +110,12 @@ def test_forked_and_spawned_workers_give_the_serial_bytes(tmp_path):
 # ---------------------------------------------------------------------- real processes
 
 
-def _start(out: Path, *extra: str) -> subprocess.Popen:
+def _start(out: Path, *extra: str, points: int = 30) -> subprocess.Popen:
     cmd = [
         sys.executable, "-m", "ua_sumo.experiment",
         str(ROOT / "experiments" / "car_following_independent.toml"),
         "--out", str(out), "--no-progress", "--workers", "2",
-        "--set", "car_following.points=30", *extra,
+        "--set", f"car_following.points={points}", *extra,
     ]  # fmt: skip
     return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
@@ -162,7 +162,9 @@ def _done(out: Path) -> list[Path]:
 
 def test_a_worker_killed_with_sigkill_costs_only_its_episode(tmp_path):
     out = tmp_path / "k"
-    proc = _start(out, "--episodes", "4")
+    # 120-s cars (about 6 s each here): the kill 2 s after the workers appear lands inside a
+    # first episode, however fast the loop gets (30-s cars were all done by then).
+    proc = _start(out, "--episodes", "4", points=120)
     workers = _wait_for(lambda: len(_children(proc.pid)) == 2 and _children(proc.pid), 120,
                         "two workers")  # fmt: skip
     time.sleep(2.0)  # they are inside their first episodes
@@ -175,7 +177,7 @@ def test_a_worker_killed_with_sigkill_costs_only_its_episode(tmp_path):
     assert len(failed) == 1 and failed["cause"].iloc[0] == "worker process was killed by SIGKILL"
     assert (summary["status"] == "ok").sum() == 3
     # Run again: only the lost episode runs.
-    proc = _start(out, "--episodes", "4")
+    proc = _start(out, "--episodes", "4", points=120)
     text, _ = proc.communicate(timeout=300)
     assert proc.returncode == 0, text
     statuses = pd.read_csv(out / "summary.csv")["status"].tolist()

@@ -24,6 +24,7 @@ KERNEL_MODULES = (
     "ua_sumo.vehicle.tyre",
     "ua_sumo.vehicle._kernel",
     "ua_sumo.drivers._game_kernel",
+    "ua_sumo.detect.rational",
 )
 """Every module that defines numba kernels (``njit`` from ``ua_sumo.vehicle._jit``)."""
 
@@ -53,12 +54,14 @@ def warm_all() -> None:
       and the brake pedal's force characteristic (``pedal_force_n``);
     * the lane-change game: the matrices of a situation with and without a competitor, the
       solve (with C choosing, and under constant velocity), C's answer from a situation (one
-      call) and from matrices, and C's payoff terms from both (eq. 3.29).
+      call) and from matrices, and C's payoff terms from both (eq. 3.29);
+    * the model-based detector's copy of the car (``detect.rational``): one step.
 
     Idempotent and cheap once the cache exists (loading, about 0.1-0.5 s per process).
     """
     if not HAVE_NUMBA:  # pragma: no cover - plain Python: nothing is compiled
         return
+    from ua_sumo.detect.rational import _copy_kernel, kernel_params
     from ua_sumo.drivers.game import (
         CarState,
         GameSituation,
@@ -74,7 +77,7 @@ def warm_all() -> None:
 
     plant = make_plant("vehicle")
     plant.step(PlantInput(0.2, 0.0, 0.0, 0.0), 0.02)
-    SingleTrackParams.from_vehicle(plant.params)
+    single_track = SingleTrackParams.from_vehicle(plant.params)
     pedal_force_n(0.5, plant.params.brakes)
 
     ego, comp = CarState(0.0, 25.0, 0.1), CarState(-20.0, 27.0, -0.2)
@@ -91,6 +94,9 @@ def warm_all() -> None:
         for src in (sit, m):
             competitor_answer(src, 0.3, True, 0.0, competitor_accel_mps2=-0.2)
             competitor_payoff_terms(src, 0.3, True, -0.2)
+
+    k = kernel_params(single_track)
+    _copy_kernel(25.0, 0.0, 0.0, 500.0, 0.01, 0.02, k, 0.02, 100.0, 0.0, 0.0, 0.001)
 
 
 __all__ = ["KERNEL_MODULES", "dispatchers", "signatures", "warm_all"]
