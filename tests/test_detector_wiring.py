@@ -3,12 +3,15 @@ detection counts."""
 
 from __future__ import annotations
 
+import shutil
+
 import numpy as np
 import pandas as pd
 import pytest
 
 from ua_sumo.config import ConfigError
-from ua_sumo.experiment.config import resolve_config
+from ua_sumo.detect.default import default_weights_dir
+from ua_sumo.experiment.config import config_differences, resolve_config
 from ua_sumo.experiment.worker import detections
 
 STEP = 0.02
@@ -99,6 +102,39 @@ def test_brake_assist_watching_a_configured_detector_is_accepted():
         ],
     )
     assert config.mitigation.brake_assist.detector == "seqdet"
+
+
+def test_the_weights_a_detector_loads_are_in_the_fingerprint(tmp_path):
+    # Retrained weights behind the same config are another experiment: an output folder of
+    # the old weights must not take episodes of the new ones (the store compares fingerprints).
+    shipped = default_weights_dir()
+    a, b = tmp_path / "a", tmp_path / "b"
+    for d in (a, b):
+        shutil.copytree(shipped, d)
+    (b / "card.json").write_text((b / "card.json").read_text() + " ")
+
+    def of(weights: str):
+        return resolve_config(
+            None, ["detector.kinds=['sequential']", f"detector.sequential_weights={weights}"]
+        )
+
+    def digest(config) -> str:
+        return config.trace_config()["detector"]["weights_digest"]
+
+    assert digest(of(str(a))) == digest(resolve_config(None))  # the same bytes
+    assert digest(of(str(b))) != digest(of(str(a)))
+    # Same config text, other weights in the folder: another fingerprint.
+    before = of(str(b)).fingerprint()
+    (b / "model.pt").write_bytes((a / "model.pt").read_bytes() + b"\0")
+    assert of(str(b)).fingerprint() != before
+    assert "detector.weights_digest" in config_differences(
+        of(str(a)).trace_config(), of(str(b)).trace_config()
+    )
+    # The fused detector loads the shipped cascade; the model-based one loads no weights.
+    fused = resolve_config(None, ["detector.kinds=['fused']"]).trace_config()["detector"]
+    assert fused["weights_digest"] == digest(of(str(a)))
+    none = resolve_config(None, ["detector.kinds=['model_based']"]).trace_config()
+    assert "weights_digest" not in none["detector"]
 
 
 @pytest.mark.sumo

@@ -13,6 +13,7 @@ Construction is lazy (torch-free imports happen only for the kinds asked for), a
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -43,6 +44,30 @@ class DetectorConfig:
                 )
         if len(set(self.kinds)) != len(self.kinds):
             raise ValueError(f"detector.kinds names a detector twice: {list(self.kinds)}")
+
+    def weights_digest(self) -> str:
+        """SHA-256 (16 hex digits) of the weight files the configured detectors load: the
+        cascade's (``sequential_weights`` or the shipped ones) and, for ``fused``, the shipped
+        ones; empty when no detector loads weights. It goes into the experiment's fingerprint:
+        retrained weights behind the same config are another experiment, whose episodes must
+        not be mixed with the old ones in one output folder."""
+        from ua_sumo.detect.default import WEIGHT_FILES, default_weights_dir
+
+        dirs = []
+        if "sequential" in self.kinds:
+            dirs.append(Path(self.sequential_weights) if self.sequential_weights else None)
+        if "fused" in self.kinds:
+            dirs.append(None)
+        if not dirs:
+            return ""
+        h = hashlib.sha256()
+        for d in dirs:
+            root = d if d is not None else default_weights_dir()
+            for name in WEIGHT_FILES:
+                f = root / name
+                h.update(name.encode())
+                h.update(f.read_bytes() if f.is_file() else b"missing")
+        return h.hexdigest()[:16]
 
     def check(self) -> None:
         """Refuse, before work starts, weights that are not there."""

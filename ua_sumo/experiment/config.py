@@ -149,6 +149,9 @@ class ExperimentConfig:
         for dotted in FINGERPRINT_EXCLUDED:
             section, key = dotted.split(".")
             data[section].pop(key)
+        # The weights the detectors load are as much a part of the run as the config.
+        if digest := self.detector.weights_digest():
+            data["detector"]["weights_digest"] = digest
         return data
 
     def fingerprint(self) -> str:
