@@ -603,7 +603,8 @@ def write_summary(
         "",
         "Amplitude and stopped share are listed for each density past the highest flow, in "
         "order. The wave speed is read off the speed field (negative: upstream) where it is "
-        "coherent (correlation above 0.5); kinematic-wave theory says it should agree with "
+        "a wave (one upstream speed, within 20 %, at half, one and one and a half the lag); "
+        "kinematic-wave theory says it should agree with "
         "the slope of the congested branch. The deterministic Krauss triangle's slope is "
         f"{3.6 * congested_wave_speed_mps(traffic):+.0f} km/h (minus the mean jam spacing over "
         "the reaction time). Freeway figures with sources: each circuit's fd_<circuit>.md.",
