@@ -65,6 +65,10 @@ DRIVER_MODEL_CHANGES: tuple[str, ...] = (
     "Human driver population: desired time gap t0 of the ACC-like model drawn per driver "
     "around 1.4 s (1.1-2.5 s) after published headway data, instead of the three-second rule "
     "(median time gap while following: 2.9 s before).",
+    "Human driver, lane changes: it keeps the other lane's leader in mind for 5 s when SUMO's "
+    "neighbour search loses it, and puts off a return to the inner lane that asks to brake "
+    "more than 1 m/s^2 beyond staying (before: returns towards slow cars SUMO had lost sight "
+    "of for 0.1-4 s, then braking at about -4 m/s^2 to fit in behind them).",
     "Vehicle: stops without acceleration spikes (largest one-step jump 8.97 -> 5.98 m/s^2, the "
     "tyres' spring) and no roll-back after a stop; on a grade with the brake released it rolls "
     "as physics says.",
