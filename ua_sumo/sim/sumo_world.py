@@ -698,20 +698,11 @@ class SumoWorld:
             junction, lane_id, length_m = self._incoming(edges[(k - i + 1) % n], lane)
             if junction is not None:  # a vehicle crossing the junction lane comes first
                 accum += junction[1]
-                best = None
-                for vid in lib.lane.getLastStepVehicleIDs(junction[0]):
-                    pos = v.getLanePosition(vid)
-                    if vid != ego_id and (best is None or pos > best[0]):
-                        best = (pos, vid)
+                best = self._frontmost(junction[0], ego_id)
                 if best is not None:
                     return [(best[1], accum - best[0] + back - self._type_of(best[1])[1])]
             accum += length_m
-            best = None
-            for vid in lib.lane.getLastStepVehicleIDs(lane_id):
-                if vid != ego_id:
-                    pos = v.getLanePosition(vid)
-                    if best is None or pos > best[0]:
-                        best = (pos, vid)
+            best = self._frontmost(lane_id, ego_id)
             # SUMO counts a lane changer of the other lane (two lanes) whose body reaches in.
             other = f"{lane_id[: lane_id.rindex('_')]}_{1 - lane}"
             for vid in lib.lane.getLastStepVehicleIDs(other):
@@ -725,6 +716,16 @@ class SumoWorld:
                 pos, vid = best
                 return [(vid, accum - pos + back - self._type_of(vid)[1])]
         return []
+
+    def _frontmost(self, lane_id: str, ego_id: str) -> tuple[float, str] | None:
+        """(lane position, id) of the vehicle furthest along ``lane_id`` other than the ego."""
+        v, best = self._lib.vehicle, None
+        for vid in self._lib.lane.getLastStepVehicleIDs(lane_id):
+            if vid != ego_id:
+                pos = v.getLanePosition(vid)
+                if best is None or pos > best[0]:
+                    best = (pos, vid)
+        return best
 
     def _incoming(self, edge: str, lane: int) -> tuple[tuple[str, float] | None, str, float]:
         """Of the lane ``lane`` of ``edge``: the id and length of the junction lane that leads
