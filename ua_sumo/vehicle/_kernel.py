@@ -82,7 +82,7 @@ PARAM_NAMES = (
     "kb_f", "kb_r", "refill", "vac_use",
     "abs_on", "abs_dump", "abs_apply", "abs_tdump", "abs_tapply", "abs_vmin", "peak_slip",
     "c_carc", "d_carc", "c_slip",
-    "g", "tau_unlock", "pedal_knee", "pedal_full",
+    "g", "tau_unlock", "pedal_knee", "pedal_full", "grade_reserve",
 )  # fmt: skip
 P = {name: i for i, name in enumerate(PARAM_NAMES)}
 (P_MASS, P_MC, P_H, P_TWF, P_TWR, P_LF, P_LR, P_MUF, P_MUR, P_HUF, P_HUR,
@@ -97,7 +97,7 @@ P = {name: i for i, name in enumerate(PARAM_NAMES)}
  P_KBF, P_KBR, P_REFILL, P_VACUSE,
  P_ABSON, P_ABSDUMP, P_ABSAPPLY, P_ABSTDUMP, P_ABSTAPPLY, P_ABSVMIN, P_PEAKSLIP,
  P_CCARC, P_DCARC, P_CSLIP,
- P_G, P_TAUUNLOCK, P_PEDALKNEE, P_PEDALFULL) = range(len(PARAM_NAMES))  # fmt: skip
+ P_G, P_TAUUNLOCK, P_PEDALKNEE, P_PEDALFULL, P_GRADERES) = range(len(PARAM_NAMES))  # fmt: skip
 N_PARAM = len(PARAM_NAMES)
 
 # ---- outputs of the last sub-step
@@ -151,6 +151,51 @@ def engine_map(map_thr, map_rpm, map_tq, throttle, rpm):
 def upshift_speed(up_lo, up_hi, gear, throttle):
     """Speed of the upshift from ``gear`` (1-based) at ``throttle`` [m/s]."""
     return up_lo[gear - 1] + (up_hi[gear - 1] - up_lo[gear - 1]) * throttle
+
+
+@njit
+def full_load_reserve_mps2(p, map_rpm, map_tq, ratios, gear, v, grade):
+    """Acceleration that ``gear`` (1-based) leaves at full load at speed ``v`` on ``grade``
+    after the road load (grade, rolling resistance, drag) [m/s^2].
+
+    The engine turns with the wheels (converter coupled, no torque multiplication) and gives
+    its full-load torque at that speed, none above the rev limiter."""
+    ratio = ratios[gear - 1] * p[P_FD]
+    rpm = max(v, 0.0) / p[P_RAD] * ratio / RPM
+    te = 0.0
+    if rpm <= p[P_RED]:
+        te = interp1(map_rpm, map_tq[map_tq.shape[0] - 1], rpm)
+    gamma = math.atan(grade)
+    m = p[P_MASS]
+    road = m * p[P_G] * (math.sin(gamma) + p[P_FRR] * math.cos(gamma)) + p[P_DRAG] * v * abs(v)
+    return (te * ratio * p[P_ETA] / p[P_RAD] - road) / m
+
+
+@njit
+def upshift_allowed(p, map_rpm, map_tq, ratios, gear, v, grade):
+    """Grade logic: the upshift from ``gear`` is refused while the next gear at full load would
+    leave less than the reserve (``GearboxParams.grade_reserve_mps2``) over the road load and
+    the current gear pulls better; a reserve of 0 switches the rule off."""
+    reserve = p[P_GRADERES]
+    if reserve <= 0.0:
+        return True
+    nxt = full_load_reserve_mps2(p, map_rpm, map_tq, ratios, gear + 1, v, grade)
+    if nxt >= reserve:
+        return True
+    return nxt >= full_load_reserve_mps2(p, map_rpm, map_tq, ratios, gear, v, grade)
+
+
+@njit
+def initial_gear(p, map_rpm, map_tq, ratios, up_lo, up_hi, v, grade):
+    """Gear to start in at speed ``v`` on ``grade``: the schedule's at a fifth of the throttle,
+    lowered while the grade logic would not have shifted into it."""
+    gear = 1
+    for i in range(up_lo.shape[0]):
+        if v > up_lo[i] + 0.2 * (up_hi[i] - up_lo[i]):
+            gear += 1
+    while gear > 1 and not upshift_allowed(p, map_rpm, map_tq, ratios, gear - 1, v, grade):
+        gear -= 1
+    return gear
 
 
 @njit
@@ -485,7 +530,11 @@ def advance(x, u, p, tp, map_thr, map_rpm, map_tq, tc_sr, tc_cap, tc_tr, ratios,
                 x[X_GEAR_TARGET] = 1.0
             else:
                 v = x[X_VX]
-                if gear < n_gears and v > upshift_speed(up_lo, up_hi, gear, x[X_THR]):
+                if (
+                    gear < n_gears
+                    and v > upshift_speed(up_lo, up_hi, gear, x[X_THR])
+                    and upshift_allowed(p, map_rpm, map_tq, ratios, gear, v, u[U_GRADE])
+                ):
                     x[X_GEAR_TARGET] = gear + 1.0
                     x[X_SHIFT_T] = 0.0
                 elif gear > 1 and v < upshift_speed(up_lo, up_hi, gear - 1, x[X_THR]) - p[P_HYST]:

@@ -157,6 +157,19 @@ class GearboxParams:
     the gear reported is the old one until it ends [s]."""
     shift_torque_dip: float = 0.7
     """Largest relative loss of transmitted torque during a shift (sine-shaped) [-]."""
+    grade_reserve_mps2: float = 0.2
+    """Grade logic: an upshift is refused, and the lower gear held, while the next gear at
+    full load would leave less than this acceleration over the road load (grade, rolling
+    resistance and drag at the current speed; ``_kernel.full_load_reserve_mps2``) and the
+    current gear pulls better. Without it the schedule of speed and throttle alone shifted
+    into a 5th that cannot hold 25 m/s up a 7 % climb at part throttle: the car slowed, the
+    driver pressed, it kicked down, and so on every few seconds. 0.2 m/s^2 is the pull of a
+    further 2 % of grade: the gear shifted into can still take a small rise or a gentle
+    speed-up at part throttle. It stays below the smallest reserve of any upshift of the level
+    road's schedule (0.29 m/s^2, 4-5 at full throttle and 52 m/s), so level-road shifts are
+    those of the schedule. A real transmission controller estimates the road load from the
+    engine torque minus m a; this one reads the grade the plant is given, the same in steady
+    driving. 0 switches the rule off [m/s^2]."""
 
     @property
     def n_gears(self) -> int:
@@ -338,6 +351,9 @@ class VehicleParams:
             raise ValueError(f"substep_s must be in (0, 0.005] s, got {self.substep_s}")
         if len(self.gearbox.upshift_closed_mps) != self.gearbox.n_gears - 1:
             raise ValueError("gearbox: need one upshift speed per gear change")
+        reserve = self.gearbox.grade_reserve_mps2
+        if not (math.isfinite(reserve) and reserve >= 0):
+            raise ValueError(f"gearbox.grade_reserve_mps2 must be finite and >= 0, got {reserve}")
         if len(self.engine.full_load_torque_nm) != len(self.engine.map_rpm):
             raise ValueError("engine: full_load_torque_nm and map_rpm differ in length")
 

@@ -116,6 +116,7 @@ def _pack(vp: VehicleParams) -> np.ndarray:
         "final_drive": gb.final_drive, "eta": gb.efficiency,
         "hyst": gb.downshift_hysteresis_mps, "shift_t": gb.shift_time_s,
         "shift_dip": gb.shift_torque_dip, "n_gears": gb.n_gears,
+        "grade_reserve": gb.grade_reserve_mps2,
         "tau_b": br.lag_s, "pedal_k": br.pedal_force_per_travel_n, "pedal_ratio": br.pedal_ratio,
         "boost": br.boost_ratio, "diaphragm": br.diaphragm_area_m2,
         "a_mc": br.master_cylinder_area_m2, "p_max": br.max_pressure_pa,
@@ -212,8 +213,9 @@ class Vehicle:
         self.set_lever(lever)
         gear = 0
         if lever == "D":
-            gear = 1 + sum(speed_mps > self._up_lo[i] + 0.2 * (self._up_hi[i] - self._up_lo[i])
-                           for i in range(len(self._up_lo)))  # fmt: skip
+            gear = int(k.initial_gear(self._p, self._map_rpm, self._map_tq, self._ratios,
+                                      self._up_lo, self._up_hi, float(speed_mps),
+                                      float(grade)))  # fmt: skip
         x[k.X_GEAR] = x[k.X_GEAR_TARGET] = gear
         idle = vp.engine.idle_rpm * RPM_TO_RADPS
         wt = self._ratios[gear - 1] * vp.gearbox.final_drive * x[k.X_W0] if gear else 0.0
