@@ -1,6 +1,7 @@
 """The model-based detector (eq. 3.32-3.35): its maths on hand-made inputs, and the copy in the
 loop against a faithful driver, a driver that does not answer UA, and the offline twin."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -19,13 +20,14 @@ from ua_sumo.detect.model_based import (
 from ua_sumo.detect.rational import RationalDriver, RoadInfo
 from ua_sumo.faults.config import FaultConfig, build_fault
 from ua_sumo.sensors.gps import GpsParams
-from ua_sumo.sensors.neighbours import MISSING, LocaliserParams, NeighbourReading
+from ua_sumo.sensors.neighbours import MISSING, LocaliserParams, NeighbourReading, SensedCar
 from ua_sumo.sensors.neighbours import NeighbourSensorParams as NSP
 from ua_sumo.sensors.suite import SensorParams, SensorSuite
 from ua_sumo.signals import EgoPose
 from ua_sumo.sim.loop import EgoStack, run_loop, start_egos
 from ua_sumo.sim.observers import TraceRecorder
 from ua_sumo.sim.scripted import LeadTraceWorld, ReplayDriver
+from ua_sumo.vehicle._jit import HAVE_NUMBA
 from ua_sumo.vehicle.single_track import SingleTrackPlant
 
 P = ModelBasedParams()
@@ -70,6 +72,33 @@ def drive_core(s_of_t, lateral_of_t, seconds, core=None, speed_of_t=None, accel=
         v = speed_of_t(t) if speed_of_t else LIMIT
         out.append(core.step(StepInput(t, nb, ROAD, v, v, 0.0, 0.0, accel)))
     return core, out
+
+
+def _follow_steadily(params, seconds=40.0, headway_s=1.5, v=25.0):
+    """A car following a leader at ``headway_s`` at constant speed (the limit just above, so
+    the copy does not want to pass); the core's outputs."""
+    core = ModelBasedCore(params)
+    road = RoadInfo(0.0, 0.0, v + 1.0, 3.5)
+    lead = SensedCar(1, headway_s * v, 0.0, 0.0, 4.5, 0, True)
+    out = []
+    for k in range(round(seconds / STEP_S)):
+        t = k * STEP_S
+        nb = NeighbourReading(t, 100.0 + v * t, -1.75, 0.0, 0, lead, MISSING, MISSING, MISSING)
+        out.append(core.step(StepInput(t, nb, road, v, v, 0.0, 0.0, 0.0)))
+    return core, np.array([o[3] for o in out])
+
+
+def test_the_copy_follows_at_the_drivers_own_headway():
+    # Our addition to 3.30-3.31: the copy estimates the driver's headway (1.5 s) and keeps it.
+    p = ModelBasedParams(threshold=1.0)
+    core, dfx = _follow_steadily(p)
+    assert core.copy.model.headway.estimate_mps == pytest.approx(1.5)
+    assert np.abs(dfx[-500:]).max() < 0.05
+    # Eq. 3.9's three seconds as printed: the copy drops back in every window.
+    rational = dataclasses.replace(p.rational, headway=None)
+    core, dfx = _follow_steadily(dataclasses.replace(p, rational=rational))
+    assert core.copy.model.headway is None
+    assert dfx[-500:].max() > 1.0
 
 
 def test_bumpless_reset_follows_a_car_that_slows_steadily():
@@ -251,3 +280,80 @@ def test_offline_refuses_a_trace_without_the_sensed_columns():
 def test_bad_params_are_refused(kw):
     with pytest.raises(ValueError, match="ModelBasedParams"):
         ModelBasedParams(**kw)
+
+
+# The detector in the loop (the copy overtakes the lead: the game without a competitor), then
+# its core on hand-made readings with cars in the other lane (the game with a competitor C,
+# C's answer and the estimate of eq. 3.29), and the offline twin.
+_DETECTOR_RUN = """
+import numpy as np
+from ua_sumo.detect.model_based import ModelBasedCore, ModelBasedDetector, ModelBasedParams
+from ua_sumo.detect.model_based import StepInput
+from ua_sumo.detect.rational import RoadInfo
+from ua_sumo.drivers.human import build_human_driver
+from ua_sumo.drivers.population import draw_human
+from ua_sumo.sensors.neighbours import MISSING, NeighbourReading, SensedCar
+from ua_sumo.sensors.suite import SensorSuite
+from ua_sumo.signals import EgoPose
+from ua_sumo.sim.loop import EgoStack, run_loop, start_egos
+from ua_sumo.sim.scripted import LeadTraceWorld
+from ua_sumo.vehicle import make_plant
+
+t = np.arange(1001) * 0.02
+v = 24.0 + 2.0 * np.sin(t / 3.0)
+x = 90.0 + np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * 0.02)])
+world = LeadTraceWorld(x, v, 4.5, 0.02)
+det = ModelBasedDetector(ModelBasedParams())
+det.reset(np.random.default_rng(1))
+suite = SensorSuite()
+suite.reset(np.random.default_rng(2))
+rng = np.random.default_rng(3)
+driver = build_human_driver(rng, draw_human(rng))
+stack = EgoStack("ego", make_plant("vehicle"), driver, EgoPose(20.0, -1.75, 0.0, 27.0),
+                 sensors=suite, detectors=(det,))
+start_egos(world, [stack])
+run_loop(world, [stack], 1000, (), stop_on_collision=False)
+
+core = ModelBasedCore(ModelBasedParams())
+road = RoadInfo(0.01, 0.0005, 30.0, 3.5)
+for k in range(400):
+    b = SensedCar(1, 30.0 - 0.02 * k, -6.0, 0.0, 4.5, 0, True)
+    a = SensedCar(2, 60.0, 2.0, 0.1, 4.5, 1, True)
+    c = SensedCar(3, 30.0 + 0.01 * k, -1.0 + 0.3 * (k % 7), 0.5 * (k % 3) - 0.5, 4.5, 1, True)
+    nb = NeighbourReading(k * 0.02, 100.0 + 28.0 * k * 0.02, -1.75, 0.0, 0, b, MISSING, a, c)
+    core.step(StepInput(k * 0.02, nb, road, 28.0, 28.0, 0.0, 0.0, 0.0))
+"""
+
+
+def _signatures_added(body: str, warm: bool) -> dict:
+    """In a fresh interpreter (no kernel compiled by another test stands in): warm or not, run
+    ``body``, return the kernel signatures it added (``ua_sumo.kernels.signatures``)."""
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = (
+        "import json\nfrom ua_sumo import kernels\n"
+        + ("kernels.warm_all()\n" if warm else "")
+        + "before = kernels.signatures()\n"
+        + body
+        + "\nafter = kernels.signatures()\n"
+        "print(json.dumps({k: sorted(set(v) - set(before.get(k, ()))) for k, v in after.items()"
+        " if set(v) - set(before.get(k, ()))}))\n"
+    )
+    root = Path(__file__).resolve().parents[2]
+    out = subprocess.run([sys.executable, "-c", script], cwd=root, capture_output=True,
+                         text=True, timeout=600, check=False)  # fmt: skip
+    assert out.returncode == 0, out.stderr[-3000:]
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+@pytest.mark.skipif(not HAVE_NUMBA, reason="without numba nothing is compiled")
+def test_the_detector_compiles_nothing_after_warm_all():
+    assert _signatures_added(_DETECTOR_RUN, warm=True) == {}
+    # The check can fail: without warming, the same run adds the copy's and the game's kernels.
+    cold = _signatures_added(_DETECTOR_RUN, warm=False)
+    for name in ("rational._copy_kernel", "_game_kernel.solve", "_game_kernel.competitor_best",
+                 "_game_kernel.follower_cell"):  # fmt: skip
+        assert any(k.endswith(name) for k in cold), name

@@ -22,7 +22,7 @@ DT = 0.02
 LEADER_LENGTH_M = 4.5
 
 
-def drive(lead_speed, duration_s, x0_gap_m, v0, free_speed=30.0, p=P):
+def drive(lead_speed, duration_s, x0_gap_m, v0, free_speed=30.0, p=P, headway_s=None):
     """ACC in a point-mass car behind a leader whose speed is ``lead_speed(t)``."""
     plant = PointMassPlant()
     out = plant.reset(v0, 0.0)
@@ -33,7 +33,7 @@ def drive(lead_speed, duration_s, x0_gap_m, v0, free_speed=30.0, p=P):
         t = k * DT
         lv = lead_speed(t)
         gap = lead_x - LEADER_LENGTH_M - x
-        state, cmd = acc_step(state, p, DT, out.speed_mps, free_speed, gap, lv)
+        state, cmd = acc_step(state, p, DT, out.speed_mps, free_speed, gap, lv, headway_s)
         v = out.speed_mps
         out = plant.step(PlantInput(cmd.accel_pedal, cmd.brake_pedal, 0.0, 0.0), DT)
         x += 0.5 * (v + out.speed_mps) * DT
@@ -66,6 +66,25 @@ def test_steady_following_keeps_at_least_three_seconds():
     th_bumper = (steady[:, 3] - LEADER_LENGTH_M - steady[:, 1]) / steady[:, 2]
     assert th_positions.min() >= 3.0
     assert th_bumper == pytest.approx(3.0, abs=0.03)
+
+
+def test_following_keeps_a_given_headway_with_the_modes_of_t0():
+    # The driver's own headway (the rational copy's estimate): 1.5 s instead of t0 = 3 s; the
+    # modes still switch at t0 and t0 + t_eps (Fig. 3.4).
+    log = drive(lambda t: 20.0, 120.0, 80.0, 25.0, headway_s=1.5)
+    steady = log[log[:, 0] > 90.0]
+    assert steady[:, 5].all()
+    th_bumper = (steady[:, 3] - LEADER_LENGTH_M - steady[:, 1]) / steady[:, 2]
+    assert th_bumper == pytest.approx(1.5, abs=0.03)
+    # None is t0, bit for bit.
+    s = AccState(Mode.FOLLOWING, 1.0, 0.5)
+    assert acc_step(s, P, DT, 20.0, 30.0, 40.0, 19.0) == acc_step(
+        s, P, DT, 20.0, 30.0, 40.0, 19.0, P.t0_s
+    )
+    assert (
+        acc_step(s, P, DT, 20.0, 30.0, 40.0, 19.0)[1].desired_speed_mps
+        < acc_step(s, P, DT, 20.0, 30.0, 40.0, 19.0, 1.5)[1].desired_speed_mps
+    )
 
 
 def test_mode_hysteresis_prevents_chattering():

@@ -6,8 +6,11 @@ import pytest
 
 from ua_sumo.drivers.desired_speed import (
     DesiredSpeedParams,
+    HeadwayParams,
     initial_desired_speed,
+    initial_headway,
     update_desired_speed,
+    update_headway,
 )
 
 P = DesiredSpeedParams()
@@ -70,3 +73,36 @@ def test_bad_input_rejected():
         DesiredSpeedParams(queue_size=0)
     with pytest.raises(ValueError, match="finite"):
         update_desired_speed(initial_desired_speed(30.0), P, 3.0, math.inf, False)
+
+
+H = HeadwayParams()
+
+
+def test_headway_estimate_is_the_mean_of_steady_following_samples():
+    s = initial_headway(H)
+    assert s.estimate_mps == pytest.approx(H.initial_s)
+    # Not yet due, closing in fast, too far to be following, no leader: nothing enters.
+    for t, h, rate in ((0.5, 1.8, 0.0), (1.0, 1.8, -2.5), (2.0, 3.2, 0.0), (3.0, math.inf,
+                       math.nan), (4.0, math.nan, 0.0)):  # fmt: skip
+        s = update_headway(s, H, t, h, rate)
+    assert s.queue == (H.initial_s,) * H.queue_size
+    # One sample per second while the car follows steadily at 1.8 s: a moving average.
+    t = 4.0
+    for _ in range(5):
+        t += 1.0
+        s = update_headway(s, H, t, 1.8, 0.4)
+    assert s.estimate_mps == pytest.approx(0.5 * (H.initial_s + 1.8))
+    for _ in range(5):
+        t += 1.0
+        s = update_headway(s, H, t, 1.8, -0.4)
+    assert s.estimate_mps == pytest.approx(1.8)
+    # A momentary cut-in is floored.
+    s = update_headway(s, H, t + 1.0, 0.1, 0.0)
+    assert s.queue[-1] == H.min_headway_s
+
+
+def test_headway_params_refused():
+    with pytest.raises(ValueError, match="queue_size"):
+        HeadwayParams(queue_size=0)
+    with pytest.raises(ValueError, match="sample_period_s"):
+        HeadwayParams(sample_period_s=0.0)

@@ -529,10 +529,13 @@ def mb_variants() -> dict:
     """The other readings of the model-based detector scored beside the default (key: label,
     params)."""
     from ua_sumo.detect.model_based import ModelBasedParams
+    from ua_sumo.detect.rational import RationalParams
 
     return {
         "mbdet_printed": ("model-based, copy's PID carried over its resets (as printed)",
                           ModelBasedParams(bumpless_reset=False)),
+        "mbdet_t0": ("model-based, eq. 3.9's 3-s headway (no estimate of the driver's)",
+                     ModelBasedParams(rational=RationalParams(headway=None))),
         "mbdet_symmetric": ("model-based, symmetric value of 3.35 with w2 = 1",
                             ModelBasedParams(forward_only=False, w2_per_m2=1.0)),
     }  # fmt: skip

@@ -35,6 +35,7 @@ plant's pedal map inverted so that the plant gets the copy's F_x: the faithful d
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -45,8 +46,11 @@ from ua_sumo.drivers.acc import AccParams, AccState, Mode, acc_step
 from ua_sumo.drivers.desired_speed import (
     DesiredSpeedParams,
     DesiredSpeedState,
+    HeadwayParams,
     initial_desired_speed,
+    initial_headway,
     update_desired_speed,
+    update_headway,
 )
 from ua_sumo.drivers.lane_change import LateralDriver, LateralParams
 from ua_sumo.sensors.neighbours import (
@@ -71,6 +75,9 @@ class RationalParams:
     """Lane-change game and steering (section 3.3.2)."""
     desired: DesiredSpeedParams = field(default_factory=DesiredSpeedParams)
     """Desired-speed estimator (eq. 3.30-3.31)."""
+    headway: HeadwayParams | None = field(default_factory=HeadwayParams)
+    """Estimator of the driver's following headway, made like 3.30-3.31 (our addition); the
+    ACC keeps the estimate in car following. None: eq. 3.9's t0 as printed."""
     vehicle: SingleTrackParams = field(default_factory=SingleTrackParams)
     """The single-track car (eq. 3.1-3.8)."""
     dt_s: float = STEP_S
@@ -105,10 +112,11 @@ def place_neighbours(
     nb: NeighbourReading, car_speed_mps: float, own_s_m: float, own_lane: int, ego_len_m: float
 ) -> tuple[Neighbour | None, Neighbour | None, Neighbour | None, Neighbour | None]:
     """(leader, follower, adjacent leader, adjacent follower) of a car at ``own_s_m`` in lane
-    ``own_lane``, built from the sensed targets (nearest per lane and side wins). A leader of
-    the car that the copy has passed is behind the copy, and the reverse."""
-    slots: dict[tuple[int, bool], Neighbour] = {}
-    for car, ahead in zip(nb.cars(), (True, False, True, False), strict=True):
+    ``own_lane``, built from the sensed targets (nearest per lane and side wins, the first of
+    equals). A leader of the car that the copy has passed is behind the copy, and the reverse."""
+    # Slots in the order of the result: own lane ahead, own lane behind, other lane ahead, ...
+    slots: list[Neighbour | None] = [None, None, None, None]
+    for car, ahead in zip(nb.cars(), _AHEAD, strict=True):
         if not car.valid:
             continue
         half = 0.5 * (ego_len_m + car.length_m)
@@ -121,18 +129,23 @@ def place_neighbours(
         # Bumper gap to the copy, on whichever side of it the target now is.
         forward = centre >= own_s_m
         gap = centre - half - own_s_m if forward else own_s_m - (centre + half)
-        key = (car.lane, forward)
-        if key not in slots or gap < slots[key].gap_m:
-            slots[key] = Neighbour(
-                f"track{car.track}", gap, max(speed, 0.0), car.accel_mps2, car.lane, car.length_m
+        k = (0 if car.lane == own_lane else 2) + (0 if forward else 1)
+        old = slots[k]
+        if old is None or gap < old.gap_m:
+            slots[k] = Neighbour(
+                _track_id(car.track), gap, max(speed, 0.0), car.accel_mps2, car.lane, car.length_m
             )
-    other = 1 - own_lane
-    return (
-        slots.get((own_lane, True)),
-        slots.get((own_lane, False)),
-        slots.get((other, True)),
-        slots.get((other, False)),
-    )
+    return slots[0], slots[1], slots[2], slots[3]
+
+
+_AHEAD = (True, False, True, False)
+"""Whether each of ``NeighbourReading.cars()`` is ahead of the car."""
+
+
+@functools.lru_cache(maxsize=4096)
+def _track_id(track: int) -> str:
+    """The vehicle id of a sensed track (built once per track, not every step)."""
+    return f"track{track}"
 
 
 @dataclass(frozen=True, slots=True)
@@ -175,6 +188,8 @@ class RationalModel:
         self.lateral = LateralDriver(params.lateral, q, np.random.default_rng(0))
         self.acc = AccState()
         self.desired: DesiredSpeedState | None = None
+        self.headway: DesiredSpeedState | None = None
+        """The headway queue (``desired_speed.update_headway``), None without the estimate."""
         self.align_accel_mps2: float | None = None
         """When set, the next step's lower PID starts bumpless at this acceleration."""
 
@@ -188,11 +203,15 @@ class RationalModel:
         if not math.isfinite(target) or p.ki_per_s2 <= 0.0:
             return
         target = min(max(target, -p.max_decel_mps2), p.max_accel_mps2)
-        dry, out = acc_step(self.acc, p, self.params.dt_s, speed, free, gap, lead_v)
+        dry, out = acc_step(self.acc, p, self.params.dt_s, speed, free, gap, lead_v, self._th())
         error = out.desired_speed_mps - speed
         integral = (target - p.kp_per_s * error) / p.ki_per_s2
         self.acc = AccState(self.acc.mode, integral, error)
         del dry
+
+    def _th(self) -> float | None:
+        """The headway the ACC keeps in car following (None: its own t0)."""
+        return self.headway.estimate_mps if self.headway is not None else None
 
     def start(self, snapshot: WorldSnapshot) -> None:
         self.acc = AccState()
@@ -200,16 +219,27 @@ class RationalModel:
         self.desired = initial_desired_speed(
             snapshot.speed_limit_mps, self.params.desired, snapshot.time_s
         )
+        hp = self.params.headway
+        self.headway = initial_headway(hp, snapshot.time_s) if hp is not None else None
 
     def decide(
-        self, snapshot: WorldSnapshot, vx_mps: float, vy_mps: float, car_speed_mps: float
+        self,
+        snapshot: WorldSnapshot,
+        vx_mps: float,
+        vy_mps: float,
+        car_speed_mps: float,
+        car_headway: tuple[float, float] = (math.inf, math.nan),
     ) -> Decision:
         """One step from ``snapshot`` (the driver's own pose and sensed neighbours);
         ``car_speed_mps`` is the real car's measured speed, which the desired-speed estimator
-        records (eq. 3.30: "the velocities of the car")."""
+        records (eq. 3.30: "the velocities of the car"), ``car_headway`` the real car's
+        measured (time headway, range rate) to its own-lane leader (``car_headway``), which
+        the headway estimator records."""  # fmt: skip
         p = self.params
         if self.desired is None:
             raise RuntimeError("RationalModel.start must be called before decide")
+        if self.headway is not None and p.headway is not None:
+            self.headway = update_headway(self.headway, p.headway, snapshot.time_s, *car_headway)
         free = self.desired.estimate_mps
         dec = self.lateral.step(snapshot, _Body(vx_mps, vy_mps), free)  # type: ignore[arg-type]
         leader = snapshot.leader
@@ -222,7 +252,7 @@ class RationalModel:
         lead_v = leader.speed_mps if leader is not None else None
         if self.align_accel_mps2 is not None:
             self._align(speed, free, gap, lead_v)
-        self.acc, out = acc_step(self.acc, p.acc, p.dt_s, speed, free, gap, lead_v)
+        self.acc, out = acc_step(self.acc, p.acc, p.dt_s, speed, free, gap, lead_v, self._th())
         accel = out.accel_mps2
         if dec.accel_request_mps2 is not None:
             accel = min(accel, dec.accel_request_mps2)
@@ -242,30 +272,27 @@ class RationalModel:
         return Decision(force, sw / v.steering_ratio, sw, self.acc.mode, dec.changing)
 
 
+def car_headway(nb: NeighbourReading, car_speed_mps: float) -> tuple[float, float]:
+    """The real car's measured (time headway [s], range rate [m/s]) to its sensed own-lane
+    leader; (inf, NaN) when none is seen or the car is nearly standing."""
+    lead = nb.leader
+    if not lead.valid or lead.lane != nb.lane or car_speed_mps < 1.0:
+        return math.inf, math.nan
+    return lead.range_m / car_speed_mps, lead.range_rate_mps
+
+
 def copy_snapshot(
     time_s: float, pose: EgoPose, accel_mps2: float, lane: int, road: RoadInfo,
     neighbours: tuple[Neighbour | None, Neighbour | None, Neighbour | None, Neighbour | None],
 ) -> WorldSnapshot:  # fmt: skip
     """A ``WorldSnapshot`` for the rational driver at ``pose`` with sensed ``neighbours``."""
     lead, fol, adj_lead, adj_fol = neighbours
+    # Positional, in the field order of ``WorldSnapshot`` (it is built every step).
     return WorldSnapshot(
-        time_s=time_s,
-        ego_id="rational",
-        pose=pose,
-        accel_mps2=accel_mps2,
-        lane_index=lane,
-        grade=road.grade,
-        curvature_1pm=road.curvature_1pm,
-        speed_limit_mps=road.speed_limit_mps,
-        lane_width_m=road.lane_width_m,
-        leader=lead,
-        follower=fol,
-        adjacent_lane_index=1 - lane,
-        adjacent_leader=adj_lead,
-        adjacent_follower=adj_fol,
-        sumo_speed_mps=pose.speed_mps,
-        sumo_lane_index=lane,
-    )
+        time_s, "rational", pose, accel_mps2, lane, road.grade, road.curvature_1pm,
+        road.speed_limit_mps, road.lane_width_m, lead, fol, 1 - lane, adj_lead, adj_fol,
+        pose.speed_mps, lane,
+    )  # fmt: skip
 
 
 def lane_of(lateral_m: float) -> int:
@@ -325,7 +352,8 @@ class RationalCopy:
             raise RuntimeError("RationalCopy.reset_to must be called before step")
         snap = self._snapshot(time_s, nb, car_speed_mps, road)
         b = self.body
-        return self.params, b, self.model.decide(snap, b.vx_mps, b.vy_mps, car_speed_mps)
+        th = car_headway(nb, car_speed_mps)
+        return self.params, b, self.model.decide(snap, b.vx_mps, b.vy_mps, car_speed_mps, th)
 
     def step(
         self, time_s: float, nb: NeighbourReading, car_speed_mps: float, road: RoadInfo
@@ -458,24 +486,29 @@ class RationalDriver:
         self.sensor.reset(np.random.default_rng(0))
         self._accel = 0.0
 
-    def _snapshot(self, snapshot: WorldSnapshot, speed: float) -> WorldSnapshot:
+    def _snapshot(
+        self, snapshot: WorldSnapshot, speed: float
+    ) -> tuple[WorldSnapshot, NeighbourReading]:
         nb = self.sensor.step(snapshot)
         pose = snapshot.pose
         lane = lane_of(pose.lateral_m)
         ego_len = self.params.lateral.ego_length_m
         neighbours = place_neighbours(nb, speed, pose.s_m, lane, ego_len)
-        return copy_snapshot(
+        snap = copy_snapshot(
             snapshot.time_s, pose, self._accel, lane, RoadInfo.of(snapshot), neighbours
         )
+        return snap, nb
 
     def reset(self, snapshot: WorldSnapshot, plant: PlantOutput) -> None:
         self._accel = 0.0
-        self.model.start(self._snapshot(snapshot, plant.vx_mps))
+        self.model.start(self._snapshot(snapshot, plant.vx_mps)[0])
 
     def step(self, snapshot: WorldSnapshot, plant: PlantOutput) -> DriverCommand:
         self._accel = plant.long_accel_mps2
-        snap = self._snapshot(snapshot, plant.vx_mps)
-        d = self.model.decide(snap, plant.vx_mps, plant.vy_mps, snapshot.pose.speed_mps)
+        snap, nb = self._snapshot(snapshot, plant.vx_mps)
+        speed = snapshot.pose.speed_mps
+        th = car_headway(nb, speed)
+        d = self.model.decide(snap, plant.vx_mps, plant.vy_mps, speed, th)
         accel_pedal, brake_pedal = pedals_for_force(d.force_n, plant.vx_mps, self.params.vehicle)
         return DriverCommand(accel_pedal, brake_pedal, d.steering_wheel_rad)
 
@@ -499,6 +532,7 @@ __all__ = [
     "RationalModel",
     "RationalParams",
     "RoadInfo",
+    "car_headway",
     "copy_snapshot",
     "lane_of",
     "pedals_for_force",

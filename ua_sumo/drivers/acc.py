@@ -96,11 +96,14 @@ def upper_desired_speed_mps(
     gap_m: float | None,
     leader_speed_mps: float | None,
     p: AccParams,
+    headway_s: float | None = None,
 ) -> float:
-    """The upper controller's desired speed in ``mode`` [m/s]."""
+    """The upper controller's desired speed in ``mode`` [m/s]; in car following it keeps the
+    gap ``headway_s * v`` (default t0: the three-second rule)."""
     if mode is Mode.FREE or gap_m is None or leader_speed_mps is None:
         return free_speed_mps
-    follow = leader_speed_mps + p.gap_gain_per_s * (gap_m - p.t0_s * speed_mps)
+    th = p.t0_s if headway_s is None else headway_s
+    follow = leader_speed_mps + p.gap_gain_per_s * (gap_m - th * speed_mps)
     return min(max(follow, 0.0), free_speed_mps)
 
 
@@ -143,15 +146,19 @@ def acc_step(
     free_speed_mps: float,
     gap_m: float | None = None,
     leader_speed_mps: float | None = None,
+    headway_s: float | None = None,
 ) -> tuple[AccState, AccOutput]:
-    """One step of the upper and lower controllers."""
+    """One step of the upper and lower controllers. ``headway_s``: the time headway kept in
+    car following (default t0; the mode's thresholds stay t0 and t0 + t_eps of Fig. 3.4)."""
     if not (math.isfinite(speed_mps) and math.isfinite(free_speed_mps)):
         raise ValueError(f"speeds must be finite, got {speed_mps}, {free_speed_mps}")
     if gap_m is not None and gap_m > p.lookahead_m:
         gap_m = leader_speed_mps = None
     headway = math.inf if gap_m is None else time_headway_s(gap_m, speed_mps)
     mode = next_mode(state.mode, headway, p)
-    desired = upper_desired_speed_mps(mode, free_speed_mps, speed_mps, gap_m, leader_speed_mps, p)
+    desired = upper_desired_speed_mps(
+        mode, free_speed_mps, speed_mps, gap_m, leader_speed_mps, p, headway_s
+    )
     error = desired - speed_mps
     accel_raw = p.kp_per_s * error + p.ki_per_s2 * state.integral_m
     accel_raw += p.kd * (error - state.prev_error_mps) / dt_s
