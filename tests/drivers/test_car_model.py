@@ -116,3 +116,26 @@ def test_the_car_model_is_kept_on_disk_and_read_back_equal(tmp_path, monkeypatch
     # Other parameters, another file.
     other = cm._disk_path(PointMassPlant, "other params")
     assert other != saved
+
+
+@pytest.mark.parametrize("grade", [0.08, -0.08])
+def test_the_bound_covers_the_car_held_steady_on_grades(model, grade):
+    """Up and down 8 %, with the accelerator held at part pedal from a cruise, the car settles
+    in the gear its gearbox holds there (the grade logic keeps 4th up the climb); the driver's
+    bound from the model (``UaReactionParams.expected_accel_mps2``) is never below what the car
+    then does, so a driver is not surprised by its own car on a grade."""
+    ua = UaReactionParams()
+    for pedal in (0.2, 0.3, 0.5):
+        for v0 in (18.0, 24.0, 30.0):
+            car = Vehicle()
+            car.reset(v0, grade, steady=False)
+            accels, speeds = [], []
+            for _ in range(round(5.0 / DT)):
+                out = car.step(PlantInput(pedal, 0.0, 0.0, grade), DT)
+                accels.append(out.long_accel_mps2)
+                speeds.append(out.speed_mps)
+            felt = float(np.mean(accels[-50:]))
+            v = float(np.mean(speeds[-50:]))
+            coast = model.coast_accel_mps2(v, grade)
+            bound = ua.expected_accel_mps2(coast, model.accel_mps2(pedal, v, grade) - coast)
+            assert felt <= bound, (pedal, v0, felt, bound)

@@ -315,3 +315,58 @@ def test_cut_in_gets_early_moderate_braking():
     assert accel.min() > -5.0  # firm, not the ABS limit (about -9.8)
     assert min(gaps) > 8.0
     assert out.speed_mps == pytest.approx(lead_v, abs=1.5)
+
+
+def test_up_a_climb_the_pedal_stays_off_the_floor_and_nothing_is_noticed():
+    """On the full vehicle up a 7 % climb behind a lead that speeds up at 0.8 m/s^2 and then
+    eases off: the driver uses at most ``max_pull_share`` of its car's pull (no full throttle,
+    about two thirds of the pedal at most), keeps up, is not surprised by its own car, and does
+    not fall back at the climb's coasting deceleration when the lead eases off at -0.5 m/s^2.
+    With the whole pull allowed (share 1) the plan asks for what only full throttle gives."""
+    from dataclasses import replace
+
+    from ua_sumo.normal_driving import climb_script, metrics, run_script
+
+    script = climb_script(0.07, 100.0)
+    params = draw_humans(0, 1)[-1]
+    f = run_script(script, "human", human=params).frame
+    m = metrics(f)
+    assert f["accel_pedal"].max() < 0.75
+    assert m["false_notices_per_h"] == 0.0 and m["collisions"] == 0.0
+    t = f["time_s"].to_numpy()
+    v = f["speed_mps"].to_numpy()
+    a = f["accel_mps2"].to_numpy()
+    # It speeds up with the lead (at what two thirds of the pull gives: about 0.8 m/s^2).
+    assert v[(t > 40.0) & (t < 45.0)].min() > 30.0
+    # Easing off behind the lead: no lift-off to coasting's -1.1 m/s^2 and beyond (-1.23
+    # when the lift that suits the level road acted on the climb; -0.94 now, the PID's own
+    # overshoot of the reference's -0.5).
+    easing = (t > 71.0) & (t < 85.0)
+    assert a[easing].min() > -1.05
+    assert abs(v[-1] - 25.0) < 1.5 and f["gap_m"].iloc[-1] < 70.0
+    floor = run_script(script, "human", human=replace(params, max_pull_share=1.0)).frame
+    assert floor["accel_pedal"].max() >= 0.9
+
+
+def test_panic_presses_the_brake_harder_than_the_calm_foot_can():
+    """Deliverable 4: braking against UA, the driver pushes beyond its calm strength
+    (``panic_force_factor``): a soft reactor whose brakes do not work presses fully, as far as
+    the panic force reaches, which is more pedal than its calm ``max_brake_force_n`` gives;
+    with the factor 1 it stops at the calm reach."""
+    from dataclasses import replace
+
+    ua = UaReactionParams(brake_hard=False, soft_brake=0.4)
+    p = HumanParams(ua=ua, max_brake_force_n=600.0, panic_force_factor=1.4)
+    calm = pedal_for_force(p.max_brake_force_n)
+    panic = pedal_for_force(p.max_brake_force_n * p.panic_force_factor)
+    assert panic > calm + 0.05
+
+    def pressed(params):
+        rows = run(
+            params, 4, 40.0, v0=25.0, ua=lambda t: 250.0 if t >= 20.0 else 0.0,
+            brake_effectiveness=0.1,
+        )  # fmt: skip
+        return cols(rows)[4].max()
+
+    assert pressed(p) == pytest.approx(panic, abs=0.01)
+    assert pressed(replace(p, panic_force_factor=1.0)) == pytest.approx(calm, abs=0.01)

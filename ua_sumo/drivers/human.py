@@ -223,6 +223,19 @@ class HumanParams:
     ``ua_sumo.vehicle.pedal.pedal_for_force`` of it, far beyond normal braking's."""
     panic_force_factor: float = 1.25
     """Factor on ``max_brake_force_n`` while braking against UA (panic) [-]."""
+    max_pull_share: float = 0.7
+    """Most of its car's pull a driver uses in normal driving: the share of what full pedal adds
+    to coasting at the car's speed on the grade it is on (``CarModel.pedal_for_share``). The
+    intended trajectory accelerates no faster than that share gives, and eq. 2.12's ``u`` (a
+    share of the pull) is held at it, so the accelerator goes no further. Up a 7 % climb at
+    25 m/s coasting gives about -1.1 m/s^2 and full pedal (a kick-down to second) +1.8 m/s^2:
+    a plan that ignored the grade asked for what only full throttle gives, and the PID held
+    the pedal on the floor for about 10 s to win back the lag; with the share the plan asks
+    for at most 1.0 m/s^2 there (0.7 at 30 m/s), at 0.6-0.7 of the pedal. On a level road the
+    share leaves 1.7 m/s^2 at 25 m/s and 1.3 m/s^2 at 30 m/s, more than the leads of normal
+    driving ask; below about 15 m/s ``PedalParams.max_drive_accel_mps2`` binds first. Our
+    choice, not the dissertation's: it gives the climb case of ``ua_sumo.normal_driving`` no
+    full throttle while the tests of level-road following are unchanged [-]."""
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.desired_speed_factor) and self.desired_speed_factor > 0):
@@ -235,6 +248,8 @@ class HumanParams:
             raise ValueError(f"max_brake_force_n must be > 0, got {self.max_brake_force_n}")
         if not (math.isfinite(self.panic_force_factor) and self.panic_force_factor >= 1):
             raise ValueError(f"panic_force_factor must be >= 1, got {self.panic_force_factor}")
+        if not 0.0 < self.max_pull_share <= 1.0:
+            raise ValueError(f"max_pull_share must be in (0, 1], got {self.max_pull_share}")
 
 
 class LateralDecisionLike(Protocol):
@@ -376,7 +391,7 @@ class HumanDriver:
         self.last_decision = decision
         leader = _leader(snapshot, decision, p.ego_width_m)
 
-        s = self._advance_reference(s, dt, x, v, desired, leader, decision)
+        s = self._advance_reference(s, dt, x, v, desired, leader, decision, snapshot.grade)
         s = self._perceive(s, dt, snapshot, plant)
         jitter = float(self.rng.normal(0.0, p.pedal_noise_std))
         pedals = self._pedals(s, dt, x, v, leader, jitter, snapshot.grade)
@@ -429,6 +444,7 @@ class HumanDriver:
         desired: float,
         leader: Neighbour | None,
         decision: LateralDecisionLike | None,
+        grade: float = 0.0,
     ) -> HumanState:
         p = self.params
         vr = s.reference_speed_mps
@@ -442,6 +458,10 @@ class HumanDriver:
             # While the game negotiates, its choice is the driver's longitudinal target, but
             # never faster than car following allows (the game sees the leaders only at T_cl).
             accel = min(decision.accel_request_mps2, accel)
+        if accel > 0.0:
+            # The plan asks no more of the car than the share of its pull the driver uses,
+            # on this grade (up a climb, where the car gives little, the plan speeds up gently).
+            accel = min(accel, max(self._pull_accel_mps2(v, grade), 0.0))
         new_v = max(vr + accel * dt, 0.0)
         ref = s.reference_m + 0.5 * (vr + new_v) * dt
         ref = min(max(ref, x - p.max_reference_offset_m), x + p.max_reference_offset_m)
@@ -449,6 +469,13 @@ class HumanDriver:
             # Stopped with no room to go: the intended trajectory waits where the car is.
             ref, new_v = min(ref, x), 0.0
         return replace(s, reference_m=ref, reference_speed_mps=new_v, acc=acc_state)
+
+    def _pull_accel_mps2(self, v: float, grade: float) -> float:
+        """Acceleration of ``max_pull_share`` of the car's pull at ``v`` on ``grade`` (the
+        car model's coasting plus that share of what full pedal adds) [m/s^2]."""
+        car = self.car
+        coast = car.coast_accel_mps2(v, grade)
+        return coast + self.params.max_pull_share * (car.accel_mps2(1.0, v, grade) - coast)
 
     def _hold_pedal(self, v: float) -> float:
         """Brake held at a stop: half of it at ``standstill_speed_mps``, all of it at rest
@@ -513,7 +540,9 @@ class HumanDriver:
             )
             decel = min(decel, p.pedals.comfort_decel_mps2)
             demands.append(self._brake_for(decel, v, grade))
-        return pedal_step(
+        press = pedal_map_for(car, v, grade, p.pedals)
+        share = p.max_pull_share
+        out = pedal_step(
             s.pedals,
             p.pedals,
             dt,
@@ -521,8 +550,16 @@ class HumanDriver:
             s.reference_speed_mps - v,
             combine(*demands),
             jitter,
-            pedal_map=pedal_map_for(car, v, grade, p.pedals),
+            pedal_map=lambda u: press(min(u, share)),
         )
+        if out.throttle_cmd > share and car.pedal_for_share(share, v, grade) < car.pedal_for_accel(
+            p.pedals.max_drive_accel_mps2, v, grade
+        ):
+            # Where the share, not the launch cap, stops the foot (up a climb): u is a share of
+            # the pull, and the driver's intent stops where its foot does, so a long lag does
+            # not wind it up beyond the share and delay the lift-off.
+            out = replace(out, throttle_cmd=share)
+        return out
 
     def _anticipation(self, v: float, leader: Neighbour, grade: float) -> PedalDemand:
         """Brake early for a closing leader (a cut-in, a slower car ahead) with the constant
@@ -544,11 +581,18 @@ class HumanDriver:
             room = leader.gap_m - s0 + leader.speed_mps**2 / (2.0 * lead_decel)
             if room > 0.0:
                 decel = max(decel, v * v / (2.0 * room))
+        # Up a climb coasting slows the car by the grade's share more than on the level (-1.1
+        # against -0.4 m/s^2 at 30 m/s on 7 %), so the driver lifts off only for that much
+        # more: behind a leader easing off at -0.5 m/s^2 the lift that suits the level made the
+        # car fall back at -1.1 m/s^2, then chase the leader.
+        car = self.car
+        climb = max(car.coast_accel_mps2(v, 0.0) - car.coast_accel_mps2(v, grade), 0.0)
+        lift = decel >= p.anticipation_lift_decel_mps2 + climb
         if decel < p.anticipation_min_decel_mps2:
             # Coasting does it (or, within the margin, eq. 2.10 decides); no more accelerator.
-            return PedalDemand(lift=decel >= p.anticipation_lift_decel_mps2)
+            return PedalDemand(lift=lift)
         demand = self._brake_for(decel, v, grade)
-        return PedalDemand(lift=True, brake_pedal=demand.brake_pedal)
+        return PedalDemand(lift=lift or demand.brake_pedal > 0.0, brake_pedal=demand.brake_pedal)
 
     @staticmethod
     def _needed_decel_mps2(v: float, leader: Neighbour, margin_m: float) -> float:
