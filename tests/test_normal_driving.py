@@ -7,7 +7,11 @@ import pytest
 
 from ua_sumo.constants import STEP_S
 from ua_sumo.normal_driving import (
+    CLIMB_START_M,
+    ORIGIN_M,
     RunResult,
+    climb_road,
+    climb_script,
     cut_in_script,
     emergency_stop_speed,
     epa_script,
@@ -93,6 +97,20 @@ def test_leads_are_what_they_say():
     jumps = np.flatnonzero(np.diff(cuts.front_m) < 0)
     assert len(jumps) == 3  # the new car is nearer than the one it replaces
     assert cuts.speed_mps[jumps + 1].tolist() == pytest.approx([20.0, 22.0, 24.0], abs=0.02)
+    climb = climb_script(0.07, 120.0)
+    assert climb.grade == 0.07 and climb.duration_s == pytest.approx(120.0)
+    accel = np.diff(climb.speed_mps) / STEP_S
+    assert accel.max() == pytest.approx(0.8) and accel.min() == pytest.approx(-0.5)
+    assert climb.speed_mps.max() == 32.0 and climb.speed_mps[-1] == 25.0
+
+
+def test_climb_road_is_level_then_climbs():
+    road = climb_road(3000.0, 0.07)
+    assert road.at(ORIGIN_M).grade == pytest.approx(0.0, abs=1e-9)
+    assert road.at(CLIMB_START_M + 400.0).grade == pytest.approx(0.07, abs=1e-9)
+    assert road.at(2500.0).grade == pytest.approx(0.07, abs=1e-9)
+    with pytest.raises(ValueError, match="grade"):
+        climb_road(3000.0, 0.5)
 
 
 def test_report_is_written(tmp_path):

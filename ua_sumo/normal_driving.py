@@ -52,6 +52,9 @@ class LeadScript:
     speed_mps: np.ndarray
     """Lead speed at tick k [m/s]."""
     description: str
+    grade: float = 0.0
+    """Grade of the road beyond a level run-up of ``CLIMB_START_M`` (0: level throughout)
+    [-]."""
 
     def __post_init__(self) -> None:
         if self.front_m.shape != self.speed_mps.shape or self.front_m.size < 2:
@@ -79,12 +82,55 @@ def start_gap_m(speed_mps: float) -> float:
     return 6.0 + 1.5 * speed_mps
 
 
-def script_from_speed(name: str, speed_mps: np.ndarray, description: str) -> LeadScript:
+def script_from_speed(
+    name: str, speed_mps: np.ndarray, description: str, grade: float = 0.0
+) -> LeadScript:
     """A single lead car driving ``speed_mps`` (one value per tick), starting ``start_gap_m``
-    ahead of the ego."""
+    ahead of the ego, on a road of ``grade`` (``LeadScript.grade``)."""
     v = np.maximum(np.asarray(speed_mps, float), 0.0)
     front = start_gap_m(float(v[0])) + LEAD_LENGTH_M + _integrate(v)
-    return LeadScript(name, front, v, description)
+    return LeadScript(name, front, v, description, grade)
+
+
+CLIMB_START_M = 200.0
+"""Level run-up before the climb of a graded lead script: the ego starts on the level at
+``ORIGIN_M`` and meets the grade ramp (300 m, centred here) a few seconds in [m]."""
+
+
+def climb_road(length_m: float, grade: float, speed_limit_mps: float = 36.0):
+    """A straight open two-lane road: level for ``CLIMB_START_M``, then ``grade``."""
+    from ua_sumo.road import GradeProfile, GradeSection, RoadDesign, Straight, build_road
+
+    if not (math.isfinite(grade) and abs(grade) < 0.2):
+        raise ValueError(f"climb grade must be finite and below 20 %, got {grade}")
+    design = RoadDesign(
+        name="climb",
+        description=f"straight road, level then a {grade:.0%} grade",
+        plan=(Straight(length_m),),
+        profile=GradeProfile((GradeSection(CLIMB_START_M, 0.0), GradeSection(None, grade))),
+        speed_limit_mps=speed_limit_mps,
+        closed=False,
+    )
+    return build_road(design, step_m=5.0)
+
+
+def climb_speed(duration_s: float = 120.0) -> np.ndarray:
+    """Lead up a climb: 22 m/s for 20 s, a speed-up at 0.8 m/s^2 to 32 m/s, which it holds
+    until 70 s, then easing off at -0.5 m/s^2 to 25 m/s."""
+    t = np.arange(round(duration_s / STEP_S) + 1) * STEP_S
+    v = np.where(t > 20.0, np.minimum(22.0 + 0.8 * (t - 20.0), 32.0), 22.0)
+    return np.where(t > 70.0, np.maximum(32.0 - 0.5 * (t - 70.0), 25.0), v)
+
+
+def climb_script(grade: float = 0.07, duration_s: float = 120.0) -> LeadScript:
+    """``climb_speed`` on a road that climbs at ``grade`` after the run-up."""
+    return script_from_speed(
+        "climb",
+        climb_speed(duration_s),
+        f"{grade:.0%} climb: a lead at 22 m/s speeds up at 0.8 m/s^2 to 32 m/s, then eases off "
+        "to 25 m/s",
+        grade,
+    )
 
 
 def epa_script(cycle: str, duration_s: float | None = None) -> LeadScript:
@@ -186,6 +232,7 @@ def scripts(seed: int = 0, quick: bool = False) -> list[LeadScript]:
         script_from_speed(
             "emergency_stop", emergency_stop_speed(), emergency_stop_speed.__doc__.split("\n")[0]
         ),
+        climb_script(),
     ]
 
 
@@ -258,7 +305,14 @@ def run_script(
     from ua_sumo.sim.world import EgoBody
     from ua_sumo.vehicle import make_plant
 
-    world = LeadTraceWorld(ORIGIN_M + script.front_m, script.speed_mps, LEAD_LENGTH_M, STEP_S)
+    road = None
+    if script.grade != 0.0:
+        # As long as the scripted world's own road: room to run 45 m/s past the lead's end.
+        length = float(ORIGIN_M + script.front_m.max()) + script.duration_s * 45.0 + 500.0
+        road = climb_road(math.ceil(length / 100.0) * 100.0, script.grade)
+    world = LeadTraceWorld(
+        ORIGIN_M + script.front_m, script.speed_mps, LEAD_LENGTH_M, STEP_S, road=road
+    )
     body = EgoBody()
     half = 0.5 * body.length_m
     the_plant = make_plant(plant)
@@ -362,13 +416,15 @@ def _climb_section(grade: float = 0.07) -> str:
 Holding {t["speed_mps"].min():.0f}-{t["speed_mps"].max():.0f} m/s on a {grade:.0%} grade takes
 {t["need_kw"].min():.0f}-{t["need_kw"].max():.0f} kW at the wheels, {share.min():.0%}-{
         share.max():.0%} of what the best gear gives at full load: the car {holds} hold these
-speeds below full throttle. {top_note}The shift schedule picks its upshifts from speed and
-throttle only, so at part throttle the gearbox may go up into a gear that cannot hold the
-speed: the car slows, the driver presses, the gearbox kicks down, and so on. Traced in the
-simulator set of issue 9: its full-throttle events on the climbs came from this hunting and
-from accelerating up the climb, not from the power the speed needs. (Needed: m g (sin + C_rr
-cos) v + rho C_D A v^3 / 2; available: full-load torque times engine speed times the driveline
-efficiency, converter locked; in brackets needed over available.)
+speeds below full throttle. {top_note}A shift schedule of speed and throttle alone goes up
+at part throttle into a gear that cannot hold the speed: the car slows, the driver presses, the
+gearbox kicks down, and so on. With a driver whose plan ignored the grade, that hunting gave the
+full-throttle events on the climbs of issue 9's simulator set, not the power the speed needs.
+The gearbox's grade logic now refuses such an upshift (`GearboxParams.grade_reserve_mps2`), and
+the human uses at most `HumanParams.max_pull_share` of its car's pull; the `climb` lead counts
+full throttle on a {grade:.0%} climb. (Needed: m g (sin + C_rr cos) v + rho C_D A v^3 / 2;
+available: full-load torque times engine speed times the driveline efficiency, converter
+locked; in brackets needed over available.)
 
 {head}
 {rule}
