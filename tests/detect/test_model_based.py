@@ -101,6 +101,33 @@ def test_the_copy_follows_at_the_drivers_own_headway():
     assert dfx[-500:].max() > 1.0
 
 
+def _leader_appears(params, v=21.0, appears_s=4.0, seconds=6.0):
+    """A car at 21 m/s, far below the desired-speed estimate (the limit, 30 m/s), with no
+    leader until ``appears_s``, then one at 2 s at its own speed; the copy's accelerations."""
+    core = ModelBasedCore(params)
+    road = RoadInfo(0.0, 0.0, 30.0, 3.5)
+    out = []
+    for k in range(round(seconds / STEP_S)):
+        t = k * STEP_S
+        lead = SensedCar(1, 2.0 * v, 0.0, 0.0, 4.5, 0, True) if t >= appears_s else MISSING
+        nb = NeighbourReading(t, 100.0 + v * t, -1.75, 0.0, 0, lead, MISSING, MISSING, MISSING)
+        core.step(StepInput(t, nb, road, v, v, 0.0, 0.0, 0.0))
+        out.append((t, core.copy.accel_mps2))
+    return np.array(out)
+
+
+def test_the_copys_pid_goes_on_bumpless_when_a_leader_appears():
+    # The reset at 3 s aligned the PID to the car's 0 m/s^2 against a 9 m/s free error; the
+    # switch to following (Fig. 3.4) must not turn that integral into hard braking.
+    p = ModelBasedParams()
+    a = _leader_appears(p)
+    after = a[(a[:, 0] >= 4.0) & (a[:, 0] < 5.0), 1]
+    assert after.min() > -0.5
+    jumping = dataclasses.replace(p.rational, bumpless_mode_switch=False)
+    a = _leader_appears(dataclasses.replace(p, rational=jumping))
+    assert a[(a[:, 0] >= 4.0) & (a[:, 0] < 5.0), 1].min() < -3.0
+
+
 def test_bumpless_reset_follows_a_car_that_slows_steadily():
     # A car losing 0.5 m/s^2 (a climb it does not compensate), from the limit. The printed
     # reading's copy holds the limit: D_fx = -t^2 / 4, -2.22 m at 2.98 s, and again after the

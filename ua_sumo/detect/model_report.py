@@ -536,6 +536,8 @@ def mb_variants() -> dict:
                           ModelBasedParams(bumpless_reset=False)),
         "mbdet_t0": ("model-based, eq. 3.9's 3-s headway (no estimate of the driver's)",
                      ModelBasedParams(rational=RationalParams(headway=None))),
+        "mbdet_switch": ("model-based, the ACC's PID jumping at its mode switches",
+                         ModelBasedParams(rational=RationalParams(bumpless_mode_switch=False))),
         "mbdet_symmetric": ("model-based, symmetric value of 3.35 with w2 = 1",
                             ModelBasedParams(forward_only=False, w2_per_m2=1.0)),
     }  # fmt: skip

@@ -78,6 +78,14 @@ class RationalParams:
     headway: HeadwayParams | None = field(default_factory=HeadwayParams)
     """Estimator of the driver's following headway, made like 3.30-3.31 (our addition); the
     ACC keeps the estimate in car following. None: eq. 3.9's t0 as printed."""
+    bumpless_mode_switch: bool = True
+    """When the ACC switches between free driving and car following (Fig. 3.4) its lower PID
+    goes on from its last command instead of jumping (our addition; a bumpless transfer). The
+    desired speed steps there, from the free speed to the follower's or back, by up to the gap
+    between the desired-speed estimate and the car's speed: with the integral the bumpless reset
+    set against the free error (the car at 21 m/s, the estimate at 29), a leader appearing at
+    2 s made the copy brake at -6 m/s^2 while the human braked at -1 (normal driving, model
+    report). False: the PID as printed."""
     vehicle: SingleTrackParams = field(default_factory=SingleTrackParams)
     """The single-track car (eq. 3.1-3.8)."""
     dt_s: float = STEP_S
@@ -192,6 +200,8 @@ class RationalModel:
         """The headway queue (``desired_speed.update_headway``), None without the estimate."""
         self.align_accel_mps2: float | None = None
         """When set, the next step's lower PID starts bumpless at this acceleration."""
+        self._last_command_mps2: float | None = None
+        """The ACC's last commanded acceleration (for the bumpless mode switch)."""
 
     def _align(self, speed: float, free: float, gap: float | None, lead_v: float | None) -> None:
         """Bumpless start of the lower PID (Fig. 3.5): its integral set so that the command
@@ -215,6 +225,7 @@ class RationalModel:
 
     def start(self, snapshot: WorldSnapshot) -> None:
         self.acc = AccState()
+        self._last_command_mps2 = None
         self.lateral.reset(snapshot)
         self.desired = initial_desired_speed(
             snapshot.speed_limit_mps, self.params.desired, snapshot.time_s
@@ -251,8 +262,18 @@ class RationalModel:
         gap = leader.gap_m if leader is not None else None
         lead_v = leader.speed_mps if leader is not None else None
         if self.align_accel_mps2 is not None:
+            if math.isfinite(self.align_accel_mps2):
+                self._last_command_mps2 = self.align_accel_mps2
             self._align(speed, free, gap, lead_v)
-        self.acc, out = acc_step(self.acc, p.acc, p.dt_s, speed, free, gap, lead_v, self._th())
+        before = self.acc
+        self.acc, out = acc_step(before, p.acc, p.dt_s, speed, free, gap, lead_v, self._th())
+        last = self._last_command_mps2
+        if p.bumpless_mode_switch and out.mode is not before.mode and last is not None:
+            # The mode switched: redo the step with the PID aligned to its last command.
+            self.acc, self.align_accel_mps2 = before, last
+            self._align(speed, free, gap, lead_v)
+            self.acc, out = acc_step(self.acc, p.acc, p.dt_s, speed, free, gap, lead_v, self._th())
+        self._last_command_mps2 = out.accel_mps2
         accel = out.accel_mps2
         if dec.accel_request_mps2 is not None:
             accel = min(accel, dec.accel_request_mps2)
