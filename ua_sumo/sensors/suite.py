@@ -193,8 +193,12 @@ class SensorSuite:
         self._os_std = self._std[self._os_index]
         n_os = self.params.oversample_factor
         self._frac = (np.arange(n_os) + 1.0) / n_os
+        self._std_list = self._std.tolist()
+        self._os_list = self._os_index.tolist()
+        self._os_std_list = self._os_std.tolist()
+        self._frac_list = self._frac.tolist()
         self._rng: np.random.Generator | None = None
-        self._prev_truth: np.ndarray | None = None
+        self._prev_truth: list[float] | None = None
         self._prev_time_s = math.nan
 
     def reset(self, rng: np.random.Generator) -> None:
@@ -223,32 +227,42 @@ class SensorSuite:
             v if lo <= v <= hi else math.nan for v, (lo, hi) in zip(truth, _RANGES, strict=True)
         ]
 
-        bus_truth = np.array(clean[:_N_BUS])
         n_os = self.params.oversample_factor
-        # Fixed draw shape every step, so the stream does not depend on validity.
-        noise = self._rng.standard_normal((n_os, _N_BUS))
-        measured = bus_truth + self._std * noise[-1]
+        # Fixed draw shape every step, so the stream does not depend on validity. The
+        # arithmetic below is numpy's elementwise float64 arithmetic on Python floats, in the
+        # same order (a 3 x 10 array costs more in numpy calls than in the sums themselves).
+        noise = self._rng.standard_normal((n_os, _N_BUS)).tolist()
+        bus_truth = clean[:_N_BUS]
+        last = noise[-1]
+        measured = [t + sd * z for t, sd, z in zip(bus_truth, self._std_list, last, strict=True)]
         oversampled = self._oversample(time_s, bus_truth, noise)
         self._prev_truth, self._prev_time_s = bus_truth, time_s
 
         fix = self.gps.step(time_s, clean[-3], clean[-2], clean[-1])
         grade_rad, grade_ok = self.grade.step(time_s, fix)
-        values = [*measured.tolist(), fix.vx_mps, fix.vy_mps, fix.vz_mps]
+        values = [*measured, fix.vx_mps, fix.vy_mps, fix.vz_mps]
         valid = np.array([math.isfinite(v) for v in values])
         return SensorReading(
             time_s, *values, valid=valid, grade_est_rad=grade_rad, grade_valid=grade_ok,
             gps_fresh=fix.fresh, oversampled=oversampled,
         )  # fmt: skip
 
-    def _oversample(self, time_s: float, truth: np.ndarray, noise: np.ndarray) -> np.ndarray:
-        idx = self._os_index
-        now = truth[idx]
-        if self._prev_truth is None or not time_s > self._prev_time_s:
+    def _oversample(
+        self, time_s: float, truth: list[float], noise: list[list[float]]
+    ) -> np.ndarray:
+        """Rows: the oversampled channels; columns: oldest sample first (class docstring)."""
+        idx = self._os_list
+        now = [truth[i] for i in idx]
+        prev = self._prev_truth
+        if prev is None or not time_s > self._prev_time_s:
             start = now  # first step: nothing to interpolate from
         else:
             # After an invalid step, start from the current truth rather than from NaN.
-            start = self._prev_truth[idx]
-            if not np.isfinite(start).all():
-                start = np.where(np.isfinite(start), start, now)
-        base = start[None, :] + self._frac[:, None] * (now - start)[None, :]
-        return (base + self._os_std * noise[:, idx]).T
+            before = [prev[i] for i in idx]
+            start = [p if math.isfinite(p) else n for p, n in zip(before, now, strict=True)]
+        frac = self._frac_list
+        rows = [
+            [a + f * (b - a) + sd * z[i] for f, z in zip(frac, noise, strict=True)]
+            for i, a, b, sd in zip(idx, start, now, self._os_std_list, strict=True)
+        ]
+        return np.array(rows)
