@@ -26,7 +26,7 @@ from __future__ import annotations
 import enum
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Protocol
 
 from ua_sumo.constants import MPH_TO_MPS
@@ -294,6 +294,28 @@ def move_foot(
     the pedal lag and set to exactly zero when the foot reaches the other pedal, so the two are
     never pressed at once.
     """
+    return _moved(
+        s, p, dt_s, throttle_target, brake_target, s.throttle_cmd, s.throttle_held, s.brake_cmd,
+        s.prev_error_m, s.prev_error_rate_mps, s.since_revision_s,
+    )  # fmt: skip
+
+
+def _moved(
+    s: PedalState,
+    p: PedalParams,
+    dt_s: float,
+    throttle_target: float,
+    brake_target: float,
+    throttle_cmd: float,
+    throttle_held: float,
+    brake_cmd: float,
+    prev_error_m: float,
+    prev_error_rate_mps: float,
+    since_revision_s: float,
+) -> PedalState:
+    """``move_foot`` from the foot and pedals of ``s``, building the next state in one go with
+    the given revision fields (the loop runs this every tick: one constructor call instead of
+    ``dataclasses.replace``, which costs several times more)."""
     foot, left = s.foot, max(s.switch_left_s - dt_s, 0.0)
     if foot is Foot.ACCEL and brake_target > 0.0:
         foot, left = Foot.TO_BRAKE, p.pedal_switch_s
@@ -312,7 +334,10 @@ def move_foot(
         accel = 0.0
     if foot is Foot.ACCEL:
         brake = 0.0
-    return replace(s, foot=foot, switch_left_s=left, accel_pedal=accel, brake_pedal=brake)
+    return PedalState(
+        foot, left, throttle_cmd, throttle_held, brake_cmd, accel, brake, prev_error_m,
+        prev_error_rate_mps, since_revision_s,
+    )  # fmt: skip
 
 
 def revision_due(s: PedalState, p: PedalParams, dt_s: float) -> bool:
@@ -348,27 +373,24 @@ def pedal_step(
     if not dt_s > 0.0:
         raise ValueError(f"dt_s must be > 0, got {dt_s}")
     since = s.since_revision_s + dt_s
-    if revision_due(s, p, dt_s):
-        du = (
-            p.k1_per_m * error_m
-            + p.k2_per_m * (error_m - s.prev_error_m)
-            + p.k3_s_per_m * (error_rate_mps - s.prev_error_rate_mps)
-        )
-        throttle = 0.0 if demand.lift else min(max(s.throttle_cmd + du, 0.0), 1.0)
-        held = min(max(throttle + throttle_jitter, 0.0), 1.0)
-        # Pedal noise goes into the held pedal only, so it does not accumulate in u.
-        s = replace(
-            s,
-            throttle_cmd=throttle,
-            throttle_held=held if pedal_map is None else pedal_map(held),
-            brake_cmd=max(
-                brake_position(demand.theta) if demand.theta > 0.0 else 0.0,
-                min(max(demand.brake_pedal, 0.0), 1.0),
-            ),
-            prev_error_m=error_m,
-            prev_error_rate_mps=error_rate_mps,
-            since_revision_s=0.0,
-        )
-    else:
-        s = replace(s, since_revision_s=since)
-    return move_foot(s, p, dt_s, s.throttle_held, s.brake_cmd)
+    if not revision_due(s, p, dt_s):
+        return _moved(
+            s, p, dt_s, s.throttle_held, s.brake_cmd, s.throttle_cmd, s.throttle_held,
+            s.brake_cmd, s.prev_error_m, s.prev_error_rate_mps, since,
+        )  # fmt: skip
+    du = (
+        p.k1_per_m * error_m
+        + p.k2_per_m * (error_m - s.prev_error_m)
+        + p.k3_s_per_m * (error_rate_mps - s.prev_error_rate_mps)
+    )
+    throttle = 0.0 if demand.lift else min(max(s.throttle_cmd + du, 0.0), 1.0)
+    held = min(max(throttle + throttle_jitter, 0.0), 1.0)
+    # Pedal noise goes into the held pedal only, so it does not accumulate in u.
+    held = held if pedal_map is None else pedal_map(held)
+    brake = max(
+        brake_position(demand.theta) if demand.theta > 0.0 else 0.0,
+        min(max(demand.brake_pedal, 0.0), 1.0),
+    )
+    return _moved(
+        s, p, dt_s, held, brake, throttle, held, brake, error_m, error_rate_mps, 0.0
+    )  # fmt: skip
