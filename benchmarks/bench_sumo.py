@@ -20,7 +20,7 @@ medians over rounds. The complete cases also give microseconds per tick by loop 
 (not in the ratio, as bare SUMO's start is not timed either) what the episode spends outside
 the loop: starting SUMO, building the components and the trace frames after the last tick.
 
-    python benchmarks/bench_sumo.py [--duration 30] [--densities 4,8,24] [--rounds 3]
+    python benchmarks/bench_sumo.py [--duration 30] [--densities 4,8,24] [--rounds 3] [--clock cpu]
 """
 
 from __future__ import annotations
@@ -57,10 +57,16 @@ def _config(road: str, duration_s: float, density: float, detectors: str, detect
 
 
 def run_case(
-    case, road_name: str, duration_s: float, density: float, detectors: str
+    case, road_name: str, duration_s: float, density: float, detectors: str, clock: str = "wall"
 ) -> tuple[int, float, dict[str, float], int]:
-    """(ticks, wall time of the ticks, seconds by phase, vehicles in the world)."""
+    """(ticks, wall time of the ticks, seconds by phase, vehicles in the world). With
+    ``clock="cpu"`` the times are this process's CPU time instead of wall time."""
     import numpy as np
+
+    if clock == "cpu":
+        # The loop and this function time with time.perf_counter: in this (fresh, spawned)
+        # process let it read the thread's CPU time, which a busy machine inflates far less.
+        time.perf_counter = time.thread_time
 
     from ua_sumo.experiment.executors import prepare
     from ua_sumo.experiment.plan import episode_for, seeds_of
@@ -126,6 +132,9 @@ def main() -> None:
     ap.add_argument("--detectors", default="model_based",
                     help="detector kinds of the detector case, comma-separated")  # fmt: skip
     ap.add_argument("--cases", default="", help="only the cases whose names contain this")
+    ap.add_argument("--clock", choices=("wall", "cpu"), default="wall",
+                    help="time the ticks by wall clock or by the process's CPU time (a "
+                         "machine shared with other jobs inflates CPU time far less)")  # fmt: skip
     ap.add_argument(
         "--rounds",
         type=int,
@@ -145,7 +154,13 @@ def main() -> None:
             for name in names:
                 with ProcessPoolExecutor(1, mp_context=get_context("spawn")) as pool:
                     n, wall, phase_s, n_veh = pool.submit(
-                        run_case, CASES[name], args.road, args.duration, d, args.detectors
+                        run_case,
+                        CASES[name],
+                        args.road,
+                        args.duration,
+                        d,
+                        args.detectors,
+                        args.clock,
                     ).result()
                 per_step[d, name].append(wall / n)
                 if n_veh >= 0:
@@ -154,7 +169,7 @@ def main() -> None:
                     phases[d, name].append({k: v / n for k, v in phase_s.items()})
     print(
         f"\nroad {args.road}, {args.duration:g} s simulated, step 0.02 s, sublane model, "
-        f"median of {args.rounds} interleaved rounds"
+        f"median of {args.rounds} interleaved rounds, {args.clock} time"
     )
     for d in densities:
         bare = per_step[d, names[0]]
