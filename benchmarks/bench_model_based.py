@@ -1,6 +1,15 @@
 """Per-step cost of the model-based UA detector (ua_sumo.detect.model_based), not a test.
 
     python benchmarks/bench_model_based.py [--rounds 5] [--seconds 60]
+    python benchmarks/bench_model_based.py --episode outputs/model_based/episodes/X.parquet
+
+With ``--episode`` (an episode of ``python -m ua_sumo.detect.model_report``, SUMO traffic on a
+circuit) the detector's core (``ModelBasedCore``: the copy and eq. 3.32-3.35, not the sensor)
+is replayed over the episode's recorded inputs, built beforehand, and the step is broken down
+by replacing one part at a time with a stub that returns what it returned in the full run:
+the lateral driver (lane-change decisions, the game, steering), the rational driver's whole
+decision (lateral, ACC, desired speed and headway, the force), and the copy's whole step
+(decision, neighbours and snapshot, the car). The differences are the parts' costs.
 
 Drives the human driver on the full vehicle behind a lead with a slow speed wave on the scripted
 road (50 Hz, no SUMO), records what the detector's ``step`` receives (the sensor reading and the
@@ -91,11 +100,97 @@ def replay(inputs) -> tuple[float, list[tuple]]:
     return (time.process_time() - t0) / len(inputs), out
 
 
+def episode_inputs(path: str) -> list:
+    """The core's ``StepInput`` of every step of a recorded model-report episode."""
+    import pandas as pd
+
+    from ua_sumo.detect import model_based as mb
+
+    rows: list = []
+    original = mb.ModelBasedCore.step
+
+    def record_input(self, x):
+        rows.append(x)
+        return original(self, x)
+
+    mb.ModelBasedCore.step = record_input
+    try:
+        mb.detect_trace(pd.read_parquet(path))
+    finally:
+        mb.ModelBasedCore.step = original
+    return rows
+
+
+@contextmanager
+def stubbed(cls, name: str, log: list | None):
+    """``cls.name`` replaced by a stub replaying ``log`` (the full run's returns, in order);
+    with ``log`` None, the real method, its returns appended to a new log (yielded)."""
+    real = getattr(cls, name)
+    out: list = []
+    if log is None:
+
+        def method(self, *a, **k):
+            r = real(self, *a, **k)
+            out.append(r)
+            return r
+    else:
+        it = iter(log)
+
+        def method(self, *a, **k):
+            return next(it)
+
+    setattr(cls, name, method)
+    try:
+        yield out
+    finally:
+        setattr(cls, name, real)
+
+
+def breakdown(path: str, rounds: int) -> int:
+    from ua_sumo.detect.model_based import ModelBasedCore, ModelBasedParams
+    from ua_sumo.detect.rational import RationalCopy, RationalModel
+    from ua_sumo.drivers.lane_change import LateralDriver
+
+    inputs = episode_inputs(path)
+    parts = (("lateral driver", LateralDriver, "step"), ("rational decision", RationalModel,
+             "decide"), ("copy step", RationalCopy, "step"))  # fmt: skip
+
+    def run(stub=None) -> float:
+        core = ModelBasedCore(ModelBasedParams())
+        t0 = time.process_time()
+        for x in inputs:
+            core.step(x)
+        return (time.process_time() - t0) / len(inputs)
+
+    logs = {}
+    for label, cls, name in parts:  # the full run's returns, for the stubs
+        with stubbed(cls, name, None) as log:
+            run()
+        logs[label] = log
+    times: dict[str, list[float]] = {"full": [], **{p[0]: [] for p in parts}}
+    for _ in range(rounds):
+        times["full"].append(run())
+        for label, cls, name in parts:
+            with stubbed(cls, name, logs[label]):
+                times[label].append(run())
+    full = statistics.median(times["full"]) * 1e6
+    print(f"model-based core over {path}: {len(inputs)} steps, {rounds} interleaved rounds, "
+          "CPU time per step (median):")  # fmt: skip
+    print(f"  whole core step             : {full:8.1f} us")
+    for label, *_ in parts:
+        rest = statistics.median(times[label]) * 1e6
+        print(f"  {label + ' (its cost)':28s}: {full - rest:8.1f} us  ({(full - rest) / full:.0%})")
+    return 0
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--rounds", type=int, default=5)
     ap.add_argument("--seconds", type=float, default=60.0)
+    ap.add_argument("--episode", default="", help="break the core down on a recorded episode")
     args = ap.parse_args()
+    if args.episode:
+        return breakdown(args.episode, args.rounds)
     inputs = record(args.seconds)
     replay(inputs[:100])  # compile and warm up
     fast, slow = [], []

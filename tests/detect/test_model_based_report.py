@@ -154,3 +154,36 @@ def test_miss_text_counts_events_over_their_roads_threshold():
     assert "| driver did not answer (1) | 0 | 1 |" in text
     # A lower threshold on that road detects both.
     assert "threshold in 2;" in "\n".join(_miss_text([ep], {"r": 5.0}))
+
+
+def test_normal_windows_are_classified_by_their_cause():
+    import pandas as pd
+
+    from ua_sumo.detect.model_report import window_classes
+
+    n = 750  # four closed 3-s windows, ending at rows 150, 300, 450, 600
+    ends = np.zeros(n, bool)
+    ends[::150] = True
+    dfy = np.zeros(n)
+    dfy[200] = 2.0  # window 2 (rows 151-300): a lane change of one of the two
+    lead_range = np.full(n, 200.0)
+    lead_range[301:451] = 40.0  # window 3: 2 s behind a leader at 20 m/s
+    ua = np.zeros(n, bool)
+    ua[460] = True  # window 4: left out
+    ex = np.zeros(n)
+    ex[[150, 300, 450]] = [-0.5, 1.5, 2.5]
+    score = np.zeros(n)
+    score[100], score[250] = 6.0, 3.0
+    frame = pd.DataFrame({
+        "ua_active": ua, "mbdet_window_end": ends, "mbdet_dfy_m": dfy, "mbdet_score": score,
+        "mbdet_ex_m": ex, "meas_speed_mps": 20.0, "mbdet_sense_leader_valid": True,
+        "mbdet_sense_leader_lane": 0, "mbdet_sense_ego_lane": 0,
+        "mbdet_sense_leader_range_m": lead_range,
+    })  # fmt: skip
+    w = window_classes(frame, grace_steps=150)
+    assert w.kind.tolist() == ["free", "lateral", "following"]
+    assert w.abs_ex_m.tolist() == [0.5, 1.5, 2.5]
+    assert w.peak_score_m.tolist() == [6.0, 3.0, 0.0]
+    # The leader in the other lane is no car following.
+    frame["mbdet_sense_leader_lane"] = 1
+    assert window_classes(frame, grace_steps=150).kind.tolist() == ["free", "lateral", "free"]

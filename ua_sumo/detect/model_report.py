@@ -645,6 +645,87 @@ def _miss_text(test: Sequence[Episode], thresholds: dict[str, float]) -> list[st
     ]  # fmt: skip
 
 
+FOLLOW_BELOW_S = 3.5
+"""A window counts as car following when the car's median time headway to its sensed own-lane
+leader is below this (the copy's ACC leaves following above t0 + t_eps = 3.5 s) [s]."""
+LATERAL_DFY_M = 1.0
+"""A window counts as a lateral disagreement when |D_fy| passes this in it (a lane change of
+the car or the copy that the other does not make, or the copy's manoeuvre) [m]."""
+BIG_SCORE_M = 5.0
+"""Peak score of a normal window counted as large (about half the threshold) [m]."""
+
+
+def ua_free_windows(frame: pd.DataFrame, grace_steps: int) -> list[tuple[int, int]]:
+    """The detector's closed 3-s windows (rows a+1..b) with no UA and no grace in them."""
+    ua = frame["ua_active"].to_numpy(bool)
+    bad = ua | grace_mask(ua, grace_steps)
+    ends = np.nonzero(frame["mbdet_window_end"].to_numpy(bool))[0]
+    return [(a, b) for a, b in zip(ends[:-1], ends[1:], strict=True) if not bad[a : b + 1].any()]
+
+
+def window_classes(frame: pd.DataFrame, grace_steps: int) -> pd.DataFrame:
+    """The UA-free windows (``ua_free_windows``), each with |ex| at its end (eq. 3.32), its
+    peak score and its kind: ``lateral`` (|D_fy| passes ``LATERAL_DFY_M``), else ``following``
+    (median sensed headway below ``FOLLOW_BELOW_S``), else ``free``. Reads the detector's own
+    columns and the measured speed."""
+    dfy = np.abs(frame["mbdet_dfy_m"].to_numpy(float))
+    score = frame["mbdet_score"].to_numpy(float)
+    ex = frame["mbdet_ex_m"].to_numpy(float)
+    p = "mbdet_sense"
+    own = frame[f"{p}_leader_valid"].to_numpy(bool) & (
+        frame[f"{p}_leader_lane"].to_numpy() == frame[f"{p}_ego_lane"].to_numpy()
+    )
+    speed = np.maximum(frame["meas_speed_mps"].to_numpy(float), 1.0)
+    th = np.where(own, frame[f"{p}_leader_range_m"].to_numpy(float) / speed, np.inf)
+    rows = []
+    for a, b in ua_free_windows(frame, grace_steps):
+        if dfy[a + 1 : b + 1].max() > LATERAL_DFY_M:
+            kind = "lateral"
+        elif np.median(th[a + 1 : b + 1]) < FOLLOW_BELOW_S:
+            kind = "following"
+        else:
+            kind = "free"
+        rows.append((kind, abs(ex[b]), score[a + 1 : b + 1].max()))
+    return pd.DataFrame(rows, columns=["kind", "abs_ex_m", "peak_score_m"])
+
+
+def _normal_error_text(test: Sequence[Episode], variants: dict) -> list[str]:
+    """Where the model-based error of normal driving comes from, by kind of window; and how
+    many normal windows reach a large score with each reading."""
+    g = round(GRACE_S / STEP_S)
+    w = pd.concat([window_classes(e.frame, g) for e in test], ignore_index=True)
+    if w.empty:
+        return []
+    total = w.abs_ex_m.sum()
+    out = [
+        "## Where the error of normal driving comes from", "",
+        f"UA-free 3-s windows of every case ({len(w)}), by kind: `lateral`, |D_fy| passes "
+        f"{LATERAL_DFY_M:g} m (a lane change of the car or the copy that the other does not "
+        f"make, or the copy's manoeuvre); `following`, the car's median headway to its sensed "
+        f"leader below {FOLLOW_BELOW_S:g} s; `free`, the rest.", "",
+        f"| kind | windows | median abs(ex) [m] | 90th pct [m] | share of the summed abs(ex) | "
+        f"windows with a peak score >= {BIG_SCORE_M:g} m |", "|---|---|---|---|---|---|",
+    ]  # fmt: skip
+    for kind in ("lateral", "following", "free"):
+        k = w[w.kind == kind]
+        if len(k):
+            out.append(
+                f"| {kind} | {len(k)} | {k.abs_ex_m.median():.2f} | "
+                f"{k.abs_ex_m.quantile(0.9):.2f} | {k.abs_ex_m.sum() / total:.2f} | "
+                f"{int((k.peak_score_m >= BIG_SCORE_M).sum())} |"
+            )
+    counts = []
+    for key, (label, _) in {"mbdet": ("default", None), **variants}.items():
+        n = 0
+        for e in test:
+            sc = e.scores[key]
+            n += sum(sc[a + 1 : b + 1].max() >= BIG_SCORE_M for a, b in ua_free_windows(e.frame, g))
+        counts.append(f"{label} {n}")
+    out += ["", f"UA-free windows with a peak score >= {BIG_SCORE_M:g} m, by reading: "
+            + ", ".join(counts) + ".", ""]  # fmt: skip
+    return out
+
+
 HARD_CASES = (("careful", "careful braking during UA"),
               ("pattern", "sudden pattern changes (gas ramps), normal driving"),
               ("gas_increasing", "UA while the gas pedal rises"))  # fmt: skip
@@ -810,6 +891,7 @@ def analyse(
             lines.append(f"| {label} | {names[k]} | {_fmt_scores(sc)} |")
     lines.append("")
     lines += _miss_text(test_all, dict(zip(roads, chosen["mbdet"], strict=True)))
+    lines += _normal_error_text(test_all, variants)
     if has_cascade:
         lines += _hard_cases_text(test_all, rng, names)
         lines += _fusion_text(test_all, fusion_choice, rng, names)
