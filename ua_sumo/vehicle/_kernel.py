@@ -23,6 +23,11 @@ State, inputs, parameters and outputs are flat float64 arrays indexed by the con
 * everything else explicit (Euler; roll and pitch semi-implicit Euler). The scheme is first
   order (tests/vehicle/test_lateral_energy_integration.py).
 
+The gearbox shifts by a schedule of speed and throttle with downshift hysteresis, plus grade
+logic (``upshift_allowed``): up a climb an upshift into a gear that at full load would leave
+less than ``GearboxParams.grade_reserve_mps2`` over the road load is refused
+(tests/vehicle/test_grade_logic.py).
+
 Reading of eq. 2.14 (UA as ``real V_frontwheel = V_frontwheel + 0.1 m/s``, "an instantaneous
 increase of the velocity to drive wheels"): while the fault acts, the drive tyres see their rim
 ``U_WHEEL_OFFSET`` faster than the wheels actually turn. The extra slip follows
