@@ -23,6 +23,13 @@ Readings and choices (the dissertation does not give them):
 * The ACC's force F_x = m a (eq. 3.2's input) gets a feed-forward of the car's air drag (2.22) and
   of the grade: the rational driver knows the resistance of its car, so in steady driving the copy
   holds its speed instead of decaying until the PID's slow integral catches up.
+* Car following keeps the driver's own headway, estimated like the desired speed (3.30-3.31,
+  ``desired_speed.update_headway``), not eq. 3.9's 3 s (our addition: the humans of the
+  circuits follow at 1-2.5 s, and a copy keeping 3 s fell behind whenever a leader appeared);
+  the modes still switch at t0 and t0 + t_eps (Fig. 3.4). ``RationalParams.headway=None``
+  is the model as printed.
+* At a switch between free driving and car following the lower PID goes on from its last
+  command (a bumpless transfer, our addition, ``RationalParams.bumpless_mode_switch``).
 * The copy's vehicle state is reset to the measured state every window (``reset_to``); its driver
   state (ACC mode and integral, the lateral driver's manoeuvre) carries on across a reset, except
   that a lateral driver in another lane than the car is restarted in the car's lane. So a copy
