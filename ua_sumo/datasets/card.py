@@ -69,6 +69,11 @@ DRIVER_MODEL_CHANGES: tuple[str, ...] = (
     "neighbour search loses it, and puts off a return to the inner lane that asks to brake "
     "more than 1 m/s^2 beyond staying (before: returns towards slow cars SUMO had lost sight "
     "of for 0.1-4 s, then braking at about -4 m/s^2 to fit in behind them).",
+    "Gearbox grade logic and the human driver on climbs: an upshift is refused while the next "
+    "gear at full load would leave less than 0.2 m/s^2 over the road load, and the driver "
+    "accelerates, and presses the accelerator, no further than 0.7 of the car's pull on its "
+    "grade (before: the gearbox hunted 5-4-3-4-5 on 7 % climbs and the driver floored the "
+    "pedal, about 200 full-throttle events per hour of normal driving in the simulator set).",
     "Vehicle: stops without acceleration spikes (largest one-step jump 8.97 -> 5.98 m/s^2, the "
     "tyres' spring) and no roll-back after a stop; on a grade with the brake released it rolls "
     "as physics says.",
