@@ -31,6 +31,18 @@ def drives():
 
 
 @pytest.fixture(scope="session")
+def drives_dir(drives, tmp_path_factory):
+    """The drives as a data-set folder of ``ua_sumo.experiment`` (episodes/epNNNN files)."""
+    folder = tmp_path_factory.mktemp("scripted")
+    ep = folder / "episodes"
+    ep.mkdir()
+    for i, tr in enumerate(drives):
+        tr.frame.to_parquet(ep / f"ep{i:04d}.parquet")
+        tr.oversampled.to_parquet(ep / f"ep{i:04d}.oversampled.parquet")
+    return folder
+
+
+@pytest.fixture(scope="session")
 def feature_params():
     return FeatureParams(point_interval_s=0.02 * STEPS_PER_POINT)
 

@@ -11,9 +11,11 @@ from ua_sumo.detect.features import (
     OnlineFeatures,
     PointSeries,
     feature_matrix,
+    lag_filter,
     modified_acceleration,
 )
 from ua_sumo.detect.lags import estimate_lags
+from ua_sumo.detect.sequential import classifier_width, expected_inputs
 from ua_sumo.sensors.suite import SensorParams, SensorSuite
 from ua_sumo.signals import PlantInput
 from ua_sumo.vehicle import make_plant
@@ -128,3 +130,44 @@ def test_feature_defaults_are_the_lags_of_the_full_vehicle():
     assert est.brake_lag_s == pytest.approx(p.brake_lag_s, abs=0.01)
     # The engine responds more slowly than the brakes, as the text's ordering implies.
     assert est.engine_lag_s > est.brake_lag_s
+
+
+def test_expected_only_inputs_layout_and_values():
+    # Ours beyond 2.24: the pedals through their first-order lags, RPM, GR at every point back.
+    p = FeatureParams(point_interval_s=0.1, engine_lag_s=0.2, brake_lag_s=0.1,
+                      tap_spacing_points=3, lagged_pedal_taps=2, rpm_taps=1,
+                      dense_gear_ratio_taps=4)  # fmt: skip
+    assert p.names[15:] == ("gpf_lag0", "gpf_lag1", "bpf_lag0", "bpf_lag1", "rpm_lag0",
+                            "grp_lag1", "grp_lag2", "grp_lag3", "grp_lag4")  # fmt: skip
+    n = 60
+    s = _series(n, np.random.default_rng(3))
+    step = np.where(np.arange(n) >= 20, 1.0, 0.0)
+    s = PointSeries(**{**{f: getattr(s, f) for f in s.__slots__}, "gp": step})
+    f = feature_matrix(s, p)
+    col = p.names.index
+    # A gas step through a first-order lag of 0.2 s: 1 - exp(-t / 0.2) at the points after it,
+    # 63 % one time constant (two points) after the step.
+    for k in (1, 2, 5):
+        assert f[19 + k, col("gpf_lag0")] == pytest.approx(1 - math.exp(-k * 0.1 / 0.2), rel=1e-12)
+    assert f[21, col("gpf_lag0")] == pytest.approx(0.632, abs=0.001)
+    assert f[24, col("gpf_lag1")] == f[21, col("gpf_lag0")]  # three points (0.3 s) back
+    assert f[40, col("bpf_lag0")] == pytest.approx(lag_filter(s.bp, 1 - math.exp(-1.0))[40])
+    assert f[40, col("rpm_lag0")] == s.engine_rpm[40]
+    gr = s.engine_rpm / s.speed_mps
+    assert [f[40, col(f"grp_lag{j}")] for j in range(1, 5)] == [gr[40 - j] for j in range(1, 5)]
+    # The classifiers read the 2.24 columns only; the expected network reads the others too.
+    assert classifier_width(p.names) == 15
+    assert set(expected_inputs(p.names)) == set(range(len(p.names))) - {9, 10, 11, 12}
+    # Online, the same values bit for bit.
+    on = OnlineFeatures(p)
+    rows = np.array([on.push(s.gp[i], s.bp[i], s.engine_rpm[i], s.speed_mps[i],
+                             s.long_accel_mps2[i], s.grade_rad[i]) for i in range(n)])  # fmt: skip
+    np.testing.assert_array_equal(np.isnan(f), np.isnan(rows))
+    assert np.array_equal(f[np.isfinite(f)], rows[np.isfinite(rows)])
+
+
+def test_expected_only_inputs_must_follow_the_classifiers_columns():
+    with pytest.raises(ValueError, match="come last"):
+        classifier_width(("gp_d_lag0", "rpm_lag0", "ma_lag0"))
+    with pytest.raises(ValueError, match="dense_gear_ratio_taps"):
+        FeatureParams(gear_ratio_taps=0, dense_gear_ratio_taps=2)

@@ -21,6 +21,24 @@ of 2.4.4) GR(t - j s tau). s = ``tap_spacing_points`` is 1 in 2.24 (1-s points);
 taps a few points apart let the same number of values reach back the second over which the
 powertrain answers a pedal (our choice; the dissertation does not give its simulator tap spacing).
 
+Beyond 2.24 (ours; off by default, on for the 0.1-s points of ``train.params_for_interval``): inputs
+of the expected-acceleration network only (``sequential``, names in
+:data:`EXPECTED_ONLY_PREFIXES`; the classifiers keep the 2.24 vector). Measured on the held-out
+trials of the simulator set, the residual MA - MA_hat is model error, not sensor noise (MA's own
+error against the plant's true MA has sigma 0.05 m/s^2; the residual 0.20), and most of it sits
+within 0.5 s of gear shifts and after gas-pedal changes. What the physics says the 2.24 taps do
+not give:
+
+* ``lagged_pedal_taps``: each pedal through the first-order lag whose time constant is tau_e
+  (gas) or tau_b (brake), y_k = y_{k-1} + (1 - exp(-tau / tau_lag)) (x_k - y_{k-1}), y_0 = x_0.
+  ``lags.estimate_lags`` reads tau as the 63 % time of a step, the time constant of a first-order
+  response: the filtered pedal is the throttle (or line pressure) that response implies, a
+  weighted pedal history of the right length instead of three samples of it.
+* ``rpm_taps``: the engine speed, the other axis of the engine's torque map (fuel cut and
+  friction with the pedal released, full-load torque with it pressed).
+* ``dense_gear_ratio_taps``: GR at every one of the last points (1 .. n back): a shift moves the
+  ratio over about 0.5 s with a torque dip whose phase the 0.3-s-spaced taps do not resolve.
+
 Default lags: ``ua_sumo.detect.lags.estimate_lags`` on the full ``Vehicle`` (step responses of the
 gas and brake pedal at 15 m/s: the time to 63 % of the acceleration change) gives the values
 below; the tests re-measure them.
@@ -39,6 +57,9 @@ from ua_sumo.detect.smoothing import SmoothingParams, smooth_sections
 
 OVERSAMPLED_CHANNELS = ("speed_mps", "long_accel_mps2")
 """Oversampled channels the features use (smoothed by section 2.4.1)."""
+
+EXPECTED_ONLY_PREFIXES = ("gpf_lag", "bpf_lag", "rpm_lag", "grp_lag")
+"""Name prefixes of the features only the expected-acceleration network reads (ours)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -64,6 +85,13 @@ class FeatureParams:
     """Speed floor in GR = RPM / V [m/s]."""
     tap_spacing_points: int = 1
     """Points between two successive taps of every feature (2.24: 1) [-]."""
+    lagged_pedal_taps: int = 0
+    """Taps (``tap_spacing_points`` apart) of each pedal through its first-order lag tau_e /
+    tau_b (ours, expected-acceleration input; 0: none) [-]."""
+    rpm_taps: int = 0
+    """Taps of the engine speed (ours, expected-acceleration input; 0: none) [-]."""
+    dense_gear_ratio_taps: int = 0
+    """GR at each of the last n points, 1 .. n back (ours, expected-acceleration input) [-]."""
     smoothing: SmoothingParams = field(default_factory=SmoothingParams)
     """The smoothing unit of the oversampled channels."""
 
@@ -76,6 +104,11 @@ class FeatureParams:
                 raise ValueError(f"FeatureParams.{name} must be >= 0")
         if min(self.pedal_taps, self.speed_taps, self.ma_taps) < 1 or self.gear_ratio_taps < 0:
             raise ValueError("feature taps must be >= 1 (gear_ratio_taps >= 0)")
+        for name in ("lagged_pedal_taps", "rpm_taps", "dense_gear_ratio_taps"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"FeatureParams.{name} must be >= 0")
+        if self.dense_gear_ratio_taps and not self.gear_ratio_taps:
+            raise ValueError("dense_gear_ratio_taps needs gear_ratio_taps >= 1 (GR of the point)")
         if self.tap_spacing_points < 1:
             raise ValueError("FeatureParams.tap_spacing_points must be >= 1")
 
@@ -87,7 +120,20 @@ class FeatureParams:
         out += [f"v2_lag{j}" for j in range(self.speed_taps)]
         out += [f"ma_lag{j}" for j in range(self.ma_taps)]
         out += [f"gr_lag{j}" for j in range(self.gear_ratio_taps)]
+        out += [f"gpf_lag{j}" for j in range(self.lagged_pedal_taps)]
+        out += [f"bpf_lag{j}" for j in range(self.lagged_pedal_taps)]
+        out += [f"rpm_lag{j}" for j in range(self.rpm_taps)]
+        out += [f"grp_lag{j}" for j in range(1, self.dense_gear_ratio_taps + 1)]
         return tuple(out)
+
+    def lag_gains(self) -> tuple[float, float]:
+        """Per-point gains 1 - exp(-tau / tau_lag) of the gas and brake lag filters (1 at a
+        zero lag: the pedal itself) [-]."""
+        tau = self.point_interval_s
+        return tuple(
+            1.0 - math.exp(-tau / lag) if lag > 0 else 1.0
+            for lag in (self.engine_lag_s, self.brake_lag_s)
+        )  # type: ignore[return-value]
 
     def history_points(self) -> int:
         """Past points (besides the current) the vector reaches back to [-]."""
@@ -99,6 +145,9 @@ class FeatureParams:
             sp * (self.speed_taps - 1),
             sp * (self.ma_taps - 1),
             sp * max(self.gear_ratio_taps - 1, 0),
+            sp * max(self.lagged_pedal_taps - 1, 0),
+            sp * max(self.rpm_taps - 1, 0),
+            self.dense_gear_ratio_taps,
         ]
         return math.floor(max(reach)) + 1
 
@@ -111,6 +160,16 @@ def modified_acceleration(long_accel_mps2: float, grade_rad: float) -> float:
 def gear_ratio(engine_rpm: float, speed_mps: float, min_speed_mps: float) -> float:
     """GR of eq. 2.23 [rpm / (m/s)]."""
     return engine_rpm / max(speed_mps, min_speed_mps)
+
+
+def lag_filter(x: np.ndarray, gain: float) -> np.ndarray:
+    """First-order lag of a point series: y_k = y_{k-1} + gain (x_k - y_{k-1}), y_0 = x_0."""
+    out = np.empty(len(x))
+    y = float(x[0]) if len(x) else 0.0
+    for i, v in enumerate(x.tolist()):
+        y = y + gain * (v - y)
+        out[i] = y
+    return out
 
 
 def _split_delay(lag_s: float, tau_s: float) -> tuple[int, float]:
@@ -261,6 +320,12 @@ def feature_matrix(series: PointSeries, params: FeatureParams) -> np.ndarray:
         [gear_ratio(r, v, floor) for r, v in zip(series.engine_rpm, series.speed_mps, strict=True)]
     )
     cols += [_shift(gr, j * sp) for j in range(p.gear_ratio_taps)]
+    if p.lagged_pedal_taps:
+        for x, gain in zip((series.gp, series.bp), p.lag_gains(), strict=True):
+            y = lag_filter(x, gain)
+            cols += [_shift(y, j * sp) for j in range(p.lagged_pedal_taps)]
+    cols += [_shift(series.engine_rpm.astype(float), j * sp) for j in range(p.rpm_taps)]
+    cols += [_shift(gr, j) for j in range(1, p.dense_gear_ratio_taps + 1)]
     return np.column_stack(cols)
 
 
@@ -277,27 +342,31 @@ class OnlineFeatures:
             tuple(_split_delay(lag + j * sp * tau, tau) for j in range(p.pedal_taps))
             for lag in (p.engine_lag_s, p.brake_lag_s)
         )
-        # Points back of each tap of V^2, MA and GR.
-        self._taps = tuple(
-            tuple(j * sp for j in range(n)) for n in (p.speed_taps, p.ma_taps, p.gear_ratio_taps)
-        )
+        # (history list, points back) of each tap after the pedals', in vector order: V^2, MA,
+        # GR, then the expected-only inputs (lagged pedals, RPM, GR at every point back).
+        sources = [(2, p.speed_taps), (3, p.ma_taps), (4, p.gear_ratio_taps),
+                   (5, p.lagged_pedal_taps), (6, p.lagged_pedal_taps), (7, p.rpm_taps)]  # fmt: skip
+        taps = [(h, tuple(j * sp for j in range(n))) for h, n in sources]
+        taps.append((4, tuple(range(1, p.dense_gear_ratio_taps + 1))))
+        self._taps = tuple((h, t) for h, t in taps if t)
+        self._gains = p.lag_gains()
         self._keep = params.history_points() + 2
         # Once this many points are stored every tap is known: the fast path of ``push`` reads
         # them by fixed negative indices, (near, far, fraction) for a pedal tap.
         self._full = max(
             [k + 2 for taps in self._pedal_taps for k, _ in taps]
-            + [j + 1 for taps in self._taps for j in taps]
+            + [j + 1 for _, taps in self._taps for j in taps]
         )
         self._fast_pedal = tuple(
             tuple((-1 - k, -2 - k, f) for k, f in taps) for taps in self._pedal_taps
         )
-        self._fast_taps = tuple(tuple(-1 - j for j in taps) for taps in self._taps)
+        self._fast_taps = tuple((h, tuple(-1 - j for j in taps)) for h, taps in self._taps)
         self._hist: tuple[list[float], ...] = ()
         self.reset()
 
     def reset(self) -> None:
-        # gp, bp, v2, ma, gr: the last points, newest last.
-        self._hist = ([], [], [], [], [])
+        # gp, bp, v2, ma, gr, lagged gp, lagged bp, rpm: the last points, newest last.
+        self._hist = ([], [], [], [], [], [], [], [])
 
     @property
     def last_ma(self) -> float:
@@ -321,9 +390,16 @@ class OnlineFeatures:
         h[2].append(speed_mps * speed_mps)
         h[3].append(modified_acceleration(long_accel, grade_rad))
         h[4].append(gear_ratio(engine_rpm, speed_mps, p.gear_ratio_min_speed_mps))
+        if p.lagged_pedal_taps:
+            for i, x, gain in ((5, gp, self._gains[0]), (6, bp, self._gains[1])):
+                y = h[i][-1] if h[i] else x
+                h[i].append(y + gain * (x - y))
+        if p.rpm_taps:
+            h[7].append(engine_rpm)
         if len(h[0]) > self._keep:
             for values in h:
-                del values[0]
+                if values:
+                    del values[0]
         n = len(h[0])
         if n >= self._full:
             # The same arithmetic as below (_interp) with every tap known.
@@ -331,7 +407,8 @@ class OnlineFeatures:
             tg, tb = self._fast_pedal
             out = [g[i] + f * (g[j] - g[i]) for i, j, f in tg]
             out += [b[i] + f * (b[j] - b[i]) for i, j, f in tb]
-            for x, taps in zip(h[2:], self._fast_taps, strict=True):
+            for src, taps in self._fast_taps:
+                x = h[src]
                 out += [x[i] for i in taps]
             return np.array(out)
         out: list[float] = []
@@ -343,6 +420,7 @@ class OnlineFeatures:
                     out.append(x[0])
                 else:
                     out.append(math.nan)
-        for x, taps in zip(h[2:], self._taps, strict=True):
+        for src, taps in self._taps:
+            x = h[src]
             out += [x[-1 - j] if n > j else math.nan for j in taps]
         return np.array(out)

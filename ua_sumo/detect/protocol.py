@@ -10,11 +10,17 @@ and standard deviation over the repeats (Table 2.6), the event detection rate an
 point-wise baselines (Table 2.2), the rule search (Table 2.3), the threshold curves, the detection
 rate over UA magnitude, and the false-nearest-neighbour test on MA (Fig. 2.13). The
 dissertation's numbers stand beside ours. Seeds come from ``--seed`` through ``SeedSequence``.
+
+Beyond the text: why UA points are missed (``miss_reason``), over all repeats. DR_UA (2.27) is
+point-wise and the chain of 2.4.4 warns at MA peaks only, so a UA point is found only when it
+is itself a rise-armed peak the classifiers pass; each UA point is put in the first stage of the
+chain it fails.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 from collections.abc import Sequence
 from pathlib import Path
@@ -36,7 +42,12 @@ from ua_sumo.detect.metrics import (
     wilson_interval,
 )
 from ua_sumo.detect.rules import exhaustive_search, pareto_front
-from ua_sumo.detect.sequential import SequentialParams, detect_series
+from ua_sumo.detect.sequential import (
+    SequentialModel,
+    SequentialParams,
+    SeriesDetection,
+    detect_series,
+)
 from ua_sumo.detect.train import TrainParams, train_sequential
 
 DISSERTATION = {
@@ -58,6 +69,45 @@ DISSERTATION = {
 """The dissertation's numbers the report sets beside ours (Tables 2.2-2.4, 2.6)."""
 
 
+MISS_REASONS = (
+    "warned",
+    "MA fell at the point (it peaked before, or the car did not accelerate)",
+    "MA still rising at the next point (the peak falls after the UA point)",
+    "no rise above rise_min_mps2 to arm the peak test",
+    "rise classifier below its threshold",
+    "shift classifier vetoed (taken for a shift shock)",
+    "peak classifier below its threshold",
+)
+"""The stages of the chain at which a UA point is found or lost, in the order tested."""
+
+
+def miss_reason(ma: np.ndarray, det: SeriesDetection, model: SequentialModel, i: int) -> str:
+    """Why UA point ``i`` of a series got its decision: the first of :data:`MISS_REASONS`
+    the chain of 2.4.4 fails at (the chain warns at point i only when i is an MA peak,
+    MA(i) >= MA(i-1) and MA(i) > MA(i+1), armed by a rise the rise classifier passed at
+    one of the ``peak_window_points`` points up to i, passed by the shift stage if consulted,
+    and with a peak-classifier output at or above its threshold)."""
+    if det.warning[i]:
+        return MISS_REASONS[0]
+    n = len(ma)
+    if i == 0 or i + 1 >= n or not (np.isfinite(ma[i - 1]) and np.isfinite(ma[i + 1])):
+        return MISS_REASONS[3] if np.isnan(det.rise_prob[i]) else MISS_REASONS[6]
+    if ma[i] < ma[i - 1]:
+        return MISS_REASONS[1]
+    if not ma[i] > ma[i + 1]:
+        return MISS_REASONS[2]
+    lo = max(0, i - model.chain.peak_window_points + 1)
+    rise = det.rise_prob[lo : i + 1]
+    if np.isnan(rise).all():
+        return MISS_REASONS[3]
+    if not np.nanmax(rise) >= model.rise.threshold:
+        return MISS_REASONS[4]
+    if np.isfinite(det.shift_prob[i]) and model.shift is not None:
+        if det.shift_prob[i] < model.shift.threshold:
+            return MISS_REASONS[5]
+    return MISS_REASONS[6]
+
+
 def _pct(x: float) -> str:
     return "n/a" if not math.isfinite(x) else f"{100 * x:.2f}%"
 
@@ -72,7 +122,12 @@ def _scores(series, model, trial_ids, tau):
     dec = np.concatenate([d.decision_time_s for d in dets])
     mag = np.concatenate([s.magnitude for s in series])
     rt = reaction_times(ua, warn, t, dec, trial, onset_offset_s=tau)
-    return ua, warn, score, trial, rt, mag
+    reasons = [
+        miss_reason(s.ma, d, model, int(i))
+        for s, d in zip(series, dets, strict=True)
+        for i in np.nonzero(s.ua)[0]
+    ]
+    return ua, warn, score, trial, rt, mag, reasons
 
 
 def run_protocol(
@@ -100,7 +155,7 @@ def run_protocol(
         train, test = table.select(tr_ids), table.select(te_ids)
         tp = TrainParams(seed=int(train_ss.generate_state(1)[0]), epochs=epochs)
         model = train_sequential(train.series, fp, sp, tp).model
-        ua, warn, score, trial, rt, mag = _scores(test.series, model, te_ids.tolist(), tau)
+        ua, warn, score, trial, rt, mag, reasons = _scores(test.series, model, te_ids.tolist(), tau)
         c = confusion(ua, warn)
         e = event_score(ua, warn, trial)
         rows.append(
@@ -109,6 +164,8 @@ def run_protocol(
                 "event": e,
                 "fa_per_h": false_alarms_per_hour(ua, warn, tau),
                 "rt": rt,
+                "reasons": reasons,
+                "ua_magnitude": mag[ua],
             }
         )
         if r == 0:
@@ -169,14 +226,65 @@ def run_protocol(
         f"(bootstrap 95 %: {lo:.2f}-{hi:.2f} s); the dissertation: 0.82 +- 0.19 s (Table 2.7, "
         "50 Hz simulator data). A warning is decided one point after the peak it is about.",
     ]
+    lines += _miss_table(rows)
     if extras and first is not None:
         lines += _extras(first, table, tau, seed)
     return "\n".join(lines) + "\n"
 
 
+def _miss_table(rows: list[dict]) -> list[str]:
+    """UA points by the chain stage that found or lost them, over all repeats, with the
+    median GP_err of each group."""
+    reasons = [r for row in rows for r in row["reasons"]]
+    mags = np.concatenate([row["ua_magnitude"] for row in rows]) if rows else np.array([])
+    out = ["", "## Why UA points are missed (all repeats; DR_UA is point-wise)", "",
+           f"{len(reasons)} UA points of the test trials; each is put in the first stage of the "
+           "chain (2.4.4) it fails.", "",
+           "| stage | UA points | share | median GP_err |", "|---|---|---|---|"]  # fmt: skip
+    arr = np.array(reasons, dtype=object)
+    for name in MISS_REASONS:
+        sel = arr == name
+        k = int(sel.sum())
+        med = float(np.median(mags[sel])) if k else math.nan
+        out.append(f"| {name} | {k} | {_pct(k / max(len(reasons), 1))} | {med:.2f} |")
+    return out
+
+
+def chain_reach(series, model: SequentialModel, dr_normal: float) -> tuple[float, float, float]:
+    """What the chain of 2.4.4 can reach on ``series``: DR_UA (2.27) at the peak threshold
+    that keeps DR_normal (2.28) at ``dr_normal`` (set on these points, an oracle), DR_UA with
+    every rise-armed peak warned (rise, peak and shift thresholds 0: the chain's structure
+    alone), and that setting's DR_normal."""
+
+    def scores(m: SequentialModel) -> np.ndarray:
+        return np.concatenate([detect_series(s, m).score for s in series])
+
+    ua = np.concatenate([s.ua for s in series])
+    open_peak = dataclasses.replace(model, peak=model.peak.with_threshold(0.0))
+    sc = scores(open_peak)
+    neg = np.sort(sc[~ua])[::-1]
+    k = int(round((1.0 - dr_normal) * len(neg)))
+    at = confusion(ua, sc > (neg[k] if k < len(neg) else 0.0))
+    shift = model.shift.with_threshold(0.0) if model.shift is not None else None
+    wide = dataclasses.replace(open_peak, rise=model.rise.with_threshold(0.0), shift=shift)
+    every = confusion(ua, scores(wide) > 0.0)
+    return at.dr_ua, every.dr_ua, every.dr_normal
+
+
 def _extras(first, table, tau: float, seed: int) -> list[str]:
     train, test, model, ua, warn, score, trial, mag = first
-    out = ["", "## First split: the detector over its peak threshold (ROC, DR-precision)", ""]
+    target = DISSERTATION["table_2_6_independent"]["normal"][0]
+    at, every, every_normal = chain_reach(test.series, model, target)
+    out = [
+        "",
+        "## First split: what the chain can reach (DR_UA is point-wise)",
+        "",
+        f"- at the dissertation's DR_normal ({_pct(target)}, the peak threshold set on these "
+        f"test points): DR_UA {_pct(at)} (trained thresholds: {_pct(confusion(ua, warn).dr_ua)})",
+        f"- every rise-armed MA peak warned (all thresholds 0): DR_UA {_pct(every)}, DR_normal "
+        f"{_pct(every_normal)}: UA points that are no armed peak are out of the chain's reach",
+    ]
+    out += ["", "## First split: the detector over its peak threshold (ROC, DR-precision)", ""]
     th = np.linspace(0.05, 0.95, 10)
     cur = threshold_curves(ua, score, np.r_[th, model.peak.threshold], trial)
     out += ["| peak threshold | TPR (points) | FPR (points) | event DR | event precision |",

@@ -28,7 +28,10 @@ points only, regresses MA on the pedal, speed and gear-ratio features (the accel
 driver's pedals imply in normal driving, learnt from data, no plant model); its residual
 r = MA - MA_hat at the last ``residual_taps`` taps is appended to every classifier's vector. UA
 is exactly acceleration the pedals do not explain, and a residual makes that one number instead
-of a relation the classifiers must learn from few UA points.
+of a relation the classifiers must learn from few UA points. That network also reads the inputs
+of ``features.EXPECTED_ONLY_PREFIXES`` (the pedals through their lags, RPM, GR at every point),
+which come last in the vector; the classifiers read the columns before them
+(``classifier_width``) and the residual taps.
 
 The warning belongs to the peak point j; it is decided when point j + 1 is known (its peak test
 needs MA(j + 1)), so ``decision_time_s`` is the time of point j + 1.
@@ -46,7 +49,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ua_sumo.detect.features import FeatureParams, PointSeries, feature_matrix
+from ua_sumo.detect.features import (
+    EXPECTED_ONLY_PREFIXES,
+    FeatureParams,
+    PointSeries,
+    feature_matrix,
+)
 
 
 @dataclass(frozen=True, slots=True)
@@ -168,8 +176,18 @@ class SequentialModel:
 
 def expected_inputs(names: tuple[str, ...]) -> np.ndarray:
     """Columns of the feature vector the expected-acceleration model reads: the delayed pedals,
-    V^2 and GR (not MA itself)."""
+    V^2 and GR, and the inputs only it reads (``EXPECTED_ONLY_PREFIXES``); not MA itself."""
     return np.array([i for i, n in enumerate(names) if not n.startswith("ma_lag")])
+
+
+def classifier_width(names: tuple[str, ...]) -> int:
+    """The classifiers read the first this many columns of the feature vector (2.24 and GR):
+    the expected-acceleration network's own inputs come after them."""
+    own = [n.startswith(EXPECTED_ONLY_PREFIXES) for n in names]
+    width = own.index(True) if any(own) else len(names)
+    if any(own[:width]) or not all(own[width:]):
+        raise ValueError("the expected-only features must come last in the vector")
+    return width
 
 
 def residual_columns(
@@ -237,6 +255,7 @@ class ChainState:
         taps = self.model.chain.residual_taps
         self._res: deque[float] = deque(maxlen=max(1, (taps - 1) * self._spacing + 1))
         self._res_idx = expected_inputs(self.model.features.names)
+        self._width = classifier_width(self.model.features.names)
 
     def push(
         self,
@@ -253,6 +272,8 @@ class ChainState:
         k = self.k
         if m.expected is not None:
             features = self._augment(features, ma)
+        elif self._width < len(features):
+            features = features[: self._width]
         self._ma.append(ma)
         self._feat.append(features)
         self._gr.append((gear_ratio, speed_mps, engine_rpm))
@@ -306,7 +327,7 @@ class ChainState:
             self._res[-1 - j * self._spacing] if n > j * self._spacing else math.nan
             for j in range(self.model.chain.residual_taps)
         ]
-        return np.concatenate([features, taps])
+        return np.concatenate([features[: self._width], taps])
 
 
 @dataclass(frozen=True, slots=True)

@@ -45,6 +45,7 @@ from ua_sumo.detect.sequential import (
     Mlp,
     SequentialModel,
     SequentialParams,
+    classifier_width,
     detect_series,
     expected_inputs,
     residual_columns,
@@ -73,11 +74,22 @@ class TrainParams:
     validation_fraction: float = 0.25
     """Share of the training trials held out to set the thresholds (0: set them on the fitting
     points, which the networks have learnt and so gives thresholds that are too high) [-]."""
-    regression_hidden: tuple[int, ...] = (24, 12)
+    regression_hidden: tuple[int, ...] = (32, 16)
     """Hidden widths of the expected-acceleration model (when ``residual_taps`` > 0) [-]."""
-    regression_epochs: int = 400
-    regression_points: int = 20000
+    regression_epochs: int = 120
+    """Passes over its points (one Adam step per pass with full batches) [-]."""
+    regression_points: int = 60000
     """Normal points it learns from, at most (drawn at random) [-]."""
+    regression_batch_points: int | None = 256
+    """Mini-batch size of its Adam steps, in a seeded order per pass, with a cosine decay of
+    the step size to zero over the training (None: full batches at a constant step). The
+    earlier training, 400 full-batch steps of a (24, 12) network on 20,000 points, left it
+    underfitted: residual sigma 0.21 m/s^2 on training and held-out trials alike; these
+    defaults give 0.136 on the same 2.24 inputs and 0.097 with ours
+    (``python -m ua_sumo.detect.residual``, the simulator set's 20 held-out trials) [-]."""
+    regression_learning_rate: float = 0.003
+    """Initial Adam step size of its mini-batch training (full batches use
+    ``learning_rate``) [-]."""
     settle_s: float = 1.0
     """Points this soon after UA are left out of its training set [s]."""
     peak_beta: float = 1.0
@@ -90,6 +102,8 @@ class TrainParams:
     driving; the warning that counts (2.18, 2.30) comes from the first ones."""
 
     def __post_init__(self) -> None:
+        if self.regression_batch_points is not None and self.regression_batch_points < 1:
+            raise ValueError("TrainParams.regression_batch_points must be >= 1 (or None)")
         if self.ua_window_s is not None and not self.ua_window_s > 0:
             raise ValueError("TrainParams.ua_window_s must be > 0 (or None)")
 
@@ -142,13 +156,15 @@ def training_sets(
 def augmented_matrix(
     s: PointSeries, fp: FeatureParams, sp: SequentialParams, expected: Mlp | None
 ) -> np.ndarray:
-    """The classifiers' vectors of a series: 2.24 plus the residual taps (when used)."""
+    """The classifiers' vectors of a series: 2.24 (with GR) plus the residual taps (when used);
+    the expected-acceleration network's own inputs are left out."""
     feats = feature_matrix(s, fp)
+    width = classifier_width(fp.names)
     if expected is None or sp.residual_taps == 0:
-        return feats
+        return feats[:, :width]
     res = residual_columns(feats, s.ma, expected, sp.residual_taps, fp.tap_spacing_points,
                            fp.names)  # fmt: skip
-    return np.concatenate([feats, res], axis=1)
+    return np.concatenate([feats[:, :width], res], axis=1)
 
 
 def normal_points(
@@ -190,12 +206,28 @@ def _fit_regression(
     xt = torch.tensor((x - mean) / scale, dtype=torch.float64)
     yt = torch.tensor((y - y_mean) / y_scale, dtype=torch.float64)
     net = _network(x.shape[1], tp.regression_hidden, seed)
-    opt = torch.optim.Adam(net.parameters(), lr=tp.learning_rate)
-    for _ in range(tp.regression_epochs):
-        opt.zero_grad()
-        loss = torch.mean((net(xt).squeeze(1) - yt) ** 2)
-        loss.backward()
-        opt.step()
+    batch = tp.regression_batch_points
+    lr = tp.learning_rate if batch is None else tp.regression_learning_rate
+    opt = torch.optim.Adam(net.parameters(), lr=lr)
+    if batch is None:
+        for _ in range(tp.regression_epochs):
+            opt.zero_grad()
+            loss = torch.mean((net(xt).squeeze(1) - yt) ** 2)
+            loss.backward()
+            opt.step()
+    else:
+        gen = torch.Generator().manual_seed(seed)
+        steps = tp.regression_epochs * math.ceil(len(y) / batch)
+        decay = torch.optim.lr_scheduler.CosineAnnealingLR(opt, max(steps, 1))
+        for _ in range(tp.regression_epochs):
+            order = torch.randperm(len(y), generator=gen)
+            for i in range(0, len(y), batch):
+                b = order[i : i + batch]
+                opt.zero_grad()
+                loss = torch.mean((net(xt[b]).squeeze(1) - yt[b]) ** 2)
+                loss.backward()
+                opt.step()
+                decay.step()
     state = {k: v.detach().clone() for k, v in net.state_dict().items()}
     last = max(int(k.split(".")[0]) for k in state)
     state[f"{last}.weight"] = state[f"{last}.weight"] * y_scale
@@ -326,7 +358,7 @@ def train_sequential(
             [s for i, s in enumerate(series) if i in val_idx], features, chain, expected,
             tp.ua_window_s,
         )  # fmt: skip
-        n_feat = n_feat + chain.residual_taps
+        n_feat = classifier_width(features.names) + chain.residual_taps
         counts: dict = {}
         notes: list[str] = []
         for k, name in enumerate(("rise", "peak", "shift")):
@@ -393,16 +425,22 @@ def params_for_interval(
     pedal values reach back about 0.8 s with the lag, the time the powertrain takes to answer),
     a rise measured over 0.3 s of at least 0.15 m/s^2 (over one 0.1-s interval the smoothed MA
     moves by its noise, about 0.05 m/s^2), a peak looked for over 0.8 s after a rise, and three
-    taps of the expected-acceleration residual (``sequential``).
+    taps of the expected-acceleration residual (``sequential``), whose network also reads the
+    pedals through their lags, the engine speed and GR at every point of the last 0.6 s
+    (``features``; none of these reach the classifiers).
     These are our choices, made on simulator data sets other than any test split."""
     if tau_s >= FAST_POINTS_S:
         spacing, span, rise_min, window, res = 1, 1, SequentialParams().rise_min_mps2, 3, 0
     else:
         spacing = max(1, round(0.3 / tau_s))
         span, rise_min, window, res = spacing, 0.15, max(1, round(0.8 / tau_s)), 3
+    fast = tau_s < FAST_POINTS_S and (residual_taps is None or residual_taps > 0)
     fp = FeatureParams(
         point_interval_s=tau_s,
         tap_spacing_points=spacing if tap_spacing_points is None else tap_spacing_points,
+        lagged_pedal_taps=3 if fast else 0,
+        rpm_taps=1 if fast else 0,
+        dense_gear_ratio_taps=max(1, round(0.6 / tau_s)) if fast else 0,
     )
     sp = SequentialParams(
         rise_min_mps2=rise_min if rise_min_mps2 is None else rise_min_mps2,
