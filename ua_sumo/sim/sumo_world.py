@@ -528,7 +528,7 @@ class SumoWorld:
             ego_id,
             tc.CMD_GET_VEHICLE_VARIABLE,
             body.length_m + 20.0,
-            [tc.VAR_POSITION, tc.VAR_ANGLE, tc.VAR_LENGTH, tc.VAR_WIDTH],
+            [tc.VAR_POSITION, tc.VAR_ANGLE],  # sizes: _type_of, asked of SUMO once
         )
 
     def _route_from(self, edge: str) -> list[str]:
@@ -843,7 +843,7 @@ class SumoWorld:
                 continue
             xf, yf = var[tc.VAR_POSITION]
             h = math.radians(90.0 - var[tc.VAR_ANGLE])
-            length, width = var[tc.VAR_LENGTH], var[tc.VAR_WIDTH]
+            length, _, width = self._type_of(vid)
             xc, yc = xf - 0.5 * length * math.cos(h), yf - 0.5 * length * math.sin(h)
             # Boxes whose circumscribed circles are apart cannot touch: skip the exact test.
             if math.hypot(xc - x, yc - y) > reach + 0.5 * math.hypot(length, width) + 1e-6:
