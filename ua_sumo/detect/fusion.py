@@ -44,14 +44,15 @@ class FusionParams:
     """How the two detectors' outputs are combined."""
 
     kind: Literal["logistic", "gate"] = "gate"
-    """The combiner. The gate, by measurement (``model_report``, the retrained shipped cascade,
-    24 episodes, 32 UA events, 0.44 h of normal rows; each circuit held out in turn, the
-    combiner and its settings chosen on the other two): the gate won on all three folds' training
-    roads. On the held-out roads against the cascade alone it kept 28 of its 29 detected events
-    (DR 0.91 -> 0.88, paired bootstrap gain -0.03 [-0.10, 0.00]) and cut false alarms from 29.7
-    to 20.6 per hour (gain -9.1 [-18.7, -2.2]; precision 0.69 -> 0.76); the logistic combiner
-    cut them to 6.9 per hour but lost a third of the events (DR 0.62)."""
-    coef: tuple[float, float, float, float, float] = (-0.40, 1.08, 1.87, 0.32, -0.07)
+    """The combiner. The gate, by measurement (``model_report --episodes-per-case 2``, the
+    shipped cascade, 48 episodes, 72 UA events, 0.84 h of normal rows; each circuit held out
+    in turn, the combiner and its settings chosen on the other two): the gate won on all three
+    folds' training roads, as it did on 24 episodes before. On the held-out roads against the
+    cascade alone it kept 61 of its 71 detected events (DR 0.99 -> 0.85, paired bootstrap gain
+    -0.14 [-0.26, -0.04]) and cut false alarms from 38.1 to 28.5 per hour (gain -9.5 [-19.5,
+    -1.2]; precision 0.69 -> 0.72); the logistic combiner cut them to 7.1 per hour but lost 36
+    % of the events (DR 0.62)."""
+    coef: tuple[float, float, float, float, float] = (-0.28, 1.15, 1.71, 0.23, -0.10)
     """logistic: (b0, b1 on s_c, b2 on w_c, b3 on s_m [1/m], b4 on q): the mean of the three
     held-out fits of the report."""
     threshold: float = 0.5
@@ -59,13 +60,14 @@ class FusionParams:
     gate_m: float = 0.5
     """gate: a cascade warning counts while the model-based score reached this within
     ``hold_s`` [m] (chosen on the training circuits: 0.5 m in all three fits, the lowest of
-    the grid 0.5, 1, 2, 4 m)."""
+    the grid 0.5, 1, 2, 4 m, on 24 and on 48 episodes)."""
     hold_s: float = 1.0
     """gate: memory of the model-based score for the confirmation [s] (1 s in two fits of
-    three, 3 s in one)."""
-    solo_m: float = 19.5
-    """gate: the model-based score alone warns from this value on [m]; every fit chose twice
-    the model's threshold (18-20 m), that is in effect no solo branch."""
+    three, 3 s in one, on 24 and on 48 episodes)."""
+    solo_m: float = 14.5
+    """gate: the model-based score alone warns from this value on [m]: the median of the three
+    fits on 48 episodes (14.5, 8 and 16 m against the model's thresholds of 7.25-8 m; 18-20 m,
+    twice the model's threshold then, on 24 episodes)."""
     step_s: float = 0.02
     """The loop's step [s]."""
 

@@ -32,7 +32,9 @@ Readings of the print (chosen to agree with the text and figures):
   events at 6.9 false alarms/h; the symmetric value (w2 = 1) needs 13-17.5 m there and found
   1 of 32 at 13.7/h, although its event-level ROC AUC is higher (0.87 against 0.73: the
   human's answer to UA often leaves the car behind the copy, but normal driving does that too,
-  and more often at large values). Both are far from useful; the report says why.
+  and more often at large values). Measured again on 48 fresh episodes (72 UA events, 0.84 h
+  of normal rows): one-sided 6/72 at 13.1/h, symmetric 7/72 at 8.3/h (thresholds 18-23 m),
+  within each other's intervals. Both are far from useful; the report says why.
 * A lane change of the car is its measured lane changing with a hysteresis of
   ``lane_hysteresis_m`` past the lane line (the localiser's noise must not count as changes).
 
@@ -105,11 +107,12 @@ class ModelBasedParams:
     where UA acts, while an unexplained lane change (D_fy up to a lane width, 3.5 m: value
     7 m) nears the threshold. Measured beside w2 = 1 for the symmetric value only (event-level
     AUC 0.856 with 4, 0.871 with 1, 0.867 with 0): the weight matters little."""
-    threshold: float = 9.75
+    threshold: float = 8.0
     """Warning threshold on the score [m-equivalent]: the report's choice (the lowest with at
     most 10 false-alarm events per hour of normal driving on two circuits, each circuit held
-    out in turn: 9 to 10 m with the bumpless reset, the median 9.75 m; 23.5-28 m with the
-    copy's PID carried over its resets as printed)."""
+    out in turn: 7.25, 8 and 8 m on 48 fresh episodes with the copy's headway estimate and
+    bumpless mode switch, the median 8 m; 9-10 m before them on 24 mostly older episodes;
+    23.5-24 m with the copy's PID carried over its resets as printed)."""
     forward_only: bool = True
     """Warn only while the car is ahead of the copy (UA accelerates); False: the symmetric
     value of 3.35 (measured worse at the operating point, see the module's notes)."""
