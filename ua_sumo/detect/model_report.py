@@ -206,12 +206,18 @@ def _run_cached(spec: Spec, folder: Path) -> Path:
 
 def run_all(specs: Sequence[Spec], folder: Path, workers: int) -> list[Path]:
     folder.mkdir(parents=True, exist_ok=True)
-    if workers <= 1:
-        return [_run_cached(s, folder) for s in specs]
-    ctx = get_context("spawn")
-    with ProcessPoolExecutor(workers, mp_context=ctx, max_tasks_per_child=1) as pool:
-        futures = [pool.submit(_run_cached, s, folder) for s in specs]
-        return [f.result() for f in futures]
+    # Only the episodes not cached go to the pool: a worker process per cached episode only
+    # to find its file cost about 2 s of CPU each on a loaded machine.
+    todo = [s for s in specs if not (folder / f"{s.stem}.parquet").exists()]
+    if workers <= 1 or len(todo) <= 1:
+        for s in todo:
+            _run_cached(s, folder)
+    else:
+        ctx = get_context("spawn")
+        with ProcessPoolExecutor(workers, mp_context=ctx, max_tasks_per_child=1) as pool:
+            for f in [pool.submit(_run_cached, s, folder) for s in todo]:
+                f.result()
+    return [folder / f"{s.stem}.parquet" for s in specs]
 
 
 # --------------------------------------------------------------------------- analysis
