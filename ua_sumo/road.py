@@ -251,8 +251,9 @@ class Road:
         """3-D length of the centre line [m]."""
         return float(self.s3d_m[-1])
 
-    @property
+    @cached_property
     def edge_ids(self) -> tuple[str, ...]:
+        """SUMO edge ids in road order (kept: the 50 Hz loop asks for them every step)."""
         return tuple(e.edge_id for e in self.edges)
 
     def lane_lateral_m(self, lane_index: int) -> float:

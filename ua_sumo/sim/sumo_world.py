@@ -185,8 +185,7 @@ class SumoWorld:
         self._bg_base = np.zeros(0)
         self._bg_factor = np.zeros(0)
         self._next_speed_update_s = 0.0
-        self._edge_ids = road.edge_ids  # Road builds this tuple anew at each access
-        self._edge_index = {e: i for i, e in enumerate(self._edge_ids)}
+        self._edge_index = {e: i for i, e in enumerate(road.edge_ids)}
         self._types: dict[str, tuple[float, float, float]] = {}
         self._incoming_lanes: dict[tuple[str, int], tuple] = {}
         self._started = False
@@ -540,7 +539,7 @@ class SumoWorld:
         us of CPU per step, with traces identical (the leader searches reach no further than
         ``look_ahead_m``). ``_write_pose`` starts a new one whenever the front leaves ``edge``.
         """
-        edges, n = self._edge_ids, len(self._edge_ids)
+        edges, n = self.road.edge_ids, len(self.road.edge_ids)
         k = self._edge_index[edge]
         route, ahead_m = [edge], 0.0
         for i in range(1, n):
@@ -709,7 +708,7 @@ class SumoWorld:
         if k is None:  # the ego's front is inside a junction for this step
             return []
         back = v.getLanePosition(ego_id) - self._type_of(ego_id)[0]
-        edges, n = self._edge_ids, len(self._edge_ids)
+        edges, n = self.road.edge_ids, len(self.road.edge_ids)
         half_lane = 0.5 * self.road.lane_width_m
         accum = 0.0  # lane lengths from the start of the ego's lane back to the lane looked at
         best: tuple[float, str] | None
@@ -756,7 +755,7 @@ class SumoWorld:
         if known is None:
             lib = self._lib
             k = self._edge_index[edge]
-            prev = f"{self._edge_ids[k - 1]}_{lane}"
+            prev = f"{self.road.edge_ids[k - 1]}_{lane}"
             junction = None
             for link in lib.lane.getLinks(prev):
                 if link[0] == f"{edge}_{lane}" and link[4]:
