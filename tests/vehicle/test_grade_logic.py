@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ua_sumo.constants import STEP_S
+from ua_sumo.constants import AIR_DENSITY_KGPM3, GRAVITY_MPS2, STEP_S
 from ua_sumo.signals import PlantInput
 from ua_sumo.vehicle import Vehicle
 from ua_sumo.vehicle import _kernel as k
@@ -123,3 +123,22 @@ def test_start_on_a_climb_is_in_a_gear_that_holds_the_speed():
 def test_bad_reserve_is_refused():
     with pytest.raises(ValueError, match="grade_reserve_mps2"):
         VehicleParams(gearbox=GearboxParams(grade_reserve_mps2=-0.1))
+
+
+@pytest.mark.parametrize(
+    ("gear", "v", "grade"), [(4, 25.0, CLIMB), (5, 30.0, CLIMB), (3, 15.0, 0.0)]
+)
+def test_full_load_reserve_is_the_pull_left_over_the_road_load(gear, v, grade):
+    """The reserve the grade logic reads is Newton's second law by hand: the wide-open torque
+    at the engine speed the wheels give, through the gear, final drive and efficiency to the
+    tyre, less the grade, rolling and air resistance, over the mass."""
+    vp = VehicleParams()
+    b, gb, e = vp.body, vp.gearbox, vp.engine
+    ratio = gb.ratios[gear - 1] * gb.final_drive
+    rpm = v / vp.tyre.radius_m * ratio * 60.0 / (2.0 * np.pi)
+    torque = np.interp(rpm, e.map_rpm, e.full_load_torque_nm)
+    gamma = np.arctan(grade)
+    road = b.mass_kg * GRAVITY_MPS2 * (np.sin(gamma) + vp.tyre.rolling_resistance * np.cos(gamma))
+    road += 0.5 * AIR_DENSITY_KGPM3 * b.drag_coefficient * b.frontal_area_m2 * v * v
+    expected = (torque * ratio * gb.efficiency / vp.tyre.radius_m - road) / b.mass_kg
+    assert _reserve(_car(), gear, v, grade) == pytest.approx(expected, rel=1e-9, abs=1e-9)
