@@ -139,3 +139,41 @@ def test_the_bound_covers_the_car_held_steady_on_grades(model, grade):
             coast = model.coast_accel_mps2(v, grade)
             bound = ua.expected_accel_mps2(coast, model.accel_mps2(pedal, v, grade) - coast)
             assert felt <= bound, (pedal, v0, felt, bound)
+
+
+def _trilinear_reference(model, pedal: float, speed: float, grade: float) -> float:
+    """The table read whole at each call (the lookup before the per-slice memo)."""
+    from ua_sumo.drivers.car_model import _locate
+
+    ip, fp = _locate(model.pedals, min(max(pedal, 0.0), 1.0), clamp=True)
+    iv, fv = _locate(model.speeds_mps, max(speed, 0.0), clamp=True)
+    ig, fg = _locate(model.grades, grade, clamp=False)
+    t = model.accel_table_mps2.tolist()
+    total = 0.0
+    for dp, wp in ((0, 1.0 - fp), (1, fp)):
+        if wp == 0.0:
+            continue
+        for dv, wv in ((0, 1.0 - fv), (1, fv)):
+            if wv == 0.0:
+                continue
+            cell = t[ip + dp][iv + dv]
+            total += wp * wv * (cell[ig] + fg * (cell[ig + 1] - cell[ig]))
+    return total
+
+
+def test_the_memoised_lookup_is_bit_identical_to_the_whole_table_read(model):
+    """The per-(speed, grade) memo of ``accel_mps2`` gives exactly the trilinear sum: random
+    points, table points, clamps and extrapolated grades, asked in an order that revisits
+    slices after the memo has been cleared (more than 16 slices)."""
+    rng = np.random.default_rng(3)
+    pedals = [*rng.uniform(-0.1, 1.1, 40), *model.pedals, 0.0, 1.0]
+    slices = [
+        (float(v), float(g))
+        for v, g in zip(rng.uniform(-1, 40, 30), rng.uniform(-0.1, 0.1, 30), strict=True)
+    ]
+    slices += [(model.speeds_mps[3], 0.0), (0.0, model.grades[0]), (36.0, 0.12)]
+    for _ in range(2):
+        for v, g in slices:
+            for p in pedals:
+                assert model.accel_mps2(p, v, g) == _trilinear_reference(model, p, v, g)
+    assert len(model._slices) <= 16

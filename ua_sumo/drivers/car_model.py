@@ -110,6 +110,8 @@ class CarModel:
     source: str = ""
     """What it was measured on."""
     _cells: list = field(default_factory=list, repr=False, compare=False)
+    _slices: dict = field(default_factory=dict, repr=False, compare=False)
+    """Memo of ``_slice``: a driver asks at one speed and grade several times per step."""
 
     def __post_init__(self) -> None:
         shape = (len(self.pedals), len(self.speeds_mps), len(self.grades))
@@ -128,20 +130,40 @@ class CarModel:
         """Steady acceleration with the accelerator at ``pedal`` at ``speed_mps`` on ``grade``
         (trilinear; speeds clamp to the table, grades extrapolate linearly) [m/s^2]."""
         ip, fp = _locate(self.pedals, min(max(pedal, 0.0), 1.0), clamp=True)
-        iv, fv = _locate(self.speeds_mps, max(speed_mps, 0.0), clamp=True)
-        ig, fg = _locate(self.grades, grade, clamp=False)
-        t = self._cells[0]
+        key = (max(speed_mps, 0.0), grade)
+        parts = self._slices.get(key)
+        if parts is None:
+            parts = self._slice(*key)
+        # The terms in the order and grouping of the trilinear sum (weight of the pedal times
+        # weight of the speed times the grade-interpolated cell), so values are bit-identical
+        # to evaluating it whole.
         total = 0.0
-        for dp, wp in ((0, 1.0 - fp), (1, fp)):
-            if wp == 0.0:
-                continue
-            row = t[ip + dp]
-            for dv, wv in ((0, 1.0 - fv), (1, fv)):
-                if wv == 0.0:
-                    continue
-                cell = row[iv + dv]
-                total += wp * wv * (cell[ig] + fg * (cell[ig + 1] - cell[ig]))
+        wp = 1.0 - fp
+        if wp != 0.0:
+            for wv, cell in parts[ip]:
+                total += wp * wv * cell
+        if fp != 0.0:
+            for wv, cell in parts[ip + 1]:
+                total += fp * wv * cell
         return total
+
+    def _slice(self, speed_mps: float, grade: float) -> list[tuple[tuple[float, float], ...]]:
+        """Per table pedal, the (speed weight, grade-interpolated cell) pairs of the
+        trilinear sum at ``speed_mps`` (>= 0) and ``grade``, zero weights left out."""
+        iv, fv = _locate(self.speeds_mps, speed_mps, clamp=True)
+        ig, fg = _locate(self.grades, grade, clamp=False)
+        weights = [(dv, wv) for dv, wv in ((0, 1.0 - fv), (1, fv)) if wv != 0.0]
+        parts = []
+        for row in self._cells[0]:
+            terms = []
+            for dv, wv in weights:
+                cell = row[iv + dv]
+                terms.append((wv, cell[ig] + fg * (cell[ig + 1] - cell[ig])))
+            parts.append(tuple(terms))
+        if len(self._slices) >= 16:
+            self._slices.clear()
+        self._slices[(speed_mps, grade)] = parts
+        return parts
 
     def coast_accel_mps2(self, speed_mps: float, grade: float) -> float:
         """Acceleration with both pedals released (creep and engine braking included)."""

@@ -391,8 +391,8 @@ class HumanDriver:
         self.last_decision = decision
         leader = _leader(snapshot, decision, p.ego_width_m)
 
-        s = self._advance_reference(s, dt, x, v, desired, leader, decision, snapshot.grade)
-        s = self._perceive(s, dt, snapshot, plant)
+        reference = self._advance_reference(s, dt, x, v, desired, leader, decision, snapshot.grade)
+        s = self._perceive(s, dt, snapshot, plant, reference)
         jitter = float(self.rng.normal(0.0, p.pedal_noise_std))
         pedals = self._pedals(s, dt, x, v, leader, jitter, snapshot.grade)
         following = s.acc.mode is Mode.FOLLOWING
@@ -400,7 +400,16 @@ class HumanDriver:
         est = update_desired_speed(
             s.desired, self.desired_speed_params, snapshot.time_s, v, following, disagrees
         )
-        s = replace(s, time_s=snapshot.time_s, pedals=pedals, desired=est)
+        # One constructor call instead of dataclasses.replace (which looks the fields up anew
+        # at every call: several times the cost at 50 Hz); same values.
+        s = HumanState(
+            time_s=snapshot.time_s, reference_m=s.reference_m,
+            reference_speed_mps=s.reference_speed_mps, acc=s.acc, pedals=pedals, desired=est,
+            reaction=s.reaction, phase_time_s=s.phase_time_s, pedal_peak_mps2=s.pedal_peak_mps2,
+            expected_accel_mps2=s.expected_accel_mps2, surplus_time_s=s.surplus_time_s,
+            calm_time_s=s.calm_time_s, brake_level=s.brake_level, brake_held_s=s.brake_held_s,
+            surplus_mps2=s.surplus_mps2,
+        )  # fmt: skip
         self.state = s
         steer = decision.steering_wheel_rad if decision is not None else self._keep_lane(snapshot)
         # The foot presses the brake no harder than the driver can; harder in a UA panic.
@@ -445,7 +454,9 @@ class HumanDriver:
         leader: Neighbour | None,
         decision: LateralDecisionLike | None,
         grade: float = 0.0,
-    ) -> HumanState:
+    ) -> tuple[float, float, AccState]:
+        """The intended trajectory one step on: its position [m], speed [m/s] and the ACC-like
+        model's state."""
         p = self.params
         vr = s.reference_speed_mps
         gap = lead_v = None
@@ -468,7 +479,7 @@ class HumanDriver:
         if self._held_at_stop(x, v, leader):
             # Stopped with no room to go: the intended trajectory waits where the car is.
             ref, new_v = min(ref, x), 0.0
-        return replace(s, reference_m=ref, reference_speed_mps=new_v, acc=acc_state)
+        return ref, new_v, acc_state
 
     def _pull_accel_mps2(self, v: float, grade: float) -> float:
         """Acceleration of ``max_pull_share`` of the car's pull at ``v`` on ``grade`` (the
@@ -620,8 +631,15 @@ class HumanDriver:
     # ------------------------------------------------------------------ UA reaction
 
     def _perceive(
-        self, s: HumanState, dt: float, snapshot: WorldSnapshot, plant: PlantOutput
+        self,
+        s: HumanState,
+        dt: float,
+        snapshot: WorldSnapshot,
+        plant: PlantOutput,
+        reference: tuple[float, float, AccState],
     ) -> HumanState:
+        """The reaction to UA one step on, in the state with the intended trajectory
+        ``reference`` (``_advance_reference``) put in."""
         ua = self.params.ua
         v = max(snapshot.pose.speed_mps, 0.0)
         # Upper bound of what the driver's own pedals can give, from its car's model: coasting
@@ -638,16 +656,19 @@ class HumanDriver:
         surplus = plant.long_accel_mps2 - expected
         above = surplus > ua.notice_threshold_mps2
         at_level = s.reaction is Reaction.BRAKING and s.pedals.brake_pedal >= 0.9 * s.brake_level
-        s = replace(
-            s,
+        ref_m, ref_v, acc = reference
+        s = HumanState(
+            time_s=s.time_s, reference_m=ref_m, reference_speed_mps=ref_v, acc=acc,
+            pedals=s.pedals, desired=s.desired, reaction=s.reaction,
+            phase_time_s=s.phase_time_s + dt,
             pedal_peak_mps2=peak,
             expected_accel_mps2=expected,
-            surplus_mps2=surplus,
             surplus_time_s=s.surplus_time_s + dt if above else 0.0,
             calm_time_s=0.0 if surplus > 0.5 * ua.notice_threshold_mps2 else s.calm_time_s + dt,
-            phase_time_s=s.phase_time_s + dt,
+            brake_level=s.brake_level,
             brake_held_s=s.brake_held_s + dt if at_level else 0.0,
-        )
+            surplus_mps2=surplus,
+        )  # fmt: skip
         if s.reaction is Reaction.NORMAL:
             if s.surplus_time_s >= ua.notice_persistence_s:
                 return replace(s, reaction=Reaction.NOTICED, phase_time_s=0.0)
