@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from ua_sumo.trace import COLUMNS, Column, TraceBuffer
@@ -49,3 +50,25 @@ def test_a_full_buffer_and_unknown_columns_are_refused():
 def test_an_empty_buffer_gives_the_empty_schema():
     frame = TraceBuffer(5, EXTRA).to_frame()
     assert len(frame) == 0 and list(frame.columns) == [c.name for c in COLUMNS + EXTRA]
+
+
+def test_fixed_values_give_the_table_of_dict_rows_and_the_dict_overrides():
+    """A row as a tuple of the fixed columns plus a dict builds the same table as the whole
+    row as one dict; a dict value overrides the fixed one, and a missing dict key does not."""
+    fixed = ("time_s", "gear", "leader_id", "collision", "det_score")
+    rows = [
+        ((0.02, 3, "a", True, 0.5), {"det_state": "on", "lane": 1}),
+        ((0.04, 2, "", False, math.nan), {"gear": 4, "det_warning": True}),
+        ((0.06, 1, "b", np.bool_(True), np.float32(0.25)), {}),
+    ]
+    whole, parts = TraceBuffer(4, EXTRA), TraceBuffer(4, EXTRA, fixed)
+    for values, rest in rows:
+        whole.append({**dict(zip(fixed, values, strict=True)), **rest})
+        parts.append(rest, values)
+    a, b = whole.to_frame(), parts.to_frame()
+    pd.testing.assert_frame_equal(a, b)
+    assert b["gear"].tolist() == [3, 4, 1]
+    with pytest.raises(ValueError, match="5 fixed values"):
+        parts.append({}, (0.0,))
+    with pytest.raises(KeyError, match="fixed"):
+        TraceBuffer(1, fixed=("no_such_column",))

@@ -127,18 +127,32 @@ def schema_markdown() -> str:
 class TraceBuffer:
     """Collects trace rows, then builds the column arrays once at the end.
 
-    A row is kept as the dict it came in (appending costs a list append, not a hundred array
-    writes per tick); ``to_frame`` fills each column's array from the rows, with the defaults
-    for what a row did not fill: "" for text, NaN for floats, 0 else."""
+    A row comes as a tuple of the values of the buffer's ``fixed`` columns, in that order (what
+    every row fills: a tuple is cheaper to build than a dict and is kept as it came), and a
+    dict of any other columns; a value in the dict overrides the fixed one. ``to_frame`` fills
+    each column's array from the rows, with the defaults for what a row did not fill: "" for
+    text, NaN for floats, 0 else. Appending costs a list append, not a hundred array writes per
+    tick."""
 
-    def __init__(self, n_steps: int, extra: tuple[Column, ...] = ()) -> None:
+    def __init__(
+        self, n_steps: int, extra: tuple[Column, ...] = (), fixed: tuple[str, ...] = ()
+    ) -> None:
         self.columns = COLUMNS + extra
+        names = [c.name for c in self.columns]
+        missing = [f for f in fixed if f not in names]
+        if missing or len(set(fixed)) != len(fixed):
+            raise KeyError(f"fixed trace columns not in the schema or repeated: {list(fixed)}")
+        self.fixed = tuple(fixed)
+        self._fixed_rows: list[tuple] = []
         self._rows: list[dict[str, object]] = []
         self.capacity = n_steps
 
-    def append(self, row: dict[str, object]) -> None:
+    def append(self, row: dict[str, object], fixed: tuple = ()) -> None:
         if len(self._rows) >= self.capacity:
             raise IndexError("trace buffer is full")
+        if len(fixed) != len(self.fixed):
+            raise ValueError(f"a row needs {len(self.fixed)} fixed values, got {len(fixed)}")
+        self._fixed_rows.append(fixed)
         self._rows.append(row)
 
     def __len__(self) -> int:
@@ -147,20 +161,25 @@ class TraceBuffer:
     def to_frame(self) -> pd.DataFrame:
         rows, n = self._rows, len(self._rows)
         names = {c.name for c in self.columns}
-        unknown = set().union(*rows) - names if rows else set()
+        keys = set().union(*rows) if rows else set()
+        unknown = keys - names
         if unknown:
             raise KeyError(f"trace rows hold columns the schema lacks: {sorted(unknown)}")
+        fixed = dict(zip(self.fixed, zip(*self._fixed_rows, strict=True), strict=True)) if n else {}
         data = {}
         for c in self.columns:
             name = c.name
+            fill = "" if c.dtype == "str" else math.nan if c.dtype == "f8" else 0
+            values = fixed.get(name)
+            if values is None:
+                values = [r.get(name, fill) for r in rows]
+            elif name in keys:
+                values = [r.get(name, v) for r, v in zip(rows, values, strict=True)]
             if c.dtype == "str":
-                data[name] = np.fromiter((r.get(name, "") for r in rows), dtype=object, count=n)
+                data[name] = np.fromiter(values, dtype=object, count=n)
                 continue
-            if c.dtype == "f8":
-                fill, arr = math.nan, np.empty(n)
-            else:
-                fill, arr = 0, np.empty(n, dtype=np.dtype(c.dtype))
-            arr[:] = [r.get(name, fill) for r in rows]  # the casts of an array write
+            arr = np.empty(n, dtype=np.dtype(c.dtype) if c.dtype != "f8" else float)
+            arr[:] = values  # the casts of an array write
             data[name] = arr
         return pd.DataFrame(data)
 

@@ -4,6 +4,7 @@ trace; several egos share one world and see each other; the scripted world's pla
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 import pandas as pd
@@ -16,12 +17,12 @@ from ua_sumo.faults.config import FaultConfig, build_fault
 from ua_sumo.sensors.suite import SensorParams, SensorSuite
 from ua_sumo.signals import EgoPose
 from ua_sumo.sim.episode import EpisodeParams, EpisodeSeeds, run_episode
-from ua_sumo.sim.loop import EgoStack, run_loop, start_egos
+from ua_sumo.sim.loop import EgoStack, TraceSource, run_loop, start_egos
 from ua_sumo.sim.observers import TraceRecorder
 from ua_sumo.sim.scripted import LeadTraceWorld
 from ua_sumo.sim.sumo_world import SumoParams
 from ua_sumo.sim.traffic import TrafficParams
-from ua_sumo.trace import Column
+from ua_sumo.trace import COLUMNS, Column, TraceBuffer, columns
 from ua_sumo.vehicle import make_plant
 
 DT = 0.02
@@ -286,3 +287,81 @@ def test_background_traffic_leaves_room_for_every_ego():
     for tr in traces:
         assert not tr["collision"].any()
         assert tr["leader_gap_m"].iloc[0] > 2.0 and tr["follower_gap_m"].iloc[0] > 2.0
+
+
+def _row_as_before(road, e, source_values) -> dict:
+    """The trace row as the recorder built it before its fixed part: one dict per tick."""
+    pose, snap, cmd, inp, out = e.pose, e.snapshot, e.command, e.faulted, e.output
+    x, y, z, _, _, _ = road.frame_at(pose.s_m, pose.lateral_m)
+    row = {"time_s": e.time_s, "step": e.step, "x_m": x, "y_m": y, "z_m": z}
+    row |= {k: getattr(pose, k) for k in ("s_m", "lateral_m", "heading_rad")}
+    row |= {"lane": road.lane_of(pose.lateral_m), "accel_mps2": out.long_accel_mps2}
+    row |= {k: getattr(snap, k) for k in ("grade", "curvature_1pm", "sumo_speed_mps")}
+    row["sumo_lane"] = snap.sumo_lane_index
+    for k in ("speed_mps", "vx_mps", "vy_mps", "vz_mps", "yaw_rate_radps", "throttle",
+              "engine_rpm", "gear", "engine_torque_nm", "brake_torque_nm"):  # fmt: skip
+        row[k] = getattr(out, k)
+    for k in ("accel_pedal", "brake_pedal", "steering_wheel_rad"):
+        row[k + ("_cmd" if k != "steering_wheel_rad" else "")] = getattr(cmd, k)
+    row |= {"accel_pedal": inp.accel_pedal, "brake_pedal": inp.brake_pedal}
+    for name, n in (("leader", snap.leader), ("follower", snap.follower)):
+        row[f"{name}_gap_m"] = math.nan if n is None else n.gap_m
+        row[f"{name}_speed_mps"] = math.nan if n is None else n.speed_mps
+    row["leader_id"] = "" if snap.leader is None else snap.leader.vehicle_id
+    for name, n in (("leader", snap.adjacent_leader), ("follower", snap.adjacent_follower)):
+        row[f"adjacent_{name}_gap_m"] = math.nan if n is None else n.gap_m
+    row["collision"] = bool(e.collisions)
+    row["collision_with"] = ";".join(sorted({h.other_id for h in e.collisions}))
+    row |= e.label.as_row()
+    if e.reading is not None:
+        row |= e.reading.as_row()
+    else:
+        row |= {c.name: math.nan for c in COLUMNS if c.name.startswith("meas_") and c.dtype == "f8"}
+    row |= source_values
+    row |= e.mitigation_values
+    for name, det in e.detections.items():
+        row |= {f"{name}_warning": det.warning, f"{name}_score": det.score, **det.values}
+    return row
+
+
+@pytest.mark.parametrize("with_sensors", [True, False])
+def test_the_recorders_trace_equals_the_one_dict_per_tick_path(with_sensors):
+    """The trace recorder (fixed tuple + dict per tick) against the row of one dict per tick,
+    over a scripted run with a UA pulse, a throttle cut, a detector and a trace source."""
+    n = 400
+    world = LeadTraceWorld(*_lead(n * 0.02, 20.0), 4.5, 0.02)
+    sensors = None
+    if with_sensors:
+        sensors = SensorSuite(SensorParams())
+        sensors.reset(np.random.default_rng(3))
+    fault = build_fault(UA, horizon_s=n * 0.02)
+    fault.reset(np.random.default_rng(1))
+    ticks = iter(range(n))
+    # A trace source read once per tick; the reference replays what the recorder was given.
+    seen = []
+    live = TraceSource(
+        columns("driver_mode", "competitor_q"),
+        lambda: seen.append({"driver_mode": "free", "competitor_q": next(ticks) * 0.1}) or seen[-1],
+    )
+    stack = EgoStack(
+        "ego", make_plant("vehicle"), SimpleFollower(SimpleFollowerParams(desired_speed_mps=20.0)),
+        EgoPose(100.0 - 2.4, world.road.lane_lateral_m(0), 0.0, 20.0), fault=fault,
+        mitigation=ThrottleCut(5.0), sensors=sensors,
+        detectors=(AccelThreshold(1.0),) if with_sensors else (), sources=(live,),
+    )  # fmt: skip
+
+    class Before:
+        def start(self, world, stacks):
+            self.buf = TraceBuffer(n, stacks[0].columns)
+
+        def step(self, steps):
+            self.buf.append(_row_as_before(world.road, steps["ego"], seen[-1]))
+
+    rec, before = TraceRecorder(n), Before()
+    start_egos(world, [stack])
+    run_loop(world, [stack], n, [rec, before])
+    new, old = rec.frame("ego"), before.buf.to_frame()
+    pd.testing.assert_frame_equal(new, old)
+    assert new["ua_active"].any() and new["cut_engine_cut"].any()
+    assert new["meas_speed_mps_valid"].all() == with_sensors
+    assert new["competitor_q"].tolist() == pytest.approx(0.1 * np.arange(n))

@@ -110,7 +110,14 @@ if CHANNEL_NAMES[:_N_BUS] != _BUS_NAMES:  # step() takes the bus channels as the
 _TRUTH = operator.attrgetter(*CHANNEL_NAMES)
 _RANGES = tuple((c.min_value, c.max_value) for c in CHANNELS)
 _ACCEL, _BRAKE = CHANNEL_INDEX["accel_pedal"], CHANNEL_INDEX["brake_pedal"]
-_ROW_KEYS = tuple((f"meas_{name}", f"meas_{name}_valid") for name in CHANNEL_NAMES)
+_N_CHANNELS = len(CHANNEL_NAMES)
+TRACE_KEYS: tuple[str, ...] = (
+    *(key for name in CHANNEL_NAMES for key in (f"meas_{name}", f"meas_{name}_valid")),
+    "meas_grade_est_rad",
+    "meas_grade_valid",
+    "meas_gps_fresh",
+)
+"""The trace columns of a reading (``SensorReading.as_row``, ``trace_values``)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -167,16 +174,17 @@ class SensorReading:
 
     def as_row(self) -> dict[str, float | bool]:
         """Flat trace columns: ``meas_<channel>``, ``meas_<channel>_valid`` and the grade."""
-        row: dict[str, float | bool] = {}
-        for (key, key_valid), value, ok in zip(
-            _ROW_KEYS, _TRUTH(self), self.valid.tolist(), strict=True
-        ):
-            row[key] = value
-            row[key_valid] = ok
-        row["meas_grade_est_rad"] = self.grade_est_rad
-        row["meas_grade_valid"] = self.grade_valid
-        row["meas_gps_fresh"] = self.gps_fresh
-        return row
+        return dict(zip(TRACE_KEYS, self.trace_values(), strict=True))
+
+    def trace_values(self) -> list[float | bool]:
+        """The values of the trace columns ``TRACE_KEYS``, in that order."""
+        out: list[float | bool] = [False] * len(TRACE_KEYS)
+        out[0 : 2 * _N_CHANNELS : 2] = _TRUTH(self)
+        out[1 : 2 * _N_CHANNELS : 2] = self.valid.tolist()
+        out[-3] = self.grade_est_rad
+        out[-2] = self.grade_valid
+        out[-1] = self.gps_fresh
+        return out
 
 
 class SensorSuite:

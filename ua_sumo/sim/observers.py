@@ -14,11 +14,29 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 import pandas as pd
 
+from ua_sumo.faults.labels import NO_FAULT_LABEL
+from ua_sumo.sensors.suite import TRACE_KEYS
 from ua_sumo.sim.loop import EgoStack, EgoStep
 from ua_sumo.sim.world import World
-from ua_sumo.trace import COLUMN_NAMES, COLUMNS, VEHICLE_COLUMNS, TraceBuffer
+from ua_sumo.trace import COLUMN_NAMES, VEHICLE_COLUMNS, TraceBuffer
 
-_NO_SENSORS = {c.name: np.nan for c in COLUMNS if c.name.startswith("meas_") and c.dtype == "f8"}
+_BASE = (
+    "time_s", "step", "s_m", "lateral_m", "heading_rad", "x_m", "y_m", "z_m", "lane", "grade",
+    "curvature_1pm", "speed_mps", "vx_mps", "vy_mps", "vz_mps", "accel_mps2", "yaw_rate_radps",
+    "accel_pedal_cmd", "brake_pedal_cmd", "steering_wheel_rad", "accel_pedal", "brake_pedal",
+    "throttle", "engine_rpm", "gear", "engine_torque_nm", "brake_torque_nm", "leader_id",
+    "leader_gap_m", "leader_speed_mps", "follower_gap_m", "follower_speed_mps",
+    "adjacent_leader_gap_m", "adjacent_follower_gap_m", "sumo_speed_mps", "sumo_lane",
+    "collision", "collision_with",
+)  # fmt: skip
+"""The columns every tick fills from the ego's step, in the order of ``TraceRecorder``'s row."""
+_LABEL = tuple(NO_FAULT_LABEL.as_row())
+"""The fault label's columns (``FaultLabel.as_row``)."""
+FIXED_COLUMNS = _BASE + _LABEL + TRACE_KEYS
+"""The trace columns a ``TraceRecorder`` row fills positionally (``TraceBuffer``'s fixed part);
+the driver's, the responders', the mitigation's and the detectors' come as a dict."""
+_NO_SENSORS = tuple(False if k.endswith(("_valid", "_fresh")) else math.nan for k in TRACE_KEYS)
+"""The sensor columns of a tick without sensors: NaN, and False for the flags."""
 
 
 def _gap(n) -> float:
@@ -34,6 +52,8 @@ class TraceRecorder:
         self.n_steps = n_steps
         self._buffers: dict[str, TraceBuffer] = {}
         self._stacks: dict[str, EgoStack] = {}
+        self._label = None
+        self._label_values: tuple = ()
 
     def start(self, world: World, stacks: Sequence[EgoStack]) -> None:
         self._road = world.road
@@ -43,7 +63,7 @@ class TraceRecorder:
             names = [c.name for c in extra]
             if len(set(names)) != len(names) or set(names) & set(COLUMN_NAMES):
                 raise ValueError(f"ego {s.ego_id!r}: trace columns declared twice: {names}")
-            self._buffers[s.ego_id] = TraceBuffer(self.n_steps, tuple(extra))
+            self._buffers[s.ego_id] = TraceBuffer(self.n_steps, tuple(extra), FIXED_COLUMNS)
             self._stacks[s.ego_id] = s
 
     def step(self, steps: Mapping[str, EgoStep]) -> None:
@@ -53,56 +73,63 @@ class TraceRecorder:
             x, y, z, _, _, _ = road.frame_at(pose.s_m, pose.lateral_m)
             hits = e.collisions
             lead, fol, nan = snap.leader, snap.follower, math.nan
-            row = {
-                "time_s": e.time_s,
-                "step": e.step,
-                "s_m": pose.s_m,
-                "lateral_m": pose.lateral_m,
-                "heading_rad": pose.heading_rad,
-                "x_m": x,
-                "y_m": y,
-                "z_m": z,
-                "lane": road.lane_of(pose.lateral_m),
-                "grade": snap.grade,
-                "curvature_1pm": snap.curvature_1pm,
-                "speed_mps": out.speed_mps,
-                "vx_mps": out.vx_mps,
-                "vy_mps": out.vy_mps,
-                "vz_mps": out.vz_mps,
-                "accel_mps2": out.long_accel_mps2,
-                "yaw_rate_radps": out.yaw_rate_radps,
-                "accel_pedal_cmd": cmd.accel_pedal,
-                "brake_pedal_cmd": cmd.brake_pedal,
-                "steering_wheel_rad": cmd.steering_wheel_rad,
-                "accel_pedal": inp.accel_pedal,
-                "brake_pedal": inp.brake_pedal,
-                "throttle": out.throttle,
-                "engine_rpm": out.engine_rpm,
-                "gear": out.gear,
-                "engine_torque_nm": out.engine_torque_nm,
-                "brake_torque_nm": out.brake_torque_nm,
-                "leader_id": "" if lead is None else lead.vehicle_id,
-                "leader_gap_m": nan if lead is None else lead.gap_m,
-                "leader_speed_mps": nan if lead is None else lead.speed_mps,
-                "follower_gap_m": nan if fol is None else fol.gap_m,
-                "follower_speed_mps": nan if fol is None else fol.speed_mps,
-                "adjacent_leader_gap_m": _gap(snap.adjacent_leader),
-                "adjacent_follower_gap_m": _gap(snap.adjacent_follower),
-                "sumo_speed_mps": snap.sumo_speed_mps,
-                "sumo_lane": snap.sumo_lane_index,
-                "collision": bool(hits),
-                "collision_with": ";".join(sorted({h.other_id for h in hits})) if hits else "",
-            }
-            row.update(e.label.as_row())
-            row.update(e.reading.as_row() if e.reading is not None else _NO_SENSORS)
+            label = e.label
+            if label is not self._label:
+                # Without a fault every tick carries the same label object.
+                row = label.as_row()
+                self._label, self._label_values = label, tuple(row[k] for k in _LABEL)
+            reading = e.reading
+            fixed = (
+                e.time_s,
+                e.step,
+                pose.s_m,
+                pose.lateral_m,
+                pose.heading_rad,
+                x,
+                y,
+                z,
+                road.lane_of(pose.lateral_m),
+                snap.grade,
+                snap.curvature_1pm,
+                out.speed_mps,
+                out.vx_mps,
+                out.vy_mps,
+                out.vz_mps,
+                out.long_accel_mps2,
+                out.yaw_rate_radps,
+                cmd.accel_pedal,
+                cmd.brake_pedal,
+                cmd.steering_wheel_rad,
+                inp.accel_pedal,
+                inp.brake_pedal,
+                out.throttle,
+                out.engine_rpm,
+                out.gear,
+                out.engine_torque_nm,
+                out.brake_torque_nm,
+                "" if lead is None else lead.vehicle_id,
+                nan if lead is None else lead.gap_m,
+                nan if lead is None else lead.speed_mps,
+                nan if fol is None else fol.gap_m,
+                nan if fol is None else fol.speed_mps,
+                _gap(snap.adjacent_leader),
+                _gap(snap.adjacent_follower),
+                snap.sumo_speed_mps,
+                snap.sumo_lane_index,
+                bool(hits),
+                ";".join(sorted({h.other_id for h in hits})) if hits else "",
+                *self._label_values,
+                *(reading.trace_values() if reading is not None else _NO_SENSORS),
+            )
+            rest: dict[str, object] = {}
             for source in self._stacks[ego_id].sources:
-                row.update(source.values())
-            row.update(e.mitigation_values)
+                rest.update(source.values())
+            rest.update(e.mitigation_values)
             for name, det in e.detections.items():
-                row[f"{name}_warning"] = det.warning
-                row[f"{name}_score"] = det.score
-                row.update(det.values)
-            self._buffers[ego_id].append(row)
+                rest[f"{name}_warning"] = det.warning
+                rest[f"{name}_score"] = det.score
+                rest.update(det.values)
+            self._buffers[ego_id].append(rest, fixed)
 
     def frame(self, ego_id: str) -> pd.DataFrame:
         return self._buffers[ego_id].to_frame()
