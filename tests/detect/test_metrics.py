@@ -1,5 +1,7 @@
 """Metrics of 2.18-2.19, 2.27-2.30 and the extra ones, against hand-counted cases."""
 
+import math
+
 import numpy as np
 import pytest
 
@@ -9,7 +11,9 @@ from ua_sumo.detect.metrics import (
     detection_by_magnitude,
     event_runs,
     event_score,
+    false_alarms_by_condition,
     false_alarms_per_hour,
+    poisson_interval,
     reaction_times,
     threshold_curves,
     wilson_interval,
@@ -107,3 +111,26 @@ def test_detection_over_magnitude():
     assert [(b.n_error, b.n_detected) for b in bins] == [(1, 1), (2, 1)]
     assert bins[1].detection_rate == 0.5
     assert bins[1].interval == pytest.approx(wilson_interval(1, 2))
+
+
+def test_false_alarms_by_condition_counts_normal_points_per_hour_of_each_condition():
+    ua = np.array([0, 0, 1, 1, 0, 0, 0, 0], dtype=bool)
+    warn = np.array([1, 0, 1, 0, 0, 1, 1, 0], dtype=bool)
+    cond = np.array(["a", "a", "a", "b", "b", "b", "a", "b"])
+    # Normal points 0, 1, 6 are 'a' (alarms at 0 and 6), 4, 5, 7 are 'b' (alarm at 5); the
+    # warning at UA point 2 is no false alarm. Points of 1200 s: 3 points = 1 h per condition.
+    a, b, c = false_alarms_by_condition(ua, warn, cond, 1200.0, order=["a", "b", "c"])
+    assert (a.false_alarms, b.false_alarms, c.false_alarms) == (2, 1, 0)
+    assert a.hours == pytest.approx(1.0) and c.hours == 0.0 and a.total_hours == pytest.approx(2.0)
+    assert a.per_hour == pytest.approx(2.0) and b.per_hour == pytest.approx(1.0)
+    assert a.share_of_alarms == pytest.approx(2 / 3) and b.share_of_hours == pytest.approx(0.5)
+    # Garwood: 2 events -> (0.2422, 7.2247); Wilson 2 of 3 -> (0.2077, 0.9385).
+    assert a.interval == pytest.approx((0.2422, 7.2247), abs=1e-4)
+    assert a.share_interval == pytest.approx((0.2077, 0.9385), abs=1e-4)
+    assert math.isnan(c.per_hour) and all(math.isnan(x) for x in c.interval)
+    assert c.share_of_alarms == 0.0  # a bin with no alarm and no hours
+    # Default order: the labels of the normal points, sorted.
+    assert [x.label for x in false_alarms_by_condition(ua, warn, cond, 1.0)] == ["a", "b"]
+    with pytest.raises(ValueError, match="one value per point"):
+        false_alarms_by_condition(ua, warn, cond[:-1], 1.0)
+    assert poisson_interval(4, 2.0) == pytest.approx((1.0899 / 2, 10.2416 / 2), abs=1e-4)

@@ -1,6 +1,7 @@
 """The online detector in the loop's slot against its offline twin (same decisions)."""
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pandas as pd
@@ -104,3 +105,20 @@ def test_nothing_is_decided_between_points(trained, held_out, steps_per_point):
     det.reset(np.random.default_rng(0))
     d = det.step(readings[0], None, {})
     assert d.warning is False and math.isnan(d.score) and d.values["seqdet_decided"] is False
+
+
+def test_online_equals_offline_with_the_hold_off_and_the_hold_acts(
+    trained, held_out, steps_per_point
+):
+    frame, over, readings = held_out
+    plain = detect_trace(frame, over, trained.model, steps_per_point=steps_per_point)
+    n_plain = int(plain["seqdet_warning"].sum())
+    assert n_plain >= 2  # the stage below has something to act on
+    model = replace(trained.model, chain=replace(trained.model.chain, hold_s=60.0))
+    det = SequentialUADetector(model, steps_per_point=steps_per_point)
+    online = _run_online(det, readings)
+    _same(online, detect_trace(frame, over, model, steps_per_point=steps_per_point))
+    warned = online["seqdet_warning"].to_numpy(bool)
+    # A 60-s hold on a 60-s drive leaves the first warning only, one of the plain chain's.
+    assert warned.sum() == 1 < n_plain
+    assert not (warned & ~plain["seqdet_warning"].to_numpy(bool)).any()

@@ -1,6 +1,7 @@
 """The multilayer sequential detector (2.4.4): the chain, training, weights, online = offline."""
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -8,10 +9,12 @@ import pytest
 from ua_sumo.detect.features import FeatureParams, PointSeries, feature_matrix, point_rows
 from ua_sumo.detect.metrics import event_score
 from ua_sumo.detect.sequential import (
+    ChainState,
     Mlp,
     SequentialModel,
     SequentialParams,
     detect_series,
+    expected_inputs,
     shift_flags,
 )
 from ua_sumo.detect.train import (
@@ -182,3 +185,54 @@ def test_ua_window_keeps_normal_points_and_the_first_points_of_each_error(table,
         assert 0 < b.y.sum() < a.y.sum()
     with pytest.raises(ValueError, match="ua_window_s"):
         TrainParams(ua_window_s=0.0)
+
+
+def _with_chain(model: SequentialModel, **chain) -> SequentialModel:
+    return replace(model, chain=replace(model.chain, **chain))
+
+
+def test_hold_off_suppresses_warnings_for_its_time_after_a_warning():
+    twice = BASE + BASE[5:] + [0.0] * 3  # peaks at 7 and 14 (points of 1 s)
+    model = _hand_model(None)
+    assert np.nonzero(detect_series(_series(twice), model).warning)[0].tolist() == [7, 14]
+    held = detect_series(_series(twice), _with_chain(model, hold_s=7.0))
+    assert np.nonzero(held.warning)[0].tolist() == [7]  # 14 - 7 <= 7 points
+    assert held.score[14] == pytest.approx(
+        model.peak.prob(np.r_[np.zeros(MA0), 3.0, np.zeros(N_F - MA0 - 1)])
+    )
+    assert np.nonzero(detect_series(_series(twice), _with_chain(model, hold_s=6.0)).warning)[
+        0
+    ].tolist() == [7, 14]
+    # A suppressed warning does not extend the hold: peaks at 7, 14, 21 with a 10-s hold.
+    thrice = twice[:-3] + BASE[5:] + [0.0] * 3
+    out = detect_series(_series(thrice), _with_chain(model, hold_s=10.0)).warning
+    assert np.nonzero(out)[0].tolist() == [7, 21]
+    chain = ChainState(_with_chain(model, hold_s=7.0))
+    reasons = [chain.push(np.r_[np.zeros(MA0), m, np.zeros(N_F - MA0 - 1)], m, 150.0, 15.0,
+                          2000.0).suppressed for m in twice]  # fmt: skip
+    assert reasons[15] == "hold" and reasons.count("hold") == 1 and reasons[8] == ""
+    with pytest.raises(ValueError, match="hold_s"):
+        SequentialParams(hold_s=-1.0)
+
+
+def _residual_model(confirm: float | None) -> SequentialModel:
+    """The hand chain with one residual tap; MA_hat = 0.5 m/s^2 everywhere, so r = MA - 0.5."""
+    idx = expected_inputs(FP.names)
+    expected = Mlp((np.zeros((1, len(idx))),), (np.array([0.5]),), np.zeros(len(idx)),
+                   np.ones(len(idx)), math.nan)  # fmt: skip
+    w = np.zeros((1, N_F + 1))
+    w[0, MA0] = 4.0
+    peak = Mlp((w,), (np.array([-4.0]),), np.zeros(N_F + 1), np.ones(N_F + 1), 0.5)
+    rise = Mlp((np.zeros((1, N_F + 1)),), (np.array([4.6]),), np.zeros(N_F + 1),
+               np.ones(N_F + 1), 0.5)  # fmt: skip
+    chain = SequentialParams(residual_taps=1, confirm_min_residual_mps2=confirm)
+    return SequentialModel(FP, chain, rise, peak, None, expected)
+
+
+def test_residual_confirmation_needs_the_residual_at_the_decision_point():
+    # The peak at 7 is decided at 8, where MA = 1.0: r = 0.5 m/s^2.
+    assert detect_series(_series(BASE), _residual_model(None)).warning[7]
+    assert detect_series(_series(BASE), _residual_model(0.5)).warning[7]
+    assert not detect_series(_series(BASE), _residual_model(0.51)).warning.any()
+    with pytest.raises(ValueError, match="residual_taps"):
+        SequentialParams(confirm_min_residual_mps2=0.1)

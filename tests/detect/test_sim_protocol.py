@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from ua_sumo.detect import sim_protocol as sp
+from ua_sumo.detect.features import PointSeries
 
 
 def test_poisson_interval_matches_the_exact_garwood_values():
@@ -70,3 +71,53 @@ def test_miss_table_counts_errors_by_headroom_pedal_and_speed():
     assert "| pedal pressed: brake | 1 | 0 |" in text
     assert "| speed at onset [m/s] 30-60 | 1 | 0 |" in text
     assert sp.miss_lines([_fold(1, 1, 0, 1.0, [0.5])]) == []  # no event facts: no table
+
+
+def _conditions_series():
+    """60 points of 0.1 s: gas steady, then rising (from 20), brake (40-44); a downshift-like
+    GR jump at 30 (2000 -> 3000 rpm at 15 m/s); UA at 50-52; speed 2 m/s from 55; 5 % grade
+    from 10 to 19."""
+    n = 60
+    gp = np.full(n, 0.2)
+    gp[20:40] = 0.2 + 0.01 * np.arange(20)  # +0.1 per 1 s
+    bp = np.zeros(n)
+    bp[40:45] = 0.3
+    rpm = np.where(np.arange(n) < 30, 2000.0, 3000.0)
+    v = np.full(n, 15.0)
+    v[55:] = 2.0
+    grade = np.zeros(n)
+    grade[10:20] = math.atan(0.05)
+    ua = np.zeros(n, bool)
+    ua[50:53] = True
+    return PointSeries(0.1 * np.arange(n), gp, bp, rpm, v, np.zeros(n), grade, ua, np.zeros(n))
+
+
+def test_point_conditions_label_pedal_shift_speed_grade_and_errors(trained):
+    c = sp.point_conditions(_conditions_series(), trained.model, 0.1, "smooth")
+    assert c["pedal"][5] == "gas steady" and c["pedal"][35] == "gas rising"
+    assert c["pedal"][42] == "brake" and c["pedal"][47] == "gas falling"  # 0.39 -> 0.2
+    # The GR jump shows at points 30-32 (span 0.3 s); 0.5 s either side is 'near'.
+    shift = c["shift"] == "gear shift within 0.5 s"
+    assert shift[25] and shift[37] and not shift[24] and not shift[38]
+    assert c["speed"][10] == "10-20" and c["speed"][56] == "0-3"
+    assert c["grade"][15] == ">= 4" and c["grade"][5] == "-1 to 1"
+    err = c["error"]
+    assert err[39] == "farther from errors" and err[40] == "within 1 s before an error"
+    assert err[49] == "within 1 s before an error" and err[53] == "within 3 s after an error"
+    assert set(c["residual"]) == {"unknown"}  # the fixture's model has no residual network
+    assert set(c["style"]) == {"smooth"}
+
+
+def test_false_alarm_section_pools_the_folds_by_condition():
+    f = _fold(1, 1, 2, 1.0, [0.5])
+    n = 4
+    f.extra.update(
+        ua=np.array([0, 0, 1, 0], bool), warn=np.array([1, 0, 1, 1], bool),
+        conditions={k: np.array(["x"] * n, dtype=object) for k in sp.FA_CONDITIONS},
+    )  # fmt: skip
+    f.extra["conditions"]["pedal"] = np.array(["brake", "gas rising", "brake", "gas rising"])
+    text = "\n".join(sp.false_alarm_lines([f], 900.0))  # 3 normal points of 0.25 h
+    assert "| brake | 0.25 (33.33%) | 1 | 50.00% " in text
+    assert "| gas rising | 0.50 (66.67%) | 1 | 50.00% " in text and "| 2.0 (0.1-11.1) |" in text
+    assert "| no pedal |" not in text  # empty bins are left out
+    assert sp.false_alarm_lines([_fold(1, 1, 0, 1.0, [0.5])], 0.1) == []

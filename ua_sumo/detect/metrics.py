@@ -173,6 +173,18 @@ def wilson_interval(successes: int, n: int, z: float = Z95) -> tuple[float, floa
     return max(0.0, centre - half), min(1.0, centre + half)
 
 
+def poisson_interval(k: int, exposure: float) -> tuple[float, float]:
+    """Exact (Garwood) 95 % interval of a Poisson rate with ``k`` events in ``exposure``
+    (NaN, NaN when the exposure is zero)."""
+    from scipy.stats import chi2
+
+    if exposure <= 0:
+        return (math.nan, math.nan)
+    lo = 0.0 if k == 0 else chi2.ppf(0.025, 2 * k) / 2.0
+    hi = chi2.ppf(0.975, 2 * k + 2) / 2.0
+    return (lo / exposure, hi / exposure)
+
+
 def bootstrap_median_interval(
     values: np.ndarray, rng: np.random.Generator, n_boot: int = 2000, level: float = 0.95
 ) -> tuple[float, float, float]:
@@ -266,4 +278,69 @@ def detection_by_magnitude(
         last = i == len(edges) - 2
         sel = (emag >= lo) & ((emag <= hi) if last else (emag < hi))
         out.append(MagnitudeBin(float(lo), float(hi), int(sel.sum()), int(det[sel].sum())))
+    return out
+
+
+@dataclass(frozen=True, slots=True)
+class RateBin:
+    """False alarms among the normal points of one driving condition."""
+
+    label: str
+    false_alarms: int
+    hours: float
+    """Normal driving in the condition [h]."""
+    total_false_alarms: int
+    """False alarms in all conditions together."""
+    total_hours: float
+    """Normal driving in all conditions together [h]."""
+
+    @property
+    def per_hour(self) -> float:
+        """False alarms per hour of normal driving in the condition [1/h]."""
+        return _ratio(self.false_alarms, self.hours)
+
+    @property
+    def interval(self) -> tuple[float, float]:
+        """Exact Poisson 95 % interval of ``per_hour`` [1/h]."""
+        return poisson_interval(self.false_alarms, self.hours)
+
+    @property
+    def share_of_alarms(self) -> float:
+        return _ratio(self.false_alarms, self.total_false_alarms)
+
+    @property
+    def share_interval(self) -> tuple[float, float]:
+        """Wilson 95 % interval of ``share_of_alarms`` [-]."""
+        return wilson_interval(self.false_alarms, self.total_false_alarms)
+
+    @property
+    def share_of_hours(self) -> float:
+        return _ratio(self.hours, self.total_hours)
+
+
+def false_alarms_by_condition(
+    ua: np.ndarray, warning: np.ndarray, condition: np.ndarray, point_interval_s: float,
+    order: Sequence[str] | None = None,
+) -> list[RateBin]:  # fmt: skip
+    """False alarms (normal points with a warning, 2.19) per hour of the normal driving in each
+    condition: a condition label per point; the exposure of a bin is its normal points times
+    ``point_interval_s``. ``order`` fixes the bins listed (default: the labels present, sorted);
+    UA points count in no bin."""
+    ua = np.asarray(ua, dtype=bool)
+    w = np.asarray(warning, dtype=bool)
+    c = np.asarray(condition)
+    if not (len(ua) == len(w) == len(c)):
+        raise ValueError("ua, warning and condition need one value per point")
+    if not point_interval_s > 0:
+        raise ValueError("point_interval_s must be > 0")
+    normal = ~ua
+    total_fa = int(np.sum(w & normal))
+    total_n = int(np.sum(normal))
+    labels = list(order) if order is not None else sorted(set(c[normal].tolist()))
+    out = []
+    for lab in labels:
+        m = normal & (c == lab)
+        k, n = int(np.sum(w & m)), int(np.sum(m))
+        hours = n * point_interval_s / 3600.0
+        out.append(RateBin(str(lab), k, hours, total_fa, total_n * point_interval_s / 3600.0))
     return out

@@ -33,6 +33,21 @@ of ``features.EXPECTED_ONLY_PREFIXES`` (the pedals through their lags, RPM, GR a
 which come last in the vector; the classifiers read the columns before them
 (``classifier_width``) and the residual taps.
 
+Two optional stages after the third classifier, ours (the text stops at "the system gives a
+warning"), applied in this order to a peak that passed it:
+
+4. *residual confirmation* (``confirm_min_residual_mps2``, needs ``residual_taps`` > 0): the
+   residual at the decision point k = j + 1 must reach the given value. Its one-sided form is
+   the sign of the optimal test (``cusum``, ``limit``): UA only adds acceleration the pedals do
+   not explain. Off by default: on the validation trials of the five 100/20 training folds
+   every threshold tried (r_k >= 0 to 0.15 m/s^2, a windowed GLR and CUSUMs of the residual)
+   cost detected errors (r_k >= 0: 173 of 175 kept, false alarms 30 -> 23 with the hold).
+5. *alarm hold-off* (``hold_s``): after a warning no new warning is given for ``hold_s``; a
+   suppressed warning does not extend the hold. A warning is a request to act (the brake assist
+   cuts the engine), and half of the false alarms of the cascade without it were repeats in the
+   3 s after an error it had already warned about, the car still answering the fault and the
+   driver reacting (``sim_protocol``, "where the false alarms come from").
+
 The warning belongs to the peak point j; it is decided when point j + 1 is known (its peak test
 needs MA(j + 1)), so ``decision_time_s`` is the time of point j + 1.
 
@@ -80,6 +95,12 @@ class SequentialParams:
     as the car slows, with no shift [rpm]."""
     residual_taps: int = 0
     """Taps of the expected-acceleration residual appended to the features (0: none) [-]."""
+    confirm_min_residual_mps2: float | None = None
+    """Stage 4: a warning needs the residual r = MA - MA_hat at its decision point to be at
+    least this (None: no confirmation; needs ``residual_taps`` > 0) [m/s^2]."""
+    hold_s: float = 0.0
+    """Stage 5: after a warning, none for this long (0: every warning stands; the text's chain);
+    measured from the warned point [s]."""
 
     def __post_init__(self) -> None:
         if self.peak_window_points < 1 or self.rise_span_points < 1:
@@ -90,6 +111,14 @@ class SequentialParams:
             raise ValueError("shift_rel_change must be > 0, shift_min_speed_mps >= 0")
         if self.residual_taps < 0:
             raise ValueError("residual_taps must be >= 0")
+        if self.confirm_min_residual_mps2 is not None and self.residual_taps == 0:
+            raise ValueError("confirm_min_residual_mps2 needs residual_taps > 0")
+        if not self.hold_s >= 0:
+            raise ValueError("hold_s must be >= 0")
+
+    def hold_points(self, point_interval_s: float) -> int:
+        """The hold-off in points [-]."""
+        return round(self.hold_s / point_interval_s)
 
     def span_points(self, point_interval_s: float) -> int:
         """The GR span in points (at least one) [-]."""
@@ -232,6 +261,9 @@ class ChainOutput:
     """Rise-classifier output at k (NaN when k is not a rise candidate)."""
     shift_prob: float = math.nan
     """Shift-classifier output at j (NaN when j was not sent to the third stage)."""
+    suppressed: str = ""
+    """Why a peak over the threshold gave no warning after the third stage: 'residual'
+    (stage 4), 'hold' (stage 5), '' (none)."""
 
 
 class ChainState:
@@ -256,6 +288,8 @@ class ChainState:
         self._res: deque[float] = deque(maxlen=max(1, (taps - 1) * self._spacing + 1))
         self._res_idx = expected_inputs(self.model.features.names)
         self._width = classifier_width(self.model.features.names)
+        self._hold = self.model.chain.hold_points(tau)
+        self._last_warning = -(10**9)
 
     def push(
         self,
@@ -315,7 +349,17 @@ class ChainState:
             if passed:
                 score = p2
         warning = score >= m.peak.threshold and score > 0.0
-        return ChainOutput(j, warning, score, rise_prob, shift_prob)
+        suppressed = ""
+        if warning and p.confirm_min_residual_mps2 is not None:
+            r_k = self._res[-1]  # NaN (unknown) fails the comparison: no confirmation
+            if not r_k >= p.confirm_min_residual_mps2:
+                warning, suppressed = False, "residual"
+        if warning:
+            if j - self._last_warning <= self._hold:
+                warning, suppressed = False, "hold"
+            else:
+                self._last_warning = j
+        return ChainOutput(j, warning, score, rise_prob, shift_prob, suppressed)
 
     def _augment(self, features: np.ndarray, ma: float) -> np.ndarray:
         """The vector with the residual taps appended (NaN where not yet known)."""

@@ -34,21 +34,29 @@ import argparse
 import json
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
 from ua_sumo.detect.data import PointTable, load_trials, point_table, row_interval_s
+from ua_sumo.detect.features import feature_matrix
 from ua_sumo.detect.metrics import (
     bootstrap_median_interval,
     confusion,
     detection_by_magnitude,
     event_runs,
     event_score,
+    false_alarms_by_condition,
+    poisson_interval,
     wilson_interval,
 )
-from ua_sumo.detect.sequential import SequentialModel, detect_series
+from ua_sumo.detect.sequential import (
+    SequentialModel,
+    detect_series,
+    residual_columns,
+    shift_flags,
+)
 from ua_sumo.detect.train import TrainParams, params_for_interval, train_sequential
 
 DISSERTATION_TABLE_2_7 = {
@@ -94,15 +102,22 @@ class FoldResult:
         return self.detected / n if n else math.nan
 
 
-def score_series(series, model: SequentialModel, tau: float, name: str) -> FoldResult:
-    """Run the detector over ``series`` (one per trial) and count as sections 2.4-2.5 do."""
+def score_series(
+    series, model: SequentialModel, tau: float, name: str, styles: Sequence[str] | None = None
+) -> FoldResult:
+    """Run the detector over ``series`` (one per trial) and count as sections 2.4-2.5 do;
+    ``styles``: the pedal style of each series' driver (for the false-alarm table)."""
     ua_parts, warn_parts, trial_parts, t_parts, dec_parts, mag_parts = [], [], [], [], [], []
     onset = {"gp": [], "bp": [], "speed": []}
+    cond_parts: list[dict[str, np.ndarray]] = []
     for i, s in enumerate(series):
         onset["gp"].append(s.gp)
         onset["bp"].append(s.bp)
         onset["speed"].append(s.speed_mps)
         d = detect_series(s, model)
+        cond_parts.append(
+            point_conditions(s, model, tau, styles[i] if styles is not None else "unknown")
+        )
         ua_parts.append(s.ua)
         warn_parts.append(d.warning)
         trial_parts.append(np.full(len(s), i))
@@ -145,8 +160,119 @@ def score_series(series, model: SequentialModel, tau: float, name: str) -> FoldR
         fp=c.fp,
         fn=c.fn,
         tn=c.tn,
-        extra={"ua": ua, "warn": warn, "mag": mag, "trial": trial, "events": events},
-    )
+        extra={"ua": ua, "warn": warn, "mag": mag, "trial": trial, "events": events,
+               "conditions": {k: np.concatenate([c[k] for c in cond_parts])
+                              for k in cond_parts[0]} if cond_parts else {}},
+    )  # fmt: skip
+
+
+FA_CONDITIONS = {
+    "pedal": ("brake", "gas rising", "gas falling", "gas steady", "no pedal"),
+    "shift": ("gear shift within 0.5 s", "no shift within 0.5 s"),
+    "speed": ("0-3", "3-10", "10-20", "20-30", ">= 30"),
+    "grade": ("< -4", "-4 to -1", "-1 to 1", "1 to 4", ">= 4"),
+    "residual": ("< 0", "0-0.1", "0.1-0.2", "0.2-0.4", ">= 0.4", "unknown"),
+    "error": ("within 1 s before an error", "within 3 s after an error", "farther from errors"),
+    "style": None,
+}
+"""The condition groups of the false-alarm table and their bins (None: those present)."""
+
+FA_TITLES = {
+    "pedal": "pedal at the point (gas rising / falling: GP_d moved > 0.05 over the last 1 s)",
+    "shift": "gear shift (GR of 2.23 as the chain's shift test sees it) within 0.5 s",
+    "speed": "speed [m/s]",
+    "grade": "road grade (2.21 estimate) [%]",
+    "residual": "residual r = MA - MA_hat at the point [m/s^2]",
+    "error": "time to the nearest error of the trial",
+    "style": "driver's pedal style",
+}
+
+GAS_MOVE = 0.05
+"""Change of GP_d over 1 s that makes the gas pedal 'rising' or 'falling' [0, 1]."""
+
+
+def _bins(x: np.ndarray, edges: Sequence[float], labels: Sequence[str]) -> np.ndarray:
+    """Label of each value's bin [edges[i], edges[i + 1]) (NaN: 'unknown')."""
+    idx = np.searchsorted(np.asarray(edges, float), x, side="right") - 1
+    out = np.array(labels, dtype=object)[np.clip(idx, 0, len(labels) - 1)]
+    out[~np.isfinite(x)] = "unknown"
+    return out
+
+
+def point_conditions(s, model: SequentialModel, tau: float, style: str) -> dict[str, np.ndarray]:
+    """What the car was doing at each point of a series, by the groups of ``FA_CONDITIONS``."""
+    n = len(s)
+    back = max(1, round(1.0 / tau))
+    d_gp = np.full(n, 0.0)
+    d_gp[back:] = s.gp[back:] - s.gp[:-back]
+    pedal = np.where(s.gp > PEDAL_ON, "gas steady", "no pedal").astype(object)
+    pedal[d_gp > GAS_MOVE] = "gas rising"
+    pedal[d_gp < -GAS_MOVE] = "gas falling"
+    pedal[s.bp > PEDAL_ON] = "brake"
+    feats = feature_matrix(s, model.features)
+    names = model.features.names
+    gr = feats[:, names.index("gr_lag0")]
+    sh = shift_flags(s, np.nan_to_num(gr), model.chain, tau)
+    near = max(1, round(0.5 / tau))
+    close = np.zeros(n, dtype=bool)
+    for i in np.nonzero(sh)[0]:
+        close[max(0, i - near) : i + near + 1] = True
+    if model.expected is not None:
+        spacing = model.features.tap_spacing_points
+        r = residual_columns(feats, s.ma, model.expected, 1, spacing, names)[:, 0]
+    else:
+        r = np.full(n, np.nan)
+    # Time to the nearest error: points up to 1 s before an error's first point, up to 3 s
+    # after its last (the car still answers the fault, the driver reacts).
+    err = np.full(n, "farther from errors", dtype=object)
+    before, after = max(1, round(1.0 / tau)), max(1, round(3.0 / tau))
+    for a, b in event_runs(s.ua):
+        err[b : b + after] = "within 3 s after an error"
+        err[max(0, a - before) : a] = "within 1 s before an error"
+    return {
+        "pedal": pedal,
+        "shift": np.where(close, FA_CONDITIONS["shift"][0], FA_CONDITIONS["shift"][1]),
+        "speed": _bins(s.speed_mps, [-np.inf, 3, 10, 20, 30], FA_CONDITIONS["speed"]),
+        "grade": _bins(
+            100 * np.tan(s.grade_rad), [-np.inf, -4, -1, 1, 4], FA_CONDITIONS["grade"]
+        ),  # fmt: skip
+        "residual": _bins(r, [-np.inf, 0, 0.1, 0.2, 0.4], FA_CONDITIONS["residual"][:-1]),
+        "error": err,
+        "style": np.full(n, style, dtype=object),
+    }
+
+
+def false_alarm_lines(folds: Sequence[FoldResult], tau: float) -> list[str]:
+    """False alarms per hour of normal driving by the conditions at the alarm point, pooled
+    over the folds (exact Poisson intervals; the share of all alarms with a Wilson interval)."""
+    cond = [f.extra.get("conditions") for f in folds]
+    if not cond or any(not c for c in cond):
+        return []
+    ua = np.concatenate([f.extra["ua"] for f in folds])
+    warn = np.concatenate([f.extra["warn"] for f in folds])
+    lines = [
+        "False alarms are normal points with a warning (2.19); each row is the normal driving "
+        "in one condition: its hours, the alarms in it and their rate (exact Poisson 95 %), "
+        "and its share of all alarms (Wilson 95 %) beside its share of the hours.",
+        "",
+        "| condition at the point | normal h (share) | false alarms | share of alarms "
+        "(95 %) | per hour (95 %) |",
+        "|---|---|---|---|---|",
+    ]
+    for key, order in FA_CONDITIONS.items():
+        c = np.concatenate([x[key] for x in cond])
+        lines.append(f"| **{FA_TITLES[key]}** | | | | |")
+        for b in false_alarms_by_condition(ua, warn, c, tau, order):
+            if b.hours == 0 and b.false_alarms == 0:
+                continue
+            slo, shi = b.share_interval
+            lo, hi = b.interval
+            lines.append(
+                f"| {b.label} | {b.hours:.2f} ({_pct(b.share_of_hours)}) | {b.false_alarms} "
+                f"| {_pct(b.share_of_alarms)} ({_pct(slo)}-{_pct(shi)}) "
+                f"| {b.per_hour:.1f} ({lo:.1f}-{hi:.1f}) |"
+            )
+    return lines
 
 
 PEDAL_ON = 0.02
@@ -183,17 +309,6 @@ def miss_lines(folds: Sequence[FoldResult]) -> list[str]:
     for state in ("none", "gas", "brake"):
         row(f"pedal pressed: {state}", pedal == state)
     return lines
-
-
-def poisson_interval(k: int, exposure: float) -> tuple[float, float]:
-    """Exact (Garwood) 95 % interval of a Poisson rate with ``k`` events in ``exposure``."""
-    from scipy.stats import chi2
-
-    if exposure <= 0:
-        return (math.nan, math.nan)
-    lo = 0.0 if k == 0 else chi2.ppf(0.025, 2 * k) / 2.0
-    hi = chi2.ppf(0.975, 2 * k + 2) / 2.0
-    return (lo / exposure, hi / exposure)
 
 
 def _t_interval(values: Sequence[float]) -> tuple[float, float]:
@@ -279,10 +394,95 @@ def _load(setup: Setup):
     return trials, tau, fp, sp, table
 
 
-def _fold(table: PointTable, train_ids, test_ids, fp, sp, tau, tp: TrainParams, name: str):
+def _fold(table: PointTable, train_ids, test_ids, fp, sp, tau, tp: TrainParams, name: str,
+          styles: dict[int, str] | None = None):  # fmt: skip
     train, test = table.select(np.asarray(train_ids)), table.select(np.asarray(test_ids))
     model = train_sequential(train.series, fp, sp, tp).model
-    return score_series(test.series, model, tau, name)
+    return score_with_plain(test.series, model, tau, name, series_styles(test, styles))
+
+
+def without_stages(model: SequentialModel) -> SequentialModel | None:
+    """The model with stages 4-5 (residual confirmation, hold-off) off (None: they are)."""
+    c = model.chain
+    if c.hold_s == 0 and c.confirm_min_residual_mps2 is None:
+        return None
+    return replace(model, chain=replace(c, hold_s=0.0, confirm_min_residual_mps2=None))
+
+
+def score_with_plain(series, model: SequentialModel, tau: float, name: str,
+                     styles: Sequence[str] | None = None) -> FoldResult:  # fmt: skip
+    """``score_series``, and when the model has stages 4-5 the same series scored without
+    them in ``extra['plain']`` (the paired before / after of the report)."""
+    res = score_series(series, model, tau, name, styles)
+    plain = without_stages(model)
+    if plain is not None:
+        res.extra["plain"] = score_series(series, plain, tau, name, styles)
+    return res
+
+
+def stage_lines(folds: Sequence[FoldResult], chain, seed: int = 0) -> list[str]:
+    """The cascade with and without stages 4-5 on the same folds and models (paired)."""
+    plain = [f.extra.get("plain") for f in folds]
+    if not folds or any(p is None for p in plain):
+        return []
+    a, b = summarise(plain, seed), summarise(folds, seed)
+    removed = a["false_alarms"] - b["false_alarms"]
+    lost = a["detected"] - b["detected"]
+    after = sum(
+        int(np.sum(p.extra["warn"] & ~p.extra["ua"]
+                   & (p.extra["conditions"]["error"] == "within 3 s after an error")))
+        - int(np.sum(f.extra["warn"] & ~f.extra["ua"]
+                     & (f.extra["conditions"]["error"] == "within 3 s after an error")))
+        for f, p in zip(folds, plain, strict=True)
+    )  # fmt: skip
+    rlo, rhi = wilson_interval(removed, a["false_alarms"])
+    stages = []
+    if chain.confirm_min_residual_mps2 is not None:
+        stages.append(f"residual at the decision point >= {chain.confirm_min_residual_mps2} m/s^2")
+    if chain.hold_s:
+        stages.append(f"hold-off {chain.hold_s} s after a warning")
+    lines = [
+        f"Stages after the third classifier: {'; '.join(stages)}. Each removes warnings only, "
+        "so every false alarm with them is one without them, and every error detected with "
+        "them is detected without.",
+        "",
+        "| chain | detection rate (95 %) | false alarms | per hour (95 %) | precision (95 %) "
+        "| median RT [s] (95 %) |",
+        "|---|---|---|---|---|---|",
+    ]
+    for label, s in (("without stages 4-5", a), ("with them", b)):
+        lo, hi = s["dr_ci"]
+        flo, fhi = s["fa_per_h_ci"]
+        plo, phi = s["precision_ci"]
+        med, mlo, mhi = s["rt_median"]
+        lines.append(
+            f"| {label} | {_pct(s['dr'])} ({_pct(lo)}-{_pct(hi)}); {s['detected']} of "
+            f"{s['errors']} | {s['false_alarms']} | {s['fa_per_h']:.1f} ({flo:.1f}-{fhi:.1f}) "
+            f"| {_pct(s['precision'])} ({_pct(plo)}-{_pct(phi)}) | {_sec(med)} "
+            f"({_sec(mlo)}-{_sec(mhi)}) |"
+        )
+    lines += [
+        "",
+        f"Paired: {removed} of {a['false_alarms']} false alarms removed "
+        f"({_pct(removed / a['false_alarms']) if a['false_alarms'] else 'n/a'}, Wilson "
+        f"{_pct(rlo)}-{_pct(rhi)}), {after} of them in the 3 s after an error; "
+        f"{lost} detected errors lost.",
+    ]
+    return lines
+
+
+def series_styles(table: PointTable, styles: dict[int, str] | None) -> list[str]:
+    """The pedal style of the driver of each of ``table.series`` ('unknown' without styles)."""
+    _, first = np.unique(table.trial, return_index=True)
+    drivers = table.driver[np.sort(first)]
+    return [styles.get(int(d), "unknown") if styles else "unknown" for d in drivers]
+
+
+def known_styles(data_dir: Path, driver_ids: Sequence[int]) -> dict[int, str] | None:
+    """``driver_styles`` where the data set names its population (its run.json), else None."""
+    if not (Path(data_dir) / "run.json").is_file() or not len(driver_ids):
+        return None
+    return driver_styles(data_dir, driver_ids)
 
 
 def _trial_attr(trials, key: str) -> np.ndarray:
@@ -307,6 +507,7 @@ def run_folds(setup: Setup, kind: str, repeats: int = 5, train_trials: int = 100
     seeds = np.random.SeedSequence(setup.seed).generate_state(1000)
     folds: list[tuple[str, np.ndarray, np.ndarray]] = []
     facts = {"trials": len(trials), "tau": tau, "features": fp, "chain": sp}
+    styles = known_styles(setup.data_dir, sorted({tr.driver_id for tr in trials}))
     if kind == "split":
         n_train = min(train_trials, len(ids) - 1)
         for r in range(repeats):
@@ -336,7 +537,7 @@ def run_folds(setup: Setup, kind: str, repeats: int = 5, train_trials: int = 100
         if len(tr_ids) == 0 or len(te_ids) == 0:
             raise ValueError(f"fold {name!r} has no training or no test trials")
         tp = setup.train_params(int(seeds[500 + i]))
-        out.append(_fold(table, tr_ids, te_ids, fp, sp, tau, tp, name))
+        out.append(_fold(table, tr_ids, te_ids, fp, sp, tau, tp, name, styles))
     facts["table"] = table
     return out, facts
 
@@ -485,6 +686,15 @@ def report(kind: str, folds: Sequence[FoldResult], facts: dict, setup: Setup, ou
     misses = miss_lines(folds)
     if misses:
         lines += ["", "## Which errors are missed", ""] + misses
+    alarms = false_alarm_lines(folds, facts["tau"])
+    if alarms:
+        lines += ["", "## Where the false alarms come from", ""] + alarms
+    paired = stage_lines(folds, sp, setup.seed)
+    if paired:
+        lines += ["", "## With and without the stages after the third classifier", ""] + paired
+        plain = [f.extra["plain"] for f in folds]
+        lines += ["", "Where the false alarms come from without them:", ""]
+        lines += false_alarm_lines(plain, facts["tau"])[3:]
     lines += ["", *extra_lines]
     lines += ["", *_figures(folds, s, out, TITLES[kind])]
     return "\n".join(lines) + "\n"
@@ -532,7 +742,11 @@ def realtime(sets: Sequence[Path], out: Path, weights: Path | None, seed: int = 
             point_series(tr.frame, tr.oversampled, rows_per_point, model.features.smoothing)
             for tr in trials
         ]
-        f = score_series(series, model, tau, folder.name)
+        styles = known_styles(folder, sorted({tr.driver_id for tr in trials}))
+        f = score_with_plain(
+            series, model, tau, folder.name,
+            [styles.get(tr.driver_id, "unknown") if styles else "unknown" for tr in trials],
+        )  # fmt: skip
         realtime_folds.append(f)
         s = summarise([f], seed)
         lo, hi = s["dr_ci"]
@@ -551,6 +765,13 @@ def realtime(sets: Sequence[Path], out: Path, weights: Path | None, seed: int = 
     if any(f.errors for f in realtime_folds):
         lines += ["", "## Which errors are missed (all sets with UA)", ""]
         lines += miss_lines([f for f in realtime_folds if f.errors])
+    alarms = false_alarm_lines(realtime_folds, tau)
+    if alarms:
+        lines += ["", "## Where the false alarms come from (all sets)", ""] + alarms
+    for f in realtime_folds:
+        paired = stage_lines([f], model.chain, seed)
+        if paired:
+            lines += ["", f"### {f.name}: with and without stages 4-5", ""] + paired[2:]
     lines += ["", *[f"![{p.stem}]({p.name})" for p in figs]]
     return "\n".join(lines) + "\n"
 
@@ -663,14 +884,16 @@ def _frequent_set_lines(setup: Setup, facts: dict, folder: Path) -> list[str]:
     other = load_trials(folder)
     series = [point_series(tr.frame, tr.oversampled, setup.rows_per_point, fp.smoothing)
               for tr in other]  # fmt: skip
-    f = score_series(series, model, tau, folder.name)
+    f = score_with_plain(series, model, tau, folder.name)
     lo, hi = poisson_interval(f.false_alarms, f.normal_hours)
+    plain = f.extra.get("plain")
     return [
         "",
         f"On `{folder.name}` ({len(other)} fault-free trials of frequent drivers, "
         f"{f.normal_hours:.2f} h): {f.false_alarms} false alarms, "
-        f"{f.false_alarms / f.normal_hours:.2f} per hour (95 %: {lo:.2f}-{hi:.2f}); the "
-        "dissertation (Fig. 2.20): no false alarm.",
+        f"{f.false_alarms / f.normal_hours:.2f} per hour (95 %: {lo:.2f}-{hi:.2f})"
+        + (f"; without stages 4-5 {plain.false_alarms}" if plain is not None else "")
+        + "; the dissertation (Fig. 2.20): no false alarm.",
     ]
 
 

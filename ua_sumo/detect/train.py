@@ -417,6 +417,7 @@ def params_for_interval(
     rise_min_mps2: float | None = None,
     peak_window_points: int | None = None,
     residual_taps: int | None = None,
+    hold_s: float | None = None,
 ) -> tuple[FeatureParams, SequentialParams]:
     """Feature and chain settings for points every ``tau_s``; any argument given overrides.
 
@@ -427,7 +428,8 @@ def params_for_interval(
     moves by its noise, about 0.05 m/s^2), a peak looked for over 0.8 s after a rise, and three
     taps of the expected-acceleration residual (``sequential``), whose network also reads the
     pedals through their lags, the engine speed and GR at every point of the last 0.6 s
-    (``features``; none of these reach the classifiers).
+    (``features``; none of these reach the classifiers), and an alarm hold-off of
+    :data:`HOLD_S` after each warning (``SequentialParams.hold_s``).
     These are our choices, made on simulator data sets other than any test split."""
     if tau_s >= FAST_POINTS_S:
         spacing, span, rise_min, window, res = 1, 1, SequentialParams().rise_min_mps2, 3, 0
@@ -447,8 +449,19 @@ def params_for_interval(
         rise_span_points=span if rise_span_points is None else rise_span_points,
         peak_window_points=window if peak_window_points is None else peak_window_points,
         residual_taps=res if residual_taps is None else residual_taps,
+        hold_s=(HOLD_S if tau_s < FAST_POINTS_S else 0.0) if hold_s is None else hold_s,
     )
     return fp, sp
+
+
+HOLD_S = 3.0
+"""The alarm hold-off at fast points [s]: the longest of 0, 1, ..., 6, 8 s that kept every
+error detected on the validation trials (held out from fitting, inside the training trials) of
+the five 100/20 folds of ``sim_protocol split``: 175 of 212 errors at every hold up to 3 s,
+173 at 4 s; false alarms there 51 -> 30 (27.2 -> 16.0 per hour). The simulator set's errors
+last 3.1 s and start at least 2.9 s after the previous one ends, so a hold from a warning in
+one error rarely reaches the next. At the car-following set's 1-s points none (DR_UA counts
+every warned point)."""
 
 
 # ------------------------------------------------------------------------------ files
@@ -551,6 +564,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--rise-min", type=float, default=None, help="MA rise of a candidate [m/s^2]")
     ap.add_argument("--peak-window", type=int, default=None, help="points to find a peak in")
     ap.add_argument("--residual-taps", type=int, default=None, help="expected-MA residual taps")
+    ap.add_argument("--hold", type=float, default=None, help="alarm hold-off after a warning [s]")
     ap.add_argument("--peak-beta", type=float, default=1.0, help="F-beta of the peak threshold")
     ap.add_argument("--ua-window", type=float, default=None,
                     help="train on the first S s of each error only [s]")  # fmt: skip
@@ -560,8 +574,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     trials = load_trials(args.data_dir)
     tau = round(row_interval_s(trials[0].frame) * args.rows_per_point, 9)
     fp, sp = params_for_interval(
-        tau, args.tap_spacing, args.rise_span, args.rise_min, args.peak_window, args.residual_taps
-    )
+        tau, args.tap_spacing, args.rise_span, args.rise_min, args.peak_window, args.residual_taps,
+        args.hold,
+    )  # fmt: skip
     tp = TrainParams(
         seed=args.seed, epochs=args.epochs, peak_beta=args.peak_beta, ua_window_s=args.ua_window
     )
