@@ -132,6 +132,13 @@ def _pack(vp: VehicleParams) -> np.ndarray:
     return np.array([float(values[name]) for name in k.PARAM_NAMES])
 
 
+_WHEEL_BLOCK = slice(k.A_FX0, k.A_TW0 + 4)
+"""The aux block of the per-wheel outputs (tyre forces, aligning moments, wheel torques)."""
+_FX, _FY, _FZ, _TW = (
+    slice(i - k.A_FX0, i - k.A_FX0 + 4) for i in (k.A_FX0, k.A_FY0, k.A_FZ0, k.A_TW0)
+)
+
+
 def _check_input(inp: PlantInput) -> None:
     # The common case in two comparisons a field (NaN fails them); the full check names the
     # cause.
@@ -347,6 +354,8 @@ class Vehicle:
         vx, vy = x[k.X_VX], x[k.X_VY]
         gamma = math.atan(inp.grade)
         b = k.A_TB0
+        # The four per-wheel arrays as views of one copy of the aux block that holds them.
+        block = aux[_WHEEL_BLOCK].copy()
         return PlantOutput(
             accel_pedal=inp.accel_pedal,
             throttle=x[k.X_THR],
@@ -361,10 +370,10 @@ class Vehicle:
             vz_mps=vx * math.sin(gamma),
             gear=int(x[k.X_GEAR]),
             engine_torque_nm=a[k.A_TE],
-            wheel_torque_nm=aux[k.A_TW0 : k.A_TW0 + 4].copy(),
-            tyre_fx_n=aux[k.A_FX0 : k.A_FX0 + 4].copy(),
-            tyre_fy_n=aux[k.A_FY0 : k.A_FY0 + 4].copy(),
-            tyre_fz_n=aux[k.A_FZ0 : k.A_FZ0 + 4].copy(),
+            wheel_torque_nm=block[_TW],
+            tyre_fx_n=block[_FX],
+            tyre_fy_n=block[_FY],
+            tyre_fz_n=block[_FZ],
             # magnitude: a holding brake resists roll-back with a negative wheel torque (summed
             # in order, as numpy sums four values)
             brake_torque_nm=abs(a[b]) + abs(a[b + 1]) + abs(a[b + 2]) + abs(a[b + 3]),
