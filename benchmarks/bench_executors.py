@@ -19,7 +19,10 @@ median over rounds, end to end and for the run phase. Cases are interleaved over
 machine is shared: the load average at the start of each case is printed too). What the
 machine itself allows is measured in the same rounds: one and then two processes forked to
 spin a pure-Python loop for about an episode's compute each (``cpu x1``/``cpu x2``); their
-efficiency is the ceiling of any executor's on this machine at that moment.
+efficiency is the ceiling of any executor's on this machine at that moment. That loop lives in
+the core's own caches; the bare-SUMO control (``--no-sumo-control`` leaves it out) runs the
+same episodes' worlds with no ego, on one process and then two, so that what two SUMOs side by
+side cost each other (shared caches, memory) shows apart from our own work.
 
     python benchmarks/bench_executors.py [--episodes 8] [--duration 10] [--rounds 2]
 """
@@ -89,6 +92,52 @@ def spin_case(workers: int, seconds: float) -> float:
     return time.perf_counter() - t0
 
 
+def _bare_sumo(config, indices, conn) -> None:
+    """Episodes ``indices`` with bare SUMO: the same world (road, seeds, planned traffic) as
+    each episode, stepped for its duration with no ego; reports (wall, thread CPU) [s]."""
+    import numpy as np
+
+    from ua_sumo.experiment.plan import episode_for, seeds_of
+    from ua_sumo.road import load_road, net_path
+    from ua_sumo.sim.sumo_world import SumoWorld
+
+    t0, c0 = time.perf_counter(), time.thread_time()
+    for i in indices:
+        params, _ = episode_for(config, i)
+        seeds = seeds_of(config, i)
+        world = SumoWorld(
+            load_road(params.road), net_path(params.road), config.traffic, seeds.sumo,
+            np.random.default_rng(seeds.traffic), config.sumo,
+        )  # fmt: skip
+        with world:
+            world.start(ego_s_m=params.ego_start_s_m, duration_s=params.duration_s)
+            for _ in range(round(params.duration_s / world.params.step_s)):
+                world.step()
+    conn.send((time.perf_counter() - t0, time.thread_time() - c0))
+
+
+def sumo_case(config, workers: int, n: int) -> tuple[float, float]:
+    """Wall time of ``n`` bare-SUMO episodes shared out over ``workers`` forked processes, and
+    the CPU time per episode they took [s]."""
+    import multiprocessing
+
+    ctx = multiprocessing.get_context("fork")
+    t0 = time.perf_counter()
+    pipes = [ctx.Pipe() for _ in range(workers)]
+    shares = [range(w, n, workers) for w in range(workers)]
+    procs = [
+        ctx.Process(target=_bare_sumo, args=(config, share, child))
+        for (_, child), share in zip(pipes, shares, strict=True)
+    ]
+    for p in procs:
+        p.start()
+    cpu = 0.0
+    for (parent, _), p in zip(pipes, procs, strict=True):
+        cpu += parent.recv()[1]
+        p.join()
+    return time.perf_counter() - t0, cpu / n
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--episodes", type=int, default=8)
@@ -97,6 +146,8 @@ def main() -> None:
     ap.add_argument("--no-ray", action="store_true")
     ap.add_argument("--no-serial", action="store_true")
     ap.add_argument("--spawn", action="store_true", help="also pools of spawned workers")
+    ap.add_argument("--no-sumo-control", action="store_true",
+                    help="leave out the control of bare SUMO on 1 and 2 processes")  # fmt: skip
     args = ap.parse_args()
     n = args.episodes
     config = resolve_config(
@@ -116,6 +167,7 @@ def main() -> None:
     times: dict[str, list[dict[str, float]]] = {k: [] for k in cases}
     loads: dict[str, list[float]] = {k: [] for k in cases}
     ceiling: list[float] = []
+    sumo: list[tuple[float, float, float, float]] = []
     spin_s = 0.05 * args.duration  # seconds of spinning per episode, on a fast core
     for _ in range(args.rounds):
         for name, make in cases.items():
@@ -123,6 +175,11 @@ def main() -> None:
             times[name].append(run_case(make, config, n))
         one, two = spin_case(1, spin_s * n), spin_case(2, spin_s * n / 2)
         ceiling.append(one / (2 * two))  # the same total work on one process and on two
+        if not args.no_sumo_control:
+            # The same episodes' SUMO alone: what two SUMO processes side by side allow (caches
+            # and memory shared), with none of our work.
+            (w1, c1), (w2, c2) = sumo_case(config, 1, n), sumo_case(config, 2, n)
+            sumo.append((w1, w2, c1, c2))
 
     def med(name: str, key: str) -> float:
         return statistics.median(t[key] for t in times[name])
@@ -146,6 +203,14 @@ def main() -> None:
         f"machine ceiling (same work on 2 spinning processes against 1): "
         f"{statistics.median(ceiling):.2f}"
     )
+    if sumo:
+        w1, w2, c1, c2 = (statistics.median(r[i] for r in sumo) for i in range(4))
+        eff = statistics.median(r[0] / (2 * r[1]) for r in sumo)
+        print(
+            f"bare SUMO control (the same episodes' worlds, no ego): parallel efficiency "
+            f"{eff:.2f}; {w1:.1f} s on 1 process, {w2:.1f} s on 2; CPU per episode {c1:.2f} s "
+            f"alone, {c2:.2f} s side by side ({c2 / c1:.2f}x)"
+        )
     for kind in ("pool", "spawn", "ray"):
         one, two = times.get(f"{kind} x1"), times.get(f"{kind} x2")
         if not one:
