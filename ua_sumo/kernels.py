@@ -24,6 +24,7 @@ KERNEL_MODULES = (
     "ua_sumo.vehicle.tyre",
     "ua_sumo.vehicle._kernel",
     "ua_sumo.drivers._game_kernel",
+    "ua_sumo.drivers.steering",
     "ua_sumo.detect.rational",
 )
 """Every module that defines numba kernels (``njit`` from ``ua_sumo.vehicle._jit``)."""
@@ -55,6 +56,7 @@ def warm_all() -> None:
     * the lane-change game: the matrices of a situation with and without a competitor, the
       solve (with C choosing, and under constant velocity), C's answer from a situation (one
       call) and from matrices, and C's payoff terms from both (eq. 3.29);
+    * the lateral driver's steering step (``steering.steering_step_compiled``);
     * the model-based detector's copy of the car (``detect.rational``): one step.
 
     Idempotent and cheap once the cache exists (loading, about 0.1-0.5 s per process).
@@ -69,6 +71,11 @@ def warm_all() -> None:
         competitor_answer,
         competitor_payoff_terms,
         solve_game,
+    )
+    from ua_sumo.drivers.steering import (
+        SteeringParams,
+        steering_kernel_params,
+        steering_step_compiled,
     )
     from ua_sumo.signals import PlantInput
     from ua_sumo.vehicle import make_plant
@@ -94,6 +101,9 @@ def warm_all() -> None:
         for src in (sit, m):
             competitor_answer(src, 0.3, True, 0.0, competitor_accel_mps2=-0.2)
             competitor_payoff_terms(src, 0.3, True, -0.2)
+
+    steer = steering_kernel_params(SteeringParams())
+    steering_step_compiled((0.0, 0.0, 0.0, 0.0), steer, 1.75, 0.0, 0.0, 25.0, 0.0, 3.5, 0.02, 0.0)
 
     k = kernel_params(single_track)
     _copy_kernel(25.0, 0.0, 0.0, 500.0, 0.01, 0.02, k, 0.02, 100.0, 0.0, 0.0, 0.001)

@@ -13,6 +13,7 @@ from ua_sumo.drivers.acc import (
     force_to_pedals,
     next_mode,
     time_headway_s,
+    upper_desired_speed_mps,
 )
 from ua_sumo.signals import PlantInput
 from ua_sumo.vehicle.point_mass import PointMassPlant
@@ -119,3 +120,48 @@ def test_pedal_map_uses_one_pedal():
     accel, brake = force_to_pedals(-P.max_brake_force_n / 2, P)
     assert accel == 0.0 and brake == pytest.approx(0.5)
     assert force_to_pedals(-1e9, P) == (0.0, 1.0)
+
+
+def _acc_step_by_parts(state, p, dt, speed, free, gap, lead_v, th):
+    """acc_step composed of its documented parts (the reference of the written-out step)."""
+    if gap is not None and gap > p.lookahead_m:
+        gap = lead_v = None
+    headway = math.inf if gap is None else time_headway_s(gap, speed)
+    mode = next_mode(state.mode, headway, p)
+    desired = upper_desired_speed_mps(mode, free, speed, gap, lead_v, p, th)
+    error = desired - speed
+    raw = p.kp_per_s * error + p.ki_per_s2 * state.integral_m
+    raw += p.kd * (error - state.prev_error_mps) / dt
+    accel = min(max(raw, -p.max_decel_mps2), p.max_accel_mps2)
+    saturated = accel != raw and (raw > 0) == (error > 0)
+    integral = state.integral_m if saturated else state.integral_m + error * dt
+    force = p.mass_kg * accel
+    return AccState(mode, integral, error), (
+        mode,
+        desired,
+        accel,
+        force,
+        *force_to_pedals(force, p),
+    )
+
+
+def test_acc_step_equals_its_parts_on_random_states():
+    rng = np.random.default_rng(3)
+    p = AccParams(kd=0.05)
+    modes = seen = 0
+    for _ in range(3000):
+        state = AccState(Mode.FREE if rng.random() < 0.5 else Mode.FOLLOWING,
+                         rng.normal(0, 20), rng.normal(0, 3))  # fmt: skip
+        speed = float(rng.choice([rng.uniform(0, 40), 0.0]))
+        gap = None if rng.random() < 0.2 else float(rng.uniform(0, 260))
+        lead_v = None if gap is None else float(rng.uniform(0, 40))
+        th = None if rng.random() < 0.3 else float(rng.uniform(0.5, 3))
+        args = (state, p, 0.02, speed, float(rng.uniform(5, 40)), gap, lead_v, th)
+        new, out = acc_step(*args)
+        ref_state, ref_out = _acc_step_by_parts(*args)
+        assert new == ref_state
+        assert (out.mode, out.desired_speed_mps, out.accel_mps2, out.force_n, out.accel_pedal,
+                out.brake_pedal) == ref_out  # fmt: skip
+        modes += new.mode is not state.mode
+        seen += out.brake_pedal > 0
+    assert modes > 100 and seen > 100  # switches and braking were met

@@ -106,3 +106,15 @@ def test_headway_params_refused():
         HeadwayParams(queue_size=0)
     with pytest.raises(ValueError, match="sample_period_s"):
         HeadwayParams(sample_period_s=0.0)
+
+
+def test_estimate_is_the_mean_of_the_queue_it_holds():
+    # The mean is kept at construction; replace() and the updates keep it in step.
+    from dataclasses import replace
+
+    from ua_sumo.drivers.desired_speed import DesiredSpeedState
+
+    s = DesiredSpeedState((20.0, 22.0, 27.0), 3.0)
+    assert s.estimate_mps == pytest.approx(23.0, abs=1e-12)
+    assert replace(s, queue=(10.0, 12.0)).estimate_mps == pytest.approx(11.0, abs=1e-12)
+    assert s == DesiredSpeedState((20.0, 22.0, 27.0), 3.0)

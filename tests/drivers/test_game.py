@@ -486,3 +486,14 @@ def test_kernel_nearest_grid_point_is_numpys_argmin():
         assert K.nearest(grid, float(x)) == int(np.argmin(np.abs(grid - x)))
     coarse = np.array([0.0, 1.0, 2.0, 3.0])
     assert K.nearest(coarse, 0.5) == 0 and K.nearest(coarse, 2.5) == 2  # ties: the first
+
+
+def test_cars_rows_and_flags_as_the_kernels_take_them():
+    from ua_sumo.drivers.game import _cars
+
+    ego, a = CarState(0, 25, 1, 5), CarState(90.0, 28.0, -0.5, 4.5)  # ints as a config gives
+    cars, has = _cars(GameSituation(ego, None, a, None, 3.0))
+    assert cars.dtype == np.float64 and cars.shape == (4, 4) and cars.flags.c_contiguous
+    np.testing.assert_array_equal(cars, [[0, 25, 1, 5], [0] * 4, [90, 28, -0.5, 4.5], [0] * 4])
+    np.testing.assert_array_equal(has, [True, False, True, False])
+    assert not has.flags.writeable  # shared between calls

@@ -238,3 +238,42 @@ def test_remembers_a_slow_car_in_the_inner_lane_it_lost_sight_of():
     assert first_return(LateralParams()) == pytest.approx(remembered, abs=0.03)
     # Flip: without the memory the return starts the moment A drops out of the snapshot.
     assert first_return(LateralParams(adjacent_memory_s=1e-3)) == pytest.approx(0.02)
+
+
+def _python_steering(state, k, *inputs):
+    """The lateral driver's compiled steering call, done by the Python reference."""
+    from ua_sumo.drivers.steering import SteeringState, steering_kernel_params, steering_step
+
+    steering = LateralParams().steering
+    np.testing.assert_array_equal(k, steering_kernel_params(steering))
+    sw, new = steering_step(SteeringState(*state), steering, *inputs)
+    return sw, (new.reference_m, new.integral_ms, new.path_m, new.path_rate_mps)
+
+
+@pytest.mark.parametrize("name", ["aggressive_vs_timid", "timid_vs_aggressive"])
+def test_lateral_driver_steers_as_with_the_python_steering_step(name, monkeypatch, results):
+    # The encounters (negotiation, yielding, the change and the return) with the driver's
+    # compiled steering replaced by the Python reference: identical to the last bit.
+    from ua_sumo.drivers import lane_change
+
+    monkeypatch.setattr(lane_change, "steering_step_compiled", _python_steering)
+    ref = run_encounter(appendix_c_setups()[name])
+    fast = results[name]
+    assert ref.changing.any() and (np.diff(ref.target_lane) != 0).sum() >= 1
+    for field in ("ego_lateral_m", "ego_s_m", "ego_speed_mps", "ego_accel_mps2",
+                  "competitor_s_m", "competitor_q_hat", "changing", "target_lane"):  # fmt: skip
+        np.testing.assert_array_equal(getattr(fast, field), getattr(ref, field), err_msg=field)
+
+
+def test_snapshot_with_held_leaders_equals_dataclasses_replace():
+    from ua_sumo.drivers.lane_change import _with_leaders
+
+    b = Neighbour("b", 30.0, 20.0, 0.1, 0, 4.7)
+    a = Neighbour("a", 60.0, 28.0, 0.0, 1, 4.5)
+    snap = _snap(lane=0, adj_follower=Neighbour("c", 5, 27, 0, 1, 4))
+    # Every field distinct, so that a field out of order shows.
+    snap = replace(snap, time_s=3.2, accel_mps2=0.3, grade=0.01, curvature_1pm=0.002,
+                   speed_limit_mps=31.0, follower=Neighbour("f", 9, 26, 0, 0, 4),
+                   sumo_speed_mps=24.5, sumo_lane_index=1)  # fmt: skip
+    assert _with_leaders(snap, b, a) == replace(snap, leader=b, adjacent_leader=a)
+    assert _with_leaders(snap, None, a) == replace(snap, adjacent_leader=a)

@@ -1,5 +1,7 @@
 """Steering PID and lane-change timing (eq. 3.11) on the kinematic bicycle."""
 
+import math
+
 import numpy as np
 import pytest
 
@@ -8,7 +10,9 @@ from ua_sumo.drivers.steering import (
     SteeringState,
     kinematic_bicycle_step,
     lane_change_time_left_s,
+    steering_kernel_params,
     steering_step,
+    steering_step_compiled,
 )
 
 P = SteeringParams()
@@ -69,3 +73,47 @@ def test_bad_input_raises():
         steering_step(SteeringState(0.0), P, 0.0, float("nan"), 0.0, 20.0, 0.0, LW, DT)
     with pytest.raises(ValueError, match="steering_ratio"):
         SteeringParams(steering_ratio=0.0)
+
+
+def _random_steering_cases(n, seed=0):
+    """States and inputs over the whole range the driver meets: lane changes (targets a lane
+    away), large errors, the integral at and past its limit, standstill and reversing speeds,
+    and lateral rates that saturate the wheel."""
+    rng = np.random.default_rng(seed)
+    for k in range(n):
+        integral = rng.choice([P.integral_limit_ms, -P.integral_limit_ms, rng.normal(0, 1.5)])
+        state = SteeringState(rng.normal(0, 2), float(integral), rng.normal(0, 2), rng.normal(0, 1))
+        speed = float(rng.choice([rng.uniform(0, 45), 0.0, -2.0, P.min_design_speed_mps]))
+        rate = rng.normal(0, 1) * (20.0 if k % 5 == 0 else 1.0)
+        inputs = (float(rng.choice([-1.75, 1.75, 1.8])), rng.normal(0, 2), rng.normal(0, 0.1),
+                  speed, rng.normal(0, 0.01), float(rng.choice([3.5, 3.6])), DT, rate)  # fmt: skip
+        yield state, inputs
+
+
+def test_compiled_steering_equals_the_python_step_bit_for_bit():
+    # The lateral driver (the ego's human and the model-based copy) steers by the compiled
+    # step; steering_step is its reference, term for term.
+    k = steering_kernel_params(P)
+    saturated = 0
+    for state, inputs in _random_steering_cases(5000):
+        sw, new = steering_step(state, P, *inputs)
+        fields = (state.reference_m, state.integral_ms, state.path_m, state.path_rate_mps)
+        sw_c, new_c = steering_step_compiled(fields, k, *inputs)
+        assert sw_c == sw
+        assert new_c == (new.reference_m, new.integral_ms, new.path_m, new.path_rate_mps)
+        saturated += abs(sw) == P.max_steering_wheel_rad
+    assert 100 < saturated < 4900  # both branches of the anti-windup were met
+
+
+def test_compiled_steering_rejects_bad_input_by_name():
+    k = steering_kernel_params(P)
+    with pytest.raises(ValueError, match="lateral_m"):
+        steering_step_compiled((0.0,) * 4, k, 0.0, float("nan"), 0.0, 20.0, 0.0, LW, DT, 0.0)
+    with pytest.raises(ValueError, match="lateral_rate_mps"):
+        steering_step_compiled((0.0,) * 4, k, 0.0, 0.0, 0.0, 20.0, 0.0, LW, DT, float("inf"))
+    with pytest.raises(ValueError, match="dt_s"):
+        steering_step_compiled((0.0,) * 4, k, 0.0, 0.0, 0.0, 20.0, 0.0, LW, 0.0, 0.0)
+    # Finite values whose sum overflows are no error.
+    big = 1e308
+    sw, _ = steering_step_compiled((0.0,) * 4, k, big, big, 0.0, 20.0, 0.0, LW, DT, 0.0)
+    assert math.isfinite(sw)

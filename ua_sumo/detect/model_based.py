@@ -223,15 +223,16 @@ class ModelBasedCore:
         self.accels = np.zeros(n)
         self.n_accel = 0
 
-    def _reset_copy(self, x: StepInput) -> None:
-        nb = x.nb
-        m = MeasuredState(nb.s_m, nb.lateral_m, nb.heading_rad, x.vx_mps, x.vy_mps,
-                          x.yaw_rate_radps)  # fmt: skip
+    def _reset_copy(
+        self, time_s: float, nb: NeighbourReading, road: RoadInfo, vx_mps: float, vy_mps: float,
+        yaw_rate_radps: float,
+    ) -> None:  # fmt: skip
+        m = MeasuredState(nb.s_m, nb.lateral_m, nb.heading_rad, vx_mps, vy_mps, yaw_rate_radps)
         accel = None
         if self.params.bumpless_reset and self.n_accel:
             accel = float(self.accels[: min(self.n_accel, len(self.accels))].mean())
-        self.copy.reset_to(x.time_s, m, self.q, nb, x.road, accel)
-        self.window_start_s = x.time_s
+        self.copy.reset_to(time_s, m, self.q, nb, road, accel)
+        self.window_start_s = time_s
         self.sum_dfx = 0.0
         self.n = 0
         self.car_changes = 0
@@ -250,16 +251,25 @@ class ModelBasedCore:
 
     def step(self, x: StepInput) -> tuple:
         """One step; returns the values of ``OUTPUT_FIELDS`` in order."""
+        return self.step_values(
+            x.time_s, x.nb, x.road, x.speed_mps, x.vx_mps, x.vy_mps, x.yaw_rate_radps,
+            x.accel_mps2,
+        )  # fmt: skip
+
+    def step_values(
+        self, time_s: float, nb: NeighbourReading, road: RoadInfo, speed_mps: float,
+        vx_mps: float, vy_mps: float, yaw_rate_radps: float, accel_mps2: float = math.nan,
+    ) -> tuple:  # fmt: skip
+        """``step`` on the fields of a ``StepInput`` (the online path builds none)."""
         p = self.params
-        nb = x.nb
-        if math.isfinite(x.accel_mps2):
-            self.accels[self.n_accel % len(self.accels)] = x.accel_mps2
+        if math.isfinite(accel_mps2):
+            self.accels[self.n_accel % len(self.accels)] = accel_mps2
             self.n_accel += 1
         lane = self._lane(self.car_lane, nb.lateral_m)
         window_end = False
         if not self.copy.started:
             self.car_lane = self.copy_lane = lane
-            self._reset_copy(x)
+            self._reset_copy(time_s, nb, road, vx_mps, vy_mps, yaw_rate_radps)
             dfx = dfy = 0.0
         else:
             pose = self.copy.pose
@@ -272,18 +282,18 @@ class ModelBasedCore:
             dfy = nb.lateral_m - pose.lateral_m
             self.sum_dfx += dfx
             self.n += 1
-            if x.time_s - self.window_start_s >= p.window_s - 1e-9:
+            if time_s - self.window_start_s >= p.window_s - 1e-9:
                 ex = self.sum_dfx / self.n  # (3.32)
                 self.ey = float(self.car_changes - self.model_changes)  # (3.33)
                 self.ex_hist = (ex, self.ex_hist[0], self.ex_hist[1])
                 self.q = update_q(self.q, self.ex_hist, self.ey, p)  # (3.34)
-                self._reset_copy(x)
+                self._reset_copy(time_s, nb, road, vx_mps, vy_mps, yaw_rate_radps)
                 self.copy_lane = self.car_lane  # the copy restarts where the car is
                 window_end = True
         value = detector_value(dfx, dfy, p.w1_per_m2, p.w2_per_m2)  # (3.35)
         score = value if (not p.forward_only or dfx > 0.0) else 0.0
         pred = self.copy.pose
-        self.copy.step(x.time_s, nb, x.speed_mps, x.road)
+        self.copy.step(time_s, nb, speed_mps, road)
         return (
             score >= p.threshold, score, value, dfx, dfy, pred.s_m, pred.lateral_m,
             self.ex_hist[0], self.ey, self.q, window_end,
@@ -321,25 +331,41 @@ class ModelBasedDetector:
         self.core = ModelBasedCore(self.params)
         self._prev: tuple[float, float, float, float, float] | None = None
         self._dt = self.params.rational.dt_s
+        self._road: RoadInfo | None = None
+        """The last step's map data, kept while the road's values do not change."""
 
     def reset(self, rng: np.random.Generator) -> None:
         self.sensor.reset(rng)
         self.core.reset()
         self._prev = None
+        self._road = None
+
+    def _road_of(self, s: WorldSnapshot) -> RoadInfo:
+        """The map data at the ego: the last step's while its values hold (most steps)."""
+        r = self._road
+        if (
+            r is None
+            or r.grade != s.grade
+            or r.curvature_1pm != s.curvature_1pm
+            or r.speed_limit_mps != s.speed_limit_mps
+            or r.lane_width_m != s.lane_width_m
+        ):
+            r = self._road = RoadInfo.of(s)
+        return r
 
     def step(
         self, reading: SensorReading, snapshot: WorldSnapshot, context: Mapping[str, object]
     ) -> Detection:
         del context  # the copy is driven by the model, not by the car's pedals
         nb = self.sensor.step(snapshot)
-        road = RoadInfo.of(snapshot)
+        road = self._road_of(snapshot)
         now = _velocities(
             reading.speed_mps, reading.vx_mps, reading.vy_mps, reading.yaw_rate_radps,
             reading.long_accel_mps2,
         )  # fmt: skip
         prev = self._prev if self._prev is not None else _back_one_tick(now, self._dt)
         self._prev = now
-        out = self.core.step(StepInput(snapshot.time_s, nb, road, *prev))
+        out = self.core.step_values(snapshot.time_s, nb, road, *prev)
         values = dict(zip(self._out_keys, out, strict=True))
         values.update(zip(self._map_keys, (snapshot.time_s, road.grade, road.curvature_1pm,
                                            road.speed_limit_mps, road.lane_width_m),

@@ -115,12 +115,15 @@ class MeasuredState:
     yaw_rate_radps: float
 
 
-@dataclass(frozen=True, slots=True)
 class _Body:
-    """The two plant values the lateral driver reads (``PlantOutput.vx_mps``, ``vy_mps``)."""
+    """The two plant values the lateral driver reads (``PlantOutput.vx_mps``, ``vy_mps``);
+    one per model, refilled every step (the lateral driver keeps no reference to it)."""
 
-    vx_mps: float
-    vy_mps: float
+    __slots__ = ("vx_mps", "vy_mps")
+
+    def __init__(self) -> None:
+        self.vx_mps = 0.0
+        self.vy_mps = 0.0
 
 
 def place_neighbours(
@@ -209,6 +212,7 @@ class RationalModel:
         """When set, the next step's lower PID starts bumpless at this acceleration."""
         self._last_command_mps2: float | None = None
         """The ACC's last commanded acceleration (for the bumpless mode switch)."""
+        self._body = _Body()
 
     def _align(self, speed: float, free: float, gap: float | None, lead_v: float | None) -> None:
         """Bumpless start of the lower PID (Fig. 3.5): its integral set so that the command
@@ -259,7 +263,9 @@ class RationalModel:
         if self.headway is not None and p.headway is not None:
             self.headway = update_headway(self.headway, p.headway, snapshot.time_s, *car_headway)
         free = self.desired.estimate_mps
-        dec = self.lateral.step(snapshot, _Body(vx_mps, vy_mps), free)  # type: ignore[arg-type]
+        body = self._body
+        body.vx_mps, body.vy_mps = vx_mps, vy_mps
+        dec = self.lateral.step(snapshot, body, free)  # type: ignore[arg-type]
         leader = snapshot.leader
         adj = snapshot.adjacent_leader
         if dec.changing and dec.target_lane != snapshot.lane_index and adj is not None:
@@ -334,7 +340,9 @@ class RationalCopy:
     def __init__(self, params: RationalParams | None = None) -> None:
         self.params = params or RationalParams()
         self.model = RationalModel(self.params)
-        self.body = SingleTrackState()
+        self._v = (0.0, 0.0, 0.0)
+        """The car's body velocities (v_x, v_y, yaw rate), kept as floats: a
+        ``SingleTrackState`` per step cost more than the rest of the copy's bookkeeping."""
         self.pose = EgoPose(0.0, 0.0, 0.0, 0.0)
         self.accel_mps2 = 0.0
         self.started = False
@@ -344,13 +352,22 @@ class RationalCopy:
     def lane(self) -> int:
         return lane_of(self.pose.lateral_m)
 
+    @property
+    def body(self) -> SingleTrackState:
+        """The copy's car (its body states; the position is ``pose``)."""
+        return SingleTrackState(0.0, 0.0, 0.0, *self._v)
+
+    @body.setter
+    def body(self, b: SingleTrackState) -> None:
+        self._v = (b.vx_mps, b.vy_mps, b.yaw_rate_radps)
+
     def reset_to(
         self, time_s: float, m: MeasuredState, q: float, nb: NeighbourReading, road: RoadInfo,
         accel_mps2: float | None = None,
     ) -> None:  # fmt: skip
         """Put the copy's car on the measured state; the model takes aggressiveness ``q``;
         with ``accel_mps2`` its lower PID restarts bumpless at that acceleration."""
-        self.body = SingleTrackState(0.0, 0.0, 0.0, m.vx_mps, m.vy_mps, m.yaw_rate_radps)
+        self._v = (m.vx_mps, m.vy_mps, m.yaw_rate_radps)
         self.pose = EgoPose(m.s_m, m.lateral_m, m.heading_rad, math.hypot(m.vx_mps, m.vy_mps))
         self.model.lateral.q = float(q)
         snap = self._snapshot(time_s, nb, m.vx_mps, road)
@@ -374,27 +391,26 @@ class RationalCopy:
 
     def _decide(
         self, time_s: float, nb: NeighbourReading, car_speed_mps: float, road: RoadInfo
-    ) -> tuple[RationalParams, SingleTrackState, Decision]:
+    ) -> Decision:
         """The rational driver's decision at the start of the step."""
         if not self.started:
             raise RuntimeError("RationalCopy.reset_to must be called before step")
         snap = self._snapshot(time_s, nb, car_speed_mps, road)
-        b = self.body
-        th = car_headway(nb, car_speed_mps)
-        return self.params, b, self.model.decide(snap, b.vx_mps, b.vy_mps, car_speed_mps, th)
+        vx, vy, _ = self._v
+        return self.model.decide(snap, vx, vy, car_speed_mps, car_headway(nb, car_speed_mps))
 
     def step(
         self, time_s: float, nb: NeighbourReading, car_speed_mps: float, road: RoadInfo
     ) -> EgoPose:
         """Advance the copy over one step; returns its predicted pose at the end."""
-        p, b, d = self._decide(time_s, nb, car_speed_mps, road)
+        d = self._decide(time_s, nb, car_speed_mps, road)
         pose = self.pose
+        vx, vy, w = self._v
         vx, vy, w, ax, s_m, lat_m, head, speed = _copy_kernel(
-            b.vx_mps, b.vy_mps, b.yaw_rate_radps, d.force_n, d.delta_rad, p.dt_s,
-            self._kernel_params, road.grade, pose.s_m, pose.lateral_m, pose.heading_rad,
-            road.curvature_1pm,
+            vx, vy, w, d.force_n, d.delta_rad, self.params.dt_s, self._kernel_params, road.grade,
+            pose.s_m, pose.lateral_m, pose.heading_rad, road.curvature_1pm,
         )  # fmt: skip
-        self.body = SingleTrackState(0.0, 0.0, 0.0, vx, vy, w)
+        self._v = (vx, vy, w)
         self.accel_mps2 = ax
         self.pose = EgoPose(s_m, lat_m, head, speed)
         return self.pose
@@ -404,7 +420,8 @@ class RationalCopy:
     ) -> EgoPose:
         """``step`` in plain Python (``body_rk4`` and ``advance_pose``): the reference the
         compiled kernel is tested against, bit for bit."""
-        p, b, d = self._decide(time_s, nb, car_speed_mps, road)
+        p, b = self.params, self.body
+        d = self._decide(time_s, nb, car_speed_mps, road)
         new = body_rk4(b, d.force_n, d.delta_rad, p.dt_s, p.vehicle, road.grade)
         if new.vx_mps < 0.0:
             # The rational driver stops; it does not reverse.

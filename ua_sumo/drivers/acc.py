@@ -152,13 +152,26 @@ def acc_step(
     car following (default t0; the mode's thresholds stay t0 and t0 + t_eps of Fig. 3.4)."""
     if not (math.isfinite(speed_mps) and math.isfinite(free_speed_mps)):
         raise ValueError(f"speeds must be finite, got {speed_mps}, {free_speed_mps}")
+    # time_headway_s, next_mode, upper_desired_speed_mps and force_to_pedals written out
+    # (the same operations; this runs every 50 Hz step of every driver).
     if gap_m is not None and gap_m > p.lookahead_m:
         gap_m = leader_speed_mps = None
-    headway = math.inf if gap_m is None else time_headway_s(gap_m, speed_mps)
-    mode = next_mode(state.mode, headway, p)
-    desired = upper_desired_speed_mps(
-        mode, free_speed_mps, speed_mps, gap_m, leader_speed_mps, p, headway_s
-    )
+    mode = state.mode
+    if gap_m is None:
+        if mode is Mode.FOLLOWING:
+            mode = Mode.FREE  # infinite headway
+    else:
+        headway = time_headway_s(gap_m, speed_mps)
+        if mode is Mode.FREE:
+            mode = Mode.FOLLOWING if headway < p.t0_s else Mode.FREE
+        else:
+            mode = Mode.FREE if headway > p.t0_s + p.t_eps_s else Mode.FOLLOWING
+    if mode is Mode.FREE or gap_m is None or leader_speed_mps is None:
+        desired = free_speed_mps
+    else:
+        th = p.t0_s if headway_s is None else headway_s
+        follow = leader_speed_mps + p.gap_gain_per_s * (gap_m - th * speed_mps)
+        desired = min(max(follow, 0.0), free_speed_mps)
     error = desired - speed_mps
     accel_raw = p.kp_per_s * error + p.ki_per_s2 * state.integral_m
     accel_raw += p.kd * (error - state.prev_error_mps) / dt_s
@@ -167,6 +180,9 @@ def acc_step(
     saturated = accel != accel_raw and (accel_raw > 0) == (error > 0)
     integral = state.integral_m if saturated else state.integral_m + error * dt_s
     force = p.mass_kg * accel
-    accel_pedal, brake_pedal = force_to_pedals(force, p)
+    if force >= 0.0:
+        accel_pedal, brake_pedal = min(force / p.max_drive_force_n, 1.0), 0.0
+    else:
+        accel_pedal, brake_pedal = 0.0, min(-force / p.max_brake_force_n, 1.0)
     new_state = AccState(mode, integral, error)  # every field (cheaper than replace per tick)
     return new_state, AccOutput(mode, desired, accel, force, accel_pedal, brake_pedal)

@@ -20,7 +20,7 @@ own-lane leader, sampled while the car follows steadily, its mean the estimate
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field
 
 
 @dataclass(frozen=True, slots=True)
@@ -50,11 +50,17 @@ class DesiredSpeedState:
 
     queue: tuple[float, ...]
     next_sample_s: float
+    _mean: float = field(init=False, repr=False, compare=False)
+    """The queue's mean, computed once (the 50 Hz loop reads it several times a step, the
+    queue changes once per sample period)."""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_mean", sum(self.queue) / len(self.queue))
 
     @property
     def estimate_mps(self) -> float:
         """Eq. 3.31: the mean of the queue [m/s]."""
-        return sum(self.queue) / len(self.queue)
+        return self._mean
 
 
 def initial_desired_speed(
@@ -92,7 +98,7 @@ def update_desired_speed(
         copies = params.multi_enqueue if following else 1
     copies = min(copies, params.queue_size)
     queue = _enqueue(state.queue, max(speed_mps, 0.0), copies)
-    return replace(state, queue=queue, next_sample_s=next_sample)
+    return DesiredSpeedState(queue, next_sample)
 
 
 def _enqueue(queue: tuple[float, ...], value: float, copies: int) -> tuple[float, ...]:

@@ -111,9 +111,11 @@ class CarState:
     length_m: float = 4.5
 
     def __post_init__(self) -> None:
-        for name in ("s_m", "speed_mps", "accel_mps2", "length_m"):
-            if not math.isfinite(getattr(self, name)):
-                raise ValueError(f"CarState.{name} must be finite, got {getattr(self, name)}")
+        # One test in the common case: a sum of finite values is finite.
+        if not math.isfinite(self.s_m + self.speed_mps + self.accel_mps2 + self.length_m):
+            for name in ("s_m", "speed_mps", "accel_mps2", "length_m"):
+                if not math.isfinite(getattr(self, name)):
+                    raise ValueError(f"CarState.{name} must be finite, got {getattr(self, name)}")
         if self.speed_mps < 0:
             raise ValueError(f"CarState.speed_mps must be >= 0, got {self.speed_mps}")
         if self.length_m <= 0:
@@ -390,13 +392,31 @@ def _kernel_params(params: GameParams) -> tuple[float, ...]:
 def _cars(sit: GameSituation) -> tuple[np.ndarray, np.ndarray]:
     """The cars of a situation as the kernels take them: rows S, C, A, B (``_K.CAR_*``),
     columns position, speed, acceleration, length; and which of them are present."""
-    cars = np.zeros((4, 4))
-    has = np.zeros(4, dtype=np.bool_)
-    for k, car in enumerate((sit.ego, sit.competitor, sit.target_leader, sit.origin_leader)):
-        if car is not None:
-            cars[k] = (car.s_m, car.speed_mps, car.accel_mps2, car.length_m)
-            has[k] = True
-    return cars, has
+    four = (sit.ego, sit.competitor, sit.target_leader, sit.origin_leader)
+    flat: list[float] = []
+    for c in four:
+        flat += _NO_CAR if c is None else (c.s_m, c.speed_mps, c.accel_mps2, c.length_m)
+    # float64 always: ints in a CarState would otherwise make another kernel signature.
+    cars = np.array(flat, dtype=np.float64).reshape(4, 4)
+    return cars, _HAS[tuple(c is not None for c in four)]
+
+
+_NO_CAR = (0.0, 0.0, 0.0, 0.0)
+"""The row of an absent car in ``_cars``."""
+
+
+def _has_arrays() -> dict[tuple[bool, ...], np.ndarray]:
+    out = {}
+    for bits in range(16):
+        key = tuple(bool(bits >> k & 1) for k in range(4))
+        arr = np.array(key, dtype=np.bool_)
+        arr.setflags(write=False)  # shared between calls
+        out[key] = arr
+    return out
+
+
+_HAS = _has_arrays()
+"""``_cars``' presence flags, one read-only array per combination (built once, not per call)."""
 
 
 def _nearest(grid: np.ndarray, accel_mps2: float) -> int:

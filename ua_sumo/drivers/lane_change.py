@@ -23,8 +23,9 @@ Flow of Fig. 3.6, one call per 50 Hz step:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
+import numpy as np
 from numpy.random import Generator
 
 from ua_sumo.constants import STEP_S
@@ -42,7 +43,8 @@ from ua_sumo.drivers.steering import (
     SteeringParams,
     SteeringState,
     lane_change_time_left_s,
-    steering_step,
+    steering_kernel_params,
+    steering_step_compiled,
 )
 from ua_sumo.signals import Neighbour, PlantOutput, WorldSnapshot
 
@@ -177,7 +179,9 @@ class _Prediction:
 class LateralState:
     """Explicit state of the lateral driver."""
 
-    steering: SteeringState
+    steer: tuple[float, float, float, float]
+    """The steering loop's state, ``SteeringState``'s fields in order (reference, integral,
+    path, path rate): the compiled steering step takes and returns them as floats."""
     target_lane: int
     origin_lane: int
     changing: bool = False
@@ -196,12 +200,21 @@ class LateralState:
     """The other lane's leader A last seen, and when (``last_adjacent_leader_s``)."""
     last_adjacent_leader_s: float = -math.inf
 
+    @property
+    def steering(self) -> SteeringState:
+        """The steering loop's state as a ``SteeringState`` (a copy)."""
+        return SteeringState(*self.steer)
+
 
 def lane_centre_m(lane: int, lane_width_m: float) -> float:
     """Lateral position of a lane centre: lane 0 at -LW/2, lane 1 at +LW/2."""
     if lane not in (0, 1):
         raise ValueError(f"unknown lane index {lane} (two lanes: 0 inner, 1 passing)")
     return (lane - 0.5) * lane_width_m
+
+
+def _fields(s: SteeringState) -> tuple[float, float, float, float]:
+    return s.reference_m, s.integral_ms, s.path_m, s.path_rate_mps
 
 
 def _car(n: Neighbour, ego_length_m: float, ahead: bool) -> CarState:
@@ -211,6 +224,19 @@ def _car(n: Neighbour, ego_length_m: float, ahead: bool) -> CarState:
 
 
 def _check_snapshot(snap: WorldSnapshot) -> None:
+    p = snap.pose
+    # One test per step: a sum of finite values is finite (the loop below names the culprit,
+    # or finds none when only the sum overflowed).
+    total = p.lateral_m + p.heading_rad + p.speed_mps + snap.accel_mps2 + snap.curvature_1pm
+    if not math.isfinite(total + snap.lane_width_m):
+        _check_finite(snap)
+    if snap.lane_index not in (0, 1):
+        raise ValueError(f"unknown lane index {snap.lane_index} (two lanes: 0 inner, 1 passing)")
+    if snap.lane_width_m <= 0:
+        raise ValueError(f"lane width must be positive, got {snap.lane_width_m}")
+
+
+def _check_finite(snap: WorldSnapshot) -> None:
     p = snap.pose
     for name, v in (
         ("pose.lateral_m", p.lateral_m),
@@ -222,10 +248,6 @@ def _check_snapshot(snap: WorldSnapshot) -> None:
     ):
         if not math.isfinite(v):
             raise ValueError(f"WorldSnapshot.{name} must be finite, got {v}")
-    if snap.lane_index not in (0, 1):
-        raise ValueError(f"unknown lane index {snap.lane_index} (two lanes: 0 inner, 1 passing)")
-    if snap.lane_width_m <= 0:
-        raise ValueError(f"lane width must be positive, got {snap.lane_width_m}")
 
 
 class LateralDriver:
@@ -239,6 +261,9 @@ class LateralDriver:
         # Kept for per-driver variability; the decision logic itself is deterministic.
         self.rng = rng
         self.state: LateralState | None = None
+        self._steer_k: np.ndarray | None = None
+        """``steering_kernel_params`` of ``_steer_k_of`` (built again if the params change)."""
+        self._steer_k_of: SteeringParams | None = None
 
     # ------------------------------------------------------------------ public
 
@@ -246,7 +271,7 @@ class LateralDriver:
         _check_snapshot(snapshot)
         lane = snapshot.lane_index
         self.state = LateralState(
-            steering=SteeringState(reference_m=lane_centre_m(lane, snapshot.lane_width_m)),
+            steer=_fields(SteeringState(reference_m=lane_centre_m(lane, snapshot.lane_width_m))),
             target_lane=lane,
             origin_lane=lane,
             competitor_estimate=AggressivenessEstimate.initial(self.params.game.aggressiveness),
@@ -325,9 +350,11 @@ class LateralDriver:
         lateral_rate = plant.vx_mps * math.sin(heading) + plant.vy_mps * math.cos(heading)
         if not math.isfinite(lateral_rate):
             raise ValueError(f"plant vx/vy must be finite, got {plant.vx_mps}, {plant.vy_mps}")
-        sw, st.steering = steering_step(
-            st.steering,
-            p.steering,
+        if self._steer_k_of is not p.steering:
+            self._steer_k, self._steer_k_of = steering_kernel_params(p.steering), p.steering
+        sw, st.steer = steering_step_compiled(
+            st.steer,
+            self._steer_k,
             lane_centre_m(st.target_lane, lw),
             snapshot.pose.lateral_m,
             heading,
@@ -354,7 +381,7 @@ class LateralDriver:
         old = _moved_on(st.last_leader, st.last_leader_s, snap, p.leader_memory_s)
         if not st.changing or old is None or snap.lane_index != old.lane_index:
             return snap
-        return replace(snap, leader=old)
+        return _with_leaders(snap, old, snap.adjacent_leader)
 
     def _hold_adjacent_leader(self, snap: WorldSnapshot) -> WorldSnapshot:
         """Keep A for up to ``adjacent_memory_s`` when the snapshot loses it while it is still
@@ -371,12 +398,14 @@ class LateralDriver:
         )
         if old is None or old.lane_index != snap.adjacent_lane_index:
             return snap  # forgotten, or it (or the ego) changed lanes
-        if old.gap_m <= 0.0 or any(
-            n is not None and n.vehicle_id == old.vehicle_id
-            for n in (snap.leader, snap.adjacent_follower)
+        lead, fol = snap.leader, snap.adjacent_follower
+        if (
+            old.gap_m <= 0.0
+            or (lead is not None and lead.vehicle_id == old.vehicle_id)
+            or (fol is not None and fol.vehicle_id == old.vehicle_id)
         ):
             return snap  # alongside by now, or seen elsewhere
-        return replace(snap, adjacent_leader=old)
+        return _with_leaders(snap, snap.leader, old)
 
     def _wants_change(
         self, snap: WorldSnapshot, desired_speed_mps: float, relaxed: bool = False
@@ -599,7 +628,22 @@ def _moved_on(
     age = snap.time_s - seen_s
     if old is None or not 0.0 < age <= memory_s:
         return None
-    return replace(old, gap_m=old.gap_m + (old.speed_mps - snap.pose.speed_mps) * age)
+    gap = old.gap_m + (old.speed_mps - snap.pose.speed_mps) * age
+    return Neighbour(
+        old.vehicle_id, gap, old.speed_mps, old.accel_mps2, old.lane_index, old.length_m
+    )
+
+
+def _with_leaders(
+    s: WorldSnapshot, leader: Neighbour | None, adjacent_leader: Neighbour | None
+) -> WorldSnapshot:
+    """``dataclasses.replace(s, leader=..., adjacent_leader=...)``, by the constructor in
+    ``WorldSnapshot``'s field order (a third of the cost; tested equal to ``replace``)."""
+    return WorldSnapshot(
+        s.time_s, s.ego_id, s.pose, s.accel_mps2, s.lane_index, s.grade, s.curvature_1pm,
+        s.speed_limit_mps, s.lane_width_m, leader, s.follower, s.adjacent_lane_index,
+        adjacent_leader, s.adjacent_follower, s.sumo_speed_mps, s.sumo_lane_index,
+    )  # fmt: skip
 
 
 def _passing_lane_better(

@@ -27,6 +27,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
+import numpy as np
+
+from ua_sumo.vehicle._jit import njit
+
 
 @dataclass(frozen=True, slots=True)
 class SteeringParams:
@@ -180,6 +184,92 @@ def steering_step(
         integral = state.integral_ms
     new = SteeringState(ref, integral, path, path_rate)
     return sw, new
+
+
+def steering_kernel_params(params: SteeringParams) -> np.ndarray:
+    """The constants ``_steering_kernel`` reads, in its order (``w_i^3`` computed here by
+    Python's ``**``, as ``steering_step`` does, so the product is the same to the bit)."""
+    p = params
+    return np.array([
+        p.lane_change_duration_s, p.path_frequency_radps, p.natural_frequency_radps,
+        p.damping_ratio, p.integral_frequency_radps**3, p.integral_limit_ms,
+        p.min_design_speed_mps, p.steering_ratio, p.wheelbase_m, p.understeer_gradient_radpmps2,
+        p.max_steering_wheel_rad,
+    ])  # fmt: skip
+
+
+def steering_step_compiled(
+    state: tuple[float, float, float, float],
+    k: np.ndarray,
+    target_m: float,
+    lateral_m: float,
+    heading_rad: float,
+    speed_mps: float,
+    curvature_1pm: float,
+    lane_width_m: float,
+    dt_s: float,
+    lateral_rate_mps: float,
+) -> tuple[float, tuple[float, float, float, float]]:
+    """``steering_step`` compiled, for the 50 Hz loop, without building a ``SteeringState``:
+    ``state`` holds its fields in order (reference, integral, path, path rate), ``k`` is
+    ``steering_kernel_params(params)``. Returns (steering-wheel angle [rad], the new state's
+    four fields). The same operations in the same order as ``steering_step`` (the
+    reference; equal to the bit, tests/drivers/test_steering.py), with its checks of the inputs
+    (a sum of finite values is finite, so one test covers them all)."""
+    if not math.isfinite(
+        target_m + lateral_m + heading_rad + speed_mps + curvature_1pm + lateral_rate_mps
+    ):
+        # Name the culprit (or go on, when only the sum overflowed).
+        named = (("target_m", target_m), ("lateral_m", lateral_m), ("heading_rad", heading_rad),
+                 ("speed_mps", speed_mps), ("curvature_1pm", curvature_1pm),
+                 ("lateral_rate_mps", lateral_rate_mps))  # fmt: skip
+        for name, v in named:
+            if not math.isfinite(v):
+                raise ValueError(f"steering_step: {name} must be finite, got {v}")
+    if not dt_s > 0:
+        raise ValueError(f"dt_s must be positive, got {dt_s}")
+    ref, integral, path, path_rate = state
+    return _steering_kernel(
+        float(ref), float(integral), float(path), float(path_rate), k, float(target_m),
+        float(lateral_m), float(speed_mps), float(curvature_1pm), float(lane_width_m),
+        float(dt_s), float(lateral_rate_mps),
+    )  # fmt: skip
+
+
+@njit
+def _steering_kernel(
+    ref0, int0, path0, rate0, k, target, y, speed, kappa, lw, dt, rate_y
+):  # pragma: no cover
+    # steering_step's body term for term; Python's min(a, b) is b if b < a else a and
+    # max(a, b) is b if b > a else a (written out so that even signed zeros agree).
+    rate = lw / k[0]
+    step = target - ref0
+    hi = rate * dt
+    lo = -rate * dt
+    inner = step if step < hi else hi
+    ref = ref0 + (inner if inner > lo else lo)
+    wf = k[1]
+    path_acc = wf * wf * (ref - path0) - 2.0 * wf * rate0
+    path_rate = rate0 + path_acc * dt
+    path = path0 + path_rate * dt
+    e = path - y
+    e_dot = path_rate - rate_y
+    w, z, wi3, lim = k[2], k[3], k[4], k[5]
+    acc_i = int0 + e * dt
+    inner = acc_i if acc_i < lim else lim
+    integral = inner if inner > -lim else -lim
+    a_speed = abs(speed)
+    v = k[6] if k[6] > a_speed else a_speed
+    lateral_accel = v * v * kappa + path_acc + w * w * e + 2.0 * z * w * e_dot + wi3 * integral
+    a_v = abs(v)
+    vf = k[6] if k[6] > a_v else a_v
+    gain = k[8] / (vf * vf) + k[9]
+    sw = k[7] * gain * lateral_accel
+    sw_max = k[10]
+    if abs(sw) > sw_max:
+        sw = math.copysign(sw_max, sw)
+        integral = int0
+    return sw, (ref, integral, path, path_rate)
 
 
 def kinematic_bicycle_step(
