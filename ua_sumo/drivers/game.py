@@ -471,23 +471,26 @@ def solve_game(
     args = (m.ego, m.comp, m.scalars, bool(has_c), float(beta_s), float(beta_c),
             float(params.min_safety_payoff), float(params.best_response_tol), force)  # fmt: skip
     best_v, best_i, best_a, fallback, fallback_a = _K.solve(*args)
-    stay_v, change_v = float(best_v[0]), float(best_v[1])
+    # As Python numbers at once (indexing numpy arrays item by item costs more).
+    (stay_v, change_v), best_i, best_a = best_v.tolist(), best_i.tolist(), best_a.tolist()
     cl = 1 if (change_v > stay_v or (prefer_change and change_v >= stay_v)) else 0
-    i_s, i_c = int(best_i[cl]), int(best_a[cl])
-    feasible = math.isfinite(best_v[cl])
+    v_cl = change_v if cl else stay_v
+    i_s, i_c = best_i[cl], best_a[cl]
+    feasible = math.isfinite(v_cl)
     if not feasible:
         # Nothing meets the constraints: stay and brake as little as keeps behind B (then no
         # stay action is feasible, so the solver has C's answer to that one).
         cl, i_s, i_c = 0, int(fallback), int(fallback_a)
-    stay_i = int(best_i[0]) if math.isfinite(stay_v) else int(fallback)
+    stay_i = best_i[0] if math.isfinite(stay_v) else int(fallback)
+    ego_grid = m.ego_grid
     return GameSolution(
-        change=bool(cl == 1),
-        ego_accel_mps2=float(m.ego_grid[i_s]),
+        change=cl == 1,
+        ego_accel_mps2=float(ego_grid[i_s]),
         competitor_accel_mps2=float(m.grid[i_c]) if has_c else None,
-        ego_payoff=float(best_v[cl]) if feasible else -math.inf,
+        ego_payoff=v_cl if feasible else -math.inf,
         best_stay_payoff=stay_v,
         best_change_payoff=change_v,
-        stay_accel_mps2=float(m.ego_grid[stay_i]),
+        stay_accel_mps2=float(ego_grid[stay_i]),
         feasible=feasible,
     )
 

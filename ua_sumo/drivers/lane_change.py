@@ -546,14 +546,10 @@ class LateralDriver:
     def _update_estimate(self, comp: Neighbour | None) -> None:
         st, p = self.state, self.params
         assert st is not None
-        initial = AggressivenessEstimate.initial(p.game.aggressiveness)
-        if comp is None:
-            st.competitor_id = None
-            st.competitor_estimate = initial
-            return
-        if comp.vehicle_id != st.competitor_id:
-            st.competitor_id = comp.vehicle_id
-            st.competitor_estimate = initial
+        if comp is None or comp.vehicle_id != st.competitor_id:
+            # A new competitor (or none) starts at the population mean.
+            st.competitor_id = None if comp is None else comp.vehicle_id
+            st.competitor_estimate = AggressivenessEstimate.initial(p.game.aggressiveness)
             return
         pred = st.prediction
         if pred is None or pred.competitor_id != comp.vehicle_id:
