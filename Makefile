@@ -4,6 +4,9 @@
 PYTHON ?= python3.11
 VENV := .venv
 BIN := $(VENV)/bin
+# Test processes (pytest-xdist): the suite is CPU-bound and mostly one process, so two keep both
+# cores of a 2-core machine busy. Whole files go to one process (module fixtures run once).
+TEST_WORKERS ?= 2
 
 .PHONY: setup system-deps run test test-all bench nets-check clean
 
@@ -22,10 +25,10 @@ run: setup
 	$(BIN)/python -m ua_sumo.experiment
 
 test: setup system-deps
-	$(BIN)/python -m pytest -m "not slow"
+	$(BIN)/python -m pytest -m "not slow" -n $(TEST_WORKERS) --dist loadfile
 
 test-all: setup system-deps
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -n $(TEST_WORKERS) --dist loadfile
 
 bench: setup
 	$(BIN)/python benchmarks/bench_sumo.py
