@@ -164,7 +164,7 @@ def _trilinear_reference(model, pedal: float, speed: float, grade: float) -> flo
 def test_the_memoised_lookup_is_bit_identical_to_the_whole_table_read(model):
     """The per-(speed, grade) memo of ``accel_mps2`` gives exactly the trilinear sum: random
     points, table points, clamps and extrapolated grades, asked in an order that revisits
-    slices after the memo has been cleared (more than 16 slices)."""
+    slices after the memo has been cleared (more entries than it keeps)."""
     rng = np.random.default_rng(3)
     pedals = [*rng.uniform(-0.1, 1.1, 40), *model.pedals, 0.0, 1.0]
     slices = [
@@ -176,4 +176,4 @@ def test_the_memoised_lookup_is_bit_identical_to_the_whole_table_read(model):
         for v, g in slices:
             for p in pedals:
                 assert model.accel_mps2(p, v, g) == _trilinear_reference(model, p, v, g)
-    assert len(model._slices) <= 16
+    assert len(model._memo) <= 64

@@ -110,8 +110,8 @@ class CarModel:
     source: str = ""
     """What it was measured on."""
     _cells: list = field(default_factory=list, repr=False, compare=False)
-    _slices: dict = field(default_factory=dict, repr=False, compare=False)
-    """Memo of ``_slice``: a driver asks at one speed and grade several times per step."""
+    _memo: dict = field(default_factory=dict, repr=False, compare=False)
+    """``accel_mps2``'s values and cells of the last few speeds and grades asked."""
 
     def __post_init__(self) -> None:
         shape = (len(self.pedals), len(self.speeds_mps), len(self.grades))
@@ -129,41 +129,36 @@ class CarModel:
     def accel_mps2(self, pedal: float, speed_mps: float, grade: float) -> float:
         """Steady acceleration with the accelerator at ``pedal`` at ``speed_mps`` on ``grade``
         (trilinear; speeds clamp to the table, grades extrapolate linearly) [m/s^2]."""
-        ip, fp = _locate(self.pedals, min(max(pedal, 0.0), 1.0), clamp=True)
-        key = (max(speed_mps, 0.0), grade)
-        parts = self._slices.get(key)
-        if parts is None:
-            parts = self._slice(*key)
-        # The terms in the order and grouping of the trilinear sum (weight of the pedal times
-        # weight of the speed times the grade-interpolated cell), so values are bit-identical
-        # to evaluating it whole.
+        pedal, speed_mps = min(max(pedal, 0.0), 1.0), max(speed_mps, 0.0)
+        # A driver asks at one speed and grade several times per step (coasting, its pedal,
+        # full pedal, the pedal map's search): the values and the speed and grade cells are
+        # kept (a few entries), and the sum below is the trilinear one, term by term.
+        memo = self._memo
+        key = (pedal, speed_mps, grade)
+        total = memo.get(key)
+        if total is not None:
+            return total
+        cells = memo.get((speed_mps, grade))
+        if cells is None:
+            if len(memo) >= 64:
+                memo.clear()
+            iv, fv = _locate(self.speeds_mps, speed_mps, clamp=True)
+            ig, fg = _locate(self.grades, grade, clamp=False)
+            speeds = tuple((iv + dv, wv) for dv, wv in ((0, 1.0 - fv), (1, fv)) if wv != 0.0)
+            cells = memo[(speed_mps, grade)] = (speeds, ig, fg)
+        speeds, ig, fg = cells
+        ip, fp = _locate(self.pedals, pedal, clamp=True)
+        t = self._cells[0]
         total = 0.0
-        wp = 1.0 - fp
-        if wp != 0.0:
-            for wv, cell in parts[ip]:
-                total += wp * wv * cell
-        if fp != 0.0:
-            for wv, cell in parts[ip + 1]:
-                total += fp * wv * cell
+        for dp, wp in ((0, 1.0 - fp), (1, fp)):
+            if wp == 0.0:
+                continue
+            row = t[ip + dp]
+            for i, wv in speeds:
+                cell = row[i]
+                total += wp * wv * (cell[ig] + fg * (cell[ig + 1] - cell[ig]))
+        memo[key] = total
         return total
-
-    def _slice(self, speed_mps: float, grade: float) -> list[tuple[tuple[float, float], ...]]:
-        """Per table pedal, the (speed weight, grade-interpolated cell) pairs of the
-        trilinear sum at ``speed_mps`` (>= 0) and ``grade``, zero weights left out."""
-        iv, fv = _locate(self.speeds_mps, speed_mps, clamp=True)
-        ig, fg = _locate(self.grades, grade, clamp=False)
-        weights = [(dv, wv) for dv, wv in ((0, 1.0 - fv), (1, fv)) if wv != 0.0]
-        parts = []
-        for row in self._cells[0]:
-            terms = []
-            for dv, wv in weights:
-                cell = row[iv + dv]
-                terms.append((wv, cell[ig] + fg * (cell[ig + 1] - cell[ig])))
-            parts.append(tuple(terms))
-        if len(self._slices) >= 16:
-            self._slices.clear()
-        self._slices[(speed_mps, grade)] = parts
-        return parts
 
     def coast_accel_mps2(self, speed_mps: float, grade: float) -> float:
         """Acceleration with both pedals released (creep and engine braking included)."""
