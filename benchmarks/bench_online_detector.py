@@ -8,6 +8,9 @@ oversampling) and times, in interleaved rounds, with the process's CPU time
 
 * the feature step alone, ``OnlineFeatures.push`` per 0.1-s point, for the vector of 2.24 (the
   dissertation's) and for ours (the expected-acceleration network's extra inputs);
+* the chain alone, ``ChainState.push`` per point (stages 1-5 with the residual taps, over the
+  drive's offline feature vectors), and the expected-acceleration network's forward pass alone
+  (``Mlp.logit``, once per point inside the chain), for ``--model``: where the step's time goes;
 * the whole ``SequentialUADetector.step`` per 50 Hz step (sections of 5 steps: smoothing,
   features, the chain with its four networks) for ``--model`` (default: the shipped detector)
   and ``--reference`` (another trained folder, e.g. the previous weights; optional).
@@ -21,6 +24,17 @@ weights): the feature step 19.6 us per point (3.9 us per 50 Hz step) for 2.24 an
 (4.7 us, ratio 1.20) for ours; the whole detector step 36.6 us per 50 Hz step with the shipped
 weights against 33.8 us (ratio 0.94) with the earlier ones: the feature step meets the target,
 the whole step (smoothing, features, four networks, the trace row) does not.
+
+The breakdown (3 rounds, load about 5 on 2 cores, the shipped weights with the 3-s hold-off):
+whole step 31.3 us per 50 Hz step = 156 us per point, of which the chain 72 us (the expected
+network's forward pass 20 us of it, the rise and peak networks at their candidates, about 0.3
+calls per point, the rest Python and small-array numpy calls), the feature step 24 us, the rest
+(the two smoothers, joining the section, the trace row) about 60 us. ``ChainOutput`` as a named
+tuple instead of a frozen dataclass cut the chain by 8 % (ratio 0.92 in 7 interleaved rounds
+against the previous module, same decisions and scores). Each numpy call on these 16-32-element
+arrays costs about 1-3 us here, so the 20-us target needs the forward passes compiled (numba:
+a 3-layer forward pass of the expected network measured 22 -> 8 us per call with the arrays
+passed separately) rather than fewer Python lines.
 """
 
 from __future__ import annotations
@@ -82,9 +96,31 @@ def main() -> int:
         ctx: dict = {}
         return cpu_us_per_call(lambda r: det.step(r, None, ctx), readings)
 
+    first = models["model"]
+    from ua_sumo.detect.features import feature_matrix
+    from ua_sumo.detect.sequential import ChainState, expected_inputs
+
+    shipped = point_series(frame, over, STEPS_PER_POINT, first.features.smoothing)
+    feats = feature_matrix(shipped, first.features)
+    gr = feats[:, first.features.names.index("gr_lag0")]
+    pushes = [(feats[k], float(shipped.ma[k]), float(gr[k]), float(shipped.speed_mps[k]),
+               float(shipped.engine_rpm[k])) for k in range(len(shipped))]  # fmt: skip
+
+    def chain(model) -> float:
+        c = ChainState(model)
+        return cpu_us_per_call(lambda x: c.push(*x), pushes)
+
+    idx = expected_inputs(first.features.names)
+    rows = [f[idx] for f in feats if np.isfinite(f).all()]
+
+    def expected_net(model) -> float:
+        return cpu_us_per_call(model.expected.logit, rows)
+
     cases = {
         "features 2.24, per point": (features, plain),
         "features ours, per point": (features, ours),
+        "chain push (stages 1-5, model), per point": (chain, first),
+        "expected network forward (model), per point": (expected_net, first),
     }
     cases.update({f"detector step, {k} ({folders[k]})": (detector, m) for k, m in models.items()})
     times: dict[str, list[float]] = {k: [] for k in cases}
@@ -94,7 +130,7 @@ def main() -> int:
     print(f"{len(readings)} steps of 20 ms, {len(inputs)} points; CPU time, median of "
           f"{args.rounds} interleaved rounds; target {TARGET_US:g} us per 50 Hz step")  # fmt: skip
     names = list(cases)
-    groups = (names[:2], names[2:])
+    groups = (names[:4], names[4:])
     for group in groups:
         first = times[group[0]]
         for name in group:

@@ -46,7 +46,10 @@ warning"), applied in this order to a peak that passed it:
    suppressed warning does not extend the hold. A warning is a request to act (the brake assist
    cuts the engine), and half of the false alarms of the cascade without it were repeats in the
    3 s after an error it had already warned about, the car still answering the fault and the
-   driver reacting (``sim_protocol``, "where the false alarms come from").
+   driver reacting (``sim_protocol``, "where the false alarms come from"). Section 2.4 counts
+   "one false alarm when one normal time point is considered abnormal" (2.19), and its system
+   "could detect multiple points of an error"; the hold keeps the first of them. ``hold_s``
+   is 3 s at 0.1-s points (``train.HOLD_S``, chosen on training folds only).
 
 The warning belongs to the peak point j; it is decided when point j + 1 is known (its peak test
 needs MA(j + 1)), so ``decision_time_s`` is the time of point j + 1.
@@ -61,6 +64,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -248,9 +252,9 @@ def is_shift(
     return bool(hi > 0 and abs(gr_b - gr_a) / hi > p.shift_rel_change)
 
 
-@dataclass(frozen=True, slots=True)
-class ChainOutput:
-    """What one pushed point k decides: about the peak candidate j = k - 1."""
+class ChainOutput(NamedTuple):
+    """What one pushed point k decides: about the peak candidate j = k - 1. (A named tuple:
+    one is made per point, and a frozen dataclass costs several times more to build.)"""
 
     point: int
     """j, the point the decision is about (-1: none yet)."""

@@ -24,8 +24,14 @@
 Each writes ``DIR/REPORT.md`` (the dissertation's numbers beside ours; rates pooled over the
 folds with Wilson 95 % intervals and as mean +- 95 % t-interval over the folds, reaction-time
 median and 95th percentile with bootstrap intervals, false alarms per hour of normal driving
-with an exact Poisson interval) and PNG figures. Points are every ``--rows-per-point`` rows
-(default 5: 0.1 s at 50 Hz); features and chain from ``train.params_for_interval``.
+with an exact Poisson interval) and PNG figures. Beyond the dissertation, two sections: which
+errors are missed (by the conditions at the error's first point), and where the false alarms
+come from (false alarms per hour of the normal driving in each condition at the alarm point:
+pedal activity, a gear shift near, speed, grade, the residual, time to the nearest error, the
+driver's pedal style); and, when the chain has its stages 4-5 (``sequential``), every fold
+scored with and without them by the same trained model (a paired before / after). Points are
+every ``--rows-per-point`` rows (default 5: 0.1 s at 50 Hz); features and chain from
+``train.params_for_interval``.
 """
 
 from __future__ import annotations
@@ -175,7 +181,11 @@ FA_CONDITIONS = {
     "error": ("within 1 s before an error", "within 3 s after an error", "farther from errors"),
     "style": None,
 }
-"""The condition groups of the false-alarm table and their bins (None: those present)."""
+"""The condition groups of the false-alarm table and their bins (None: those present). A gear
+shift is 'near' within 0.5 s, a little beyond the chain's own shift window (0.4 s); 1 s before
+an error catches warnings ahead of its label (a point labels the interval before it, and the
+powertrain answers about 0.5 s late); 3 s after one covers the simulator set's 3.1-s errors'
+after-effects: the powertrain's lag, the driver's reaction, a peak that falls after the end."""
 
 FA_TITLES = {
     "pedal": "pedal at the point (gas rising / falling: GP_d moved > 0.05 over the last 1 s)",
@@ -694,7 +704,7 @@ def report(kind: str, folds: Sequence[FoldResult], facts: dict, setup: Setup, ou
         lines += ["", "## With and without the stages after the third classifier", ""] + paired
         plain = [f.extra["plain"] for f in folds]
         lines += ["", "Where the false alarms come from without them:", ""]
-        lines += false_alarm_lines(plain, facts["tau"])[3:]
+        lines += false_alarm_lines(plain, facts["tau"])[2:]  # the table, without the prose
     lines += ["", *extra_lines]
     lines += ["", *_figures(folds, s, out, TITLES[kind])]
     return "\n".join(lines) + "\n"
