@@ -20,9 +20,11 @@ machine is shared: the load average at the start of each case is printed too). W
 machine itself allows is measured in the same rounds: one and then two processes forked to
 spin a pure-Python loop for about an episode's compute each (``cpu x1``/``cpu x2``); their
 efficiency is the ceiling of any executor's on this machine at that moment. That loop lives in
-the core's own caches; the bare-SUMO control (``--no-sumo-control`` leaves it out) runs the
-same episodes' worlds with no ego, on one process and then two, so that what two SUMOs side by
-side cost each other (shared caches, memory) shows apart from our own work.
+the core's own caches. The controls (``--no-sumo-control`` leaves them out) run the same
+episodes on one forked process and then two, once as bare SUMO (their worlds with no ego) and
+once complete, and report the CPU time per episode alone and side by side: its growth is what
+two episodes cost each other through the shared caches and memory, for SUMO alone and for the
+whole pipeline, and a busy machine's other jobs inflate it far less than wall time.
 
     python benchmarks/bench_executors.py [--episodes 8] [--duration 10] [--rounds 2]
 """
@@ -92,19 +94,28 @@ def spin_case(workers: int, seconds: float) -> float:
     return time.perf_counter() - t0
 
 
-def _bare_sumo(config, indices, conn) -> None:
-    """Episodes ``indices`` with bare SUMO: the same world (road, seeds, planned traffic) as
-    each episode, stepped for its duration with no ego; reports (wall, thread CPU) [s]."""
+def _control(config, indices, conn, complete: bool) -> None:
+    """Episodes ``indices`` in this process, each a fresh SUMO: with ``complete`` the default
+    episode as a worker runs it (no files written), else bare SUMO (the same world, seeds and
+    planned traffic, stepped for the episode's duration with no ego). Reports (wall, this
+    process's CPU time) [s]."""
     import numpy as np
 
     from ua_sumo.experiment.plan import episode_for, seeds_of
     from ua_sumo.road import load_road, net_path
+    from ua_sumo.sim.episode import run_episode
     from ua_sumo.sim.sumo_world import SumoWorld
 
-    t0, c0 = time.perf_counter(), time.thread_time()
+    t0, c0 = time.perf_counter(), time.process_time()
     for i in indices:
         params, _ = episode_for(config, i)
         seeds = seeds_of(config, i)
+        if complete:
+            run_episode(
+                params, config.traffic, config.sumo, seeds, faults=config.faults,
+                sensors=config.sensors, detectors=config.detector, mitigation=config.mitigation,
+            )  # fmt: skip
+            continue
         world = SumoWorld(
             load_road(params.road), net_path(params.road), config.traffic, seeds.sumo,
             np.random.default_rng(seeds.traffic), config.sumo,
@@ -113,12 +124,14 @@ def _bare_sumo(config, indices, conn) -> None:
             world.start(ego_s_m=params.ego_start_s_m, duration_s=params.duration_s)
             for _ in range(round(params.duration_s / world.params.step_s)):
                 world.step()
-    conn.send((time.perf_counter() - t0, time.thread_time() - c0))
+    conn.send((time.perf_counter() - t0, time.process_time() - c0))
 
 
-def sumo_case(config, workers: int, n: int) -> tuple[float, float]:
-    """Wall time of ``n`` bare-SUMO episodes shared out over ``workers`` forked processes, and
-    the CPU time per episode they took [s]."""
+def control_case(config, workers: int, n: int, complete: bool) -> tuple[float, float]:
+    """Wall time of ``n`` episodes (``_control``) shared out over ``workers`` processes forked
+    from this prepared one, and the CPU time per episode they took [s]. The CPU time is what a
+    busy machine's other jobs inflate least: its growth from one process to two is what two
+    episodes side by side cost each other (caches, memory), whatever the load."""
     import multiprocessing
 
     ctx = multiprocessing.get_context("fork")
@@ -126,7 +139,7 @@ def sumo_case(config, workers: int, n: int) -> tuple[float, float]:
     pipes = [ctx.Pipe() for _ in range(workers)]
     shares = [range(w, n, workers) for w in range(workers)]
     procs = [
-        ctx.Process(target=_bare_sumo, args=(config, share, child))
+        ctx.Process(target=_control, args=(config, share, child, complete))
         for (_, child), share in zip(pipes, shares, strict=True)
     ]
     for p in procs:
@@ -147,7 +160,7 @@ def main() -> None:
     ap.add_argument("--no-serial", action="store_true")
     ap.add_argument("--spawn", action="store_true", help="also pools of spawned workers")
     ap.add_argument("--no-sumo-control", action="store_true",
-                    help="leave out the control of bare SUMO on 1 and 2 processes")  # fmt: skip
+                    help="leave out the controls on 1 and 2 forked processes")  # fmt: skip
     args = ap.parse_args()
     n = args.episodes
     config = resolve_config(
@@ -167,7 +180,10 @@ def main() -> None:
     times: dict[str, list[dict[str, float]]] = {k: [] for k in cases}
     loads: dict[str, list[float]] = {k: [] for k in cases}
     ceiling: list[float] = []
-    sumo: list[tuple[float, float, float, float]] = []
+    controls: dict[str, list[tuple[float, float, float, float]]] = {
+        "bare SUMO": [],
+        "complete episode": [],
+    }
     spin_s = 0.05 * args.duration  # seconds of spinning per episode, on a fast core
     for _ in range(args.rounds):
         for name, make in cases.items():
@@ -177,9 +193,12 @@ def main() -> None:
         ceiling.append(one / (2 * two))  # the same total work on one process and on two
         if not args.no_sumo_control:
             # The same episodes' SUMO alone: what two SUMO processes side by side allow (caches
-            # and memory shared), with none of our work.
-            (w1, c1), (w2, c2) = sumo_case(config, 1, n), sumo_case(config, 2, n)
-            sumo.append((w1, w2, c1, c2))
+            # and memory shared), with none of our work; and the complete episodes the same way.
+            for name, rows in controls.items():
+                complete = name != "bare SUMO"
+                (w1, c1) = control_case(config, 1, n, complete)
+                (w2, c2) = control_case(config, 2, n, complete)
+                rows.append((w1, w2, c1, c2))
 
     def med(name: str, key: str) -> float:
         return statistics.median(t[key] for t in times[name])
@@ -203,13 +222,16 @@ def main() -> None:
         f"machine ceiling (same work on 2 spinning processes against 1): "
         f"{statistics.median(ceiling):.2f}"
     )
-    if sumo:
-        w1, w2, c1, c2 = (statistics.median(r[i] for r in sumo) for i in range(4))
-        eff = statistics.median(r[0] / (2 * r[1]) for r in sumo)
+    for name, rows in controls.items():
+        if not rows:
+            continue
+        w1, w2, c1, c2 = (statistics.median(r[i] for r in rows) for i in range(4))
+        eff = statistics.median(r[0] / (2 * r[1]) for r in rows)
+        grow = statistics.median(r[3] / r[2] for r in rows)
         print(
-            f"bare SUMO control (the same episodes' worlds, no ego): parallel efficiency "
-            f"{eff:.2f}; {w1:.1f} s on 1 process, {w2:.1f} s on 2; CPU per episode {c1:.2f} s "
-            f"alone, {c2:.2f} s side by side ({c2 / c1:.2f}x)"
+            f"control, {name} on forked processes: parallel efficiency {eff:.2f} ({w1:.1f} s "
+            f"on 1, {w2:.1f} s on 2); CPU per episode {c1:.2f} s alone, {c2:.2f} s side by "
+            f"side ({grow:.2f}x)"
         )
     for kind in ("pool", "spawn", "ray"):
         one, two = times.get(f"{kind} x1"), times.get(f"{kind} x2")
