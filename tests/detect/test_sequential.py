@@ -236,3 +236,18 @@ def test_residual_confirmation_needs_the_residual_at_the_decision_point():
     assert not detect_series(_series(BASE), _residual_model(0.51)).warning.any()
     with pytest.raises(ValueError, match="residual_taps"):
         SequentialParams(confirm_min_residual_mps2=0.1)
+
+
+def test_hold_re_arms_at_a_peak_higher_than_the_warned_one():
+    # Peaks at 7 (MA 3.0) and 14 (MA 3.5 or 3.2) inside a 10-s hold.
+    higher = BASE + [0.1, 2.0, 3.5, 1.0, 0.0] + [0.0] * 3
+    lower = BASE + [0.1, 2.0, 3.2, 1.0, 0.0] + [0.0] * 3
+    model = _hand_model(None)
+    absolute = _with_chain(model, hold_s=10.0)
+    rearm = _with_chain(model, hold_s=10.0, hold_rearm_mps2=0.3)
+    assert np.nonzero(detect_series(_series(higher), absolute).warning)[0].tolist() == [7]
+    assert np.nonzero(detect_series(_series(higher), rearm).warning)[0].tolist() == [7, 14]
+    # 3.2 is not 0.3 above 3.0: still held.
+    assert np.nonzero(detect_series(_series(lower), rearm).warning)[0].tolist() == [7]
+    with pytest.raises(ValueError, match="hold_rearm_mps2"):
+        SequentialParams(hold_rearm_mps2=-0.1)

@@ -53,7 +53,7 @@ def test_split_command_writes_a_report(tmp_path, drives, steps_per_point):
     assert "Table 2.7, row 1" in text and "97.21%" in text  # the dissertation beside ours
     assert text.count("| repeat ") == 2 and (out / "folds.png").stat().st_size > 0
     # The false-alarm table, and the paired table of the hold-off (on at 0.1-s points), twice.
-    assert "## Where the false alarms come from" in text and "hold-off 3.0 s" in text
+    assert "## Where the false alarms come from" in text and "hold-off 4.0 s" in text
     assert text.count("| condition at the point | normal h (share) |") == 2
     assert "| without stages 4-5 |" in text and "| with them |" in text
 

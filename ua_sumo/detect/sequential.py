@@ -41,15 +41,22 @@ warning"), applied in this order to a peak that passed it:
    the sign of the optimal test (``cusum``, ``limit``): UA only adds acceleration the pedals do
    not explain. Off by default: on the validation trials of the five 100/20 training folds
    every threshold tried (r_k >= 0 to 0.15 m/s^2, a windowed GLR and CUSUMs of the residual)
-   cost detected errors (r_k >= 0: 173 of 175 kept, false alarms 30 -> 23 with the hold).
-5. *alarm hold-off* (``hold_s``): after a warning no new warning is given for ``hold_s``; a
-   suppressed warning does not extend the hold. A warning is a request to act (the brake assist
-   cuts the engine), and half of the false alarms of the cascade without it were repeats in the
-   3 s after an error it had already warned about, the car still answering the fault and the
-   driver reacting (``sim_protocol``, "where the false alarms come from"). Section 2.4 counts
-   "one false alarm when one normal time point is considered abnormal" (2.19), and its system
-   "could detect multiple points of an error"; the hold keeps the first of them. ``hold_s``
-   is 3 s at 0.1-s points (``train.HOLD_S``, chosen on training folds only).
+   cost detected errors (r_k >= 0: 173 of 175 kept, false alarms 30 -> 23 with a 3-s
+   hold).
+5. *alarm hold-off* (``hold_s``): after a warning no new warning is given for ``hold_s``,
+   unless its peak's MA is higher than the warned peak's by more than ``hold_rearm_mps2`` (UA
+   adds acceleration the pedals do not explain, so a higher peak is new evidence, a repeat at
+   the same level is not); a suppressed warning does not extend the hold. A warning is a
+   request to act (the brake assist cuts the engine), and half of the false alarms of the
+   cascade without it were repeats in the 3 s after an error it had already warned about, the
+   car still answering the fault and the driver reacting (``sim_protocol``, "where the false
+   alarms come from"). Section 2.4 counts "one false alarm when one normal time point is
+   considered abnormal" (2.19), and its system "could detect multiple points of an error"; the
+   hold keeps the first of them. Without the re-arm a false alarm just before an error held
+   off its warnings: on the real-time gas-ramp set (Fig. 2.19) a 3-s hold lost 4 of its 80
+   detected errors, each after a warning 0.1-1.1 s before the error's first point.
+   ``train.HOLD_S`` and ``train.HOLD_REARM_MPS2`` give the values at 0.1-s points, chosen on
+   training folds only.
 
 The warning belongs to the peak point j; it is decided when point j + 1 is known (its peak test
 needs MA(j + 1)), so ``decision_time_s`` is the time of point j + 1.
@@ -105,6 +112,9 @@ class SequentialParams:
     hold_s: float = 0.0
     """Stage 5: after a warning, none for this long (0: every warning stands; the text's chain);
     measured from the warned point [s]."""
+    hold_rearm_mps2: float | None = None
+    """Stage 5: a warning inside the hold still stands when its peak's MA exceeds the MA of the
+    peak that started the hold by more than this (None: the hold is absolute) [m/s^2]."""
 
     def __post_init__(self) -> None:
         if self.peak_window_points < 1 or self.rise_span_points < 1:
@@ -119,6 +129,8 @@ class SequentialParams:
             raise ValueError("confirm_min_residual_mps2 needs residual_taps > 0")
         if not self.hold_s >= 0:
             raise ValueError("hold_s must be >= 0")
+        if self.hold_rearm_mps2 is not None and not self.hold_rearm_mps2 >= 0:
+            raise ValueError("hold_rearm_mps2 must be >= 0 (or None)")
 
     def hold_points(self, point_interval_s: float) -> int:
         """The hold-off in points [-]."""
@@ -294,6 +306,7 @@ class ChainState:
         self._width = classifier_width(self.model.features.names)
         self._hold = self.model.chain.hold_points(tau)
         self._last_warning = -(10**9)
+        self._last_warning_ma = math.inf
 
     def push(
         self,
@@ -359,10 +372,13 @@ class ChainState:
             if not r_k >= p.confirm_min_residual_mps2:
                 warning, suppressed = False, "residual"
         if warning:
-            if j - self._last_warning <= self._hold:
+            rearm = p.hold_rearm_mps2
+            if j - self._last_warning <= self._hold and not (
+                rearm is not None and ma_j > self._last_warning_ma + rearm
+            ):
                 warning, suppressed = False, "hold"
             else:
-                self._last_warning = j
+                self._last_warning, self._last_warning_ma = j, ma_j
         return ChainOutput(j, warning, score, rise_prob, shift_prob, suppressed)
 
     def _augment(self, features: np.ndarray, ma: float) -> np.ndarray:

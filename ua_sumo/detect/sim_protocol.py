@@ -450,7 +450,11 @@ def stage_lines(folds: Sequence[FoldResult], chain, seed: int = 0) -> list[str]:
     if chain.confirm_min_residual_mps2 is not None:
         stages.append(f"residual at the decision point >= {chain.confirm_min_residual_mps2} m/s^2")
     if chain.hold_s:
-        stages.append(f"hold-off {chain.hold_s} s after a warning")
+        rearm = chain.hold_rearm_mps2
+        stages.append(
+            f"hold-off {chain.hold_s} s after a warning"
+            + (f", re-armed by a peak {rearm} m/s^2 higher" if rearm is not None else "")
+        )
     lines = [
         f"Stages after the third classifier: {'; '.join(stages)}. Each removes warnings only, "
         "so every false alarm with them is one without them, and every error detected with "

@@ -418,6 +418,7 @@ def params_for_interval(
     peak_window_points: int | None = None,
     residual_taps: int | None = None,
     hold_s: float | None = None,
+    hold_rearm_mps2: float | None = None,
 ) -> tuple[FeatureParams, SequentialParams]:
     """Feature and chain settings for points every ``tau_s``; any argument given overrides.
 
@@ -429,7 +430,8 @@ def params_for_interval(
     taps of the expected-acceleration residual (``sequential``), whose network also reads the
     pedals through their lags, the engine speed and GR at every point of the last 0.6 s
     (``features``; none of these reach the classifiers), and an alarm hold-off of
-    :data:`HOLD_S` after each warning (``SequentialParams.hold_s``).
+    :data:`HOLD_S` after each warning with a re-arm at a peak :data:`HOLD_REARM_MPS2` higher
+    (``SequentialParams.hold_s``, ``hold_rearm_mps2``).
     These are our choices, made on simulator data sets other than any test split."""
     if tau_s >= FAST_POINTS_S:
         spacing, span, rise_min, window, res = 1, 1, SequentialParams().rise_min_mps2, 3, 0
@@ -450,18 +452,27 @@ def params_for_interval(
         peak_window_points=window if peak_window_points is None else peak_window_points,
         residual_taps=res if residual_taps is None else residual_taps,
         hold_s=(HOLD_S if tau_s < FAST_POINTS_S else 0.0) if hold_s is None else hold_s,
+        hold_rearm_mps2=(HOLD_REARM_MPS2 if tau_s < FAST_POINTS_S else None)
+        if hold_rearm_mps2 is None
+        else hold_rearm_mps2,
     )
     return fp, sp
 
 
-HOLD_S = 3.0
-"""The alarm hold-off at fast points [s]: the longest of 0, 1, ..., 6, 8 s that kept every
-error detected on the validation trials (held out from fitting, inside the training trials) of
-the five 100/20 folds of ``sim_protocol split``: 175 of 212 errors at every hold up to 3 s,
-173 at 4 s; false alarms there 51 -> 30 (27.2 -> 16.0 per hour). The simulator set's errors
-last 3.1 s and start at least 2.9 s after the previous one ends, so a hold from a warning in
-one error rarely reaches the next. At the car-following set's 1-s points none (DR_UA counts
-every warned point)."""
+HOLD_S = 4.0
+"""The alarm hold-off at fast points [s], with :data:`HOLD_REARM_MPS2`. Chosen on the
+validation trials (held out from fitting, inside the training trials) of the five 100/20 folds
+of ``sim_protocol split``, never on their test trials: of the holds 2, 3, 4, 5 s and re-arm
+margins none, 0, 0.1, 0.2, 0.3, 0.5 m/s^2, the pair with the fewest false alarms among those
+that kept every error the chain without a hold detected (175 of 212): 4 s and 0.2 m/s^2 (tied
+with 0.5), false alarms 51 -> 28 (27.2 -> 14.9 per hour). Without the re-arm 3 s was the longest
+that kept them all (30 false alarms; 173 errors at 4 s). At the car-following set's 1-s points
+none (DR_UA counts every warned point)."""
+
+HOLD_REARM_MPS2 = 0.2
+"""The re-arm margin of the hold at fast points [m/s^2] (see :data:`HOLD_S`): about twice the
+residual's sigma on held-out normal driving (0.088-0.097 m/s^2, ``detect.residual``), so a
+peak that much higher than the warned one is not the noise of a repeat."""
 
 
 # ------------------------------------------------------------------------------ files
