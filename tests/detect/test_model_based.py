@@ -384,3 +384,18 @@ def test_the_detector_compiles_nothing_after_warm_all():
     for name in ("rational._copy_kernel", "_game_kernel.solve", "_game_kernel.competitor_best",
                  "_game_kernel.follower_cell"):  # fmt: skip
         assert any(k.endswith(name) for k in cold), name
+
+
+def test_speed_score_is_the_speed_error_while_the_car_leads(faithful):
+    # score_kind="speed" scores D_v = car speed - copy speed (start of the tick) where D_fx > 0;
+    # the position score is the value of 3.35 there. Online, in the loop.
+    params = dataclasses.replace(EXACT, score_kind="speed", speed_threshold_mps=1.0)
+    ua = run(ReplayDriver.from_trace(faithful), 30.0, ua=True, params=params)
+    leads = ua.mbdet_dfx_m.to_numpy() > 0.0
+    np.testing.assert_array_equal(ua.mbdet_score, np.where(leads, ua.mbdet_dv_mps, 0.0))
+    np.testing.assert_array_equal(ua.mbdet_warning, ua.mbdet_score >= 1.0)
+    f = faithful
+    np.testing.assert_array_equal(f.mbdet_score, np.where(f.mbdet_dfx_m > 0, f.mbdet_value, 0.0))
+    # UA makes the car faster than the copy within the window; the faithful car is not.
+    assert ua.mbdet_dv_mps.max() > 1.0 and ua.mbdet_warning.any()
+    assert f.mbdet_dv_mps.abs().max() < 1e-3

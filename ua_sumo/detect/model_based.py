@@ -113,6 +113,17 @@ class ModelBasedParams:
     out in turn: 7.25, 8 and 8 m on 48 fresh episodes with the copy's headway estimate and
     bumpless mode switch, the median 8 m; 9-10 m before them on 24 mostly older episodes;
     23.5-24 m with the copy's PID carried over its resets as printed)."""
+    score_kind: str = "position"
+    """What the warning scores: ``"position"``, the value of 3.35 (the chapter's detector), or
+    ``"speed"``, the car's speed less the copy's, D_v, while D_fx > 0 (our addition, scored in
+    the model report beside the default: on the report's 48 episodes, each circuit held out,
+    15 of 72 UA events at 7.1 false alarms/h, precision 0.71, against 6 of 72 at 13.1/h,
+    precision 0.35, for the position. A UA surplus shows in the speed at once, in the position
+    only as it accumulates, and the 3-s resets cut both short)."""
+    speed_threshold_mps: float = 4.55
+    """Warning threshold on the speed score [m/s]: the lowest with at most 10 false alarms
+    per hour on two circuits' normal driving, each circuit held out in turn (4.55 m/s in all
+    three folds on the report's 48 episodes)."""
     forward_only: bool = True
     """Warn only while the car is ahead of the copy (UA accelerates); False: the symmetric
     value of 3.35 (measured worse at the operating point, see the module's notes)."""
@@ -131,7 +142,11 @@ class ModelBasedParams:
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"ModelBasedParams.{name} must be finite and > 0, got {v}")
-        for name in ("kpx_per_m", "kix_per_m", "kdx_per_m", "kiy_per_change", "threshold"):
+        if self.score_kind not in ("position", "speed"):
+            raise ValueError(f"ModelBasedParams.score_kind must be 'position' or 'speed', "
+                             f"got {self.score_kind!r}")  # fmt: skip
+        for name in ("kpx_per_m", "kix_per_m", "kdx_per_m", "kiy_per_change", "threshold",
+                     "speed_threshold_mps"):  # fmt: skip
             v = getattr(self, name)
             if not math.isfinite(v):
                 raise ValueError(f"ModelBasedParams.{name} must be finite, got {v}")
@@ -186,7 +201,13 @@ class StepInput:
 
 OUTPUT_FIELDS = (
     ("warning", "bool", "-", "model-based UA warning (score >= threshold)"),
-    ("score", "f8", "m", "the warning's score: the value of 3.35 (forward_only: only if D_fx > 0)"),
+    (
+        "score",
+        "f8",
+        "m",
+        "the warning's score: the value of 3.35, or D_v in m/s with score_kind "
+        "'speed' (forward_only: only while D_fx > 0)",
+    ),
     ("value", "f8", "m", "detector value of eq. 3.35"),
     ("dfx_m", "f8", "m", "car minus copy position along the road (D_fx)"),
     ("dfy_m", "f8", "m", "car minus copy lateral position (D_fy)"),
@@ -196,6 +217,7 @@ OUTPUT_FIELDS = (
     ("ey", "f8", "-", "ey of the last closed window (eq. 3.33, car - model)"),
     ("q", "f8", "-", "estimated aggressiveness of the driver (eq. 3.34)"),
     ("window_end", "bool", "-", "a window closed and the copy was reset at this step"),
+    ("dv_mps", "f8", "m/s", "car minus copy speed (D_v, at the start of the tick)"),
 )
 
 
@@ -270,9 +292,10 @@ class ModelBasedCore:
         if not self.copy.started:
             self.car_lane = self.copy_lane = lane
             self._reset_copy(time_s, nb, road, vx_mps, vy_mps, yaw_rate_radps)
-            dfx = dfy = 0.0
+            dfx = dfy = dv = 0.0
         else:
             pose = self.copy.pose
+            dv = speed_mps - pose.speed_mps
             copy_lane = self._lane(self.copy_lane, pose.lateral_m)
             # model_lc(t) and car_lc(t) of eq. 3.33: a lane entered at this step.
             self.car_changes += lane != self.car_lane
@@ -291,12 +314,13 @@ class ModelBasedCore:
                 self.copy_lane = self.car_lane  # the copy restarts where the car is
                 window_end = True
         value = detector_value(dfx, dfy, p.w1_per_m2, p.w2_per_m2)  # (3.35)
-        score = value if (not p.forward_only or dfx > 0.0) else 0.0
+        speed = p.score_kind == "speed"
+        score = (dv if speed else value) if (not p.forward_only or dfx > 0.0) else 0.0
         pred = self.copy.pose
         self.copy.step(time_s, nb, speed_mps, road)
         return (
-            score >= p.threshold, score, value, dfx, dfy, pred.s_m, pred.lateral_m,
-            self.ex_hist[0], self.ey, self.q, window_end,
+            score >= (p.speed_threshold_mps if speed else p.threshold), score, value, dfx, dfy,
+            pred.s_m, pred.lateral_m, self.ex_hist[0], self.ey, self.q, window_end, dv,
         )  # fmt: skip
 
 

@@ -546,7 +546,13 @@ def mb_variants() -> dict:
                          ModelBasedParams(rational=RationalParams(bumpless_mode_switch=False))),
         "mbdet_symmetric": ("model-based, symmetric value of 3.35 with w2 = 1",
                             ModelBasedParams(forward_only=False, w2_per_m2=1.0)),
+        "mbdet_speed": ("model-based, speed error D_v while the car leads (our addition)",
+                        ModelBasedParams(score_kind="speed")),
     }  # fmt: skip
+
+
+def _is_speed(params) -> bool:
+    return params is not None and params.score_kind == "speed"
 
 
 def _train_score(train: Sequence[Episode], params, rng: np.random.Generator) -> Scores:
@@ -721,7 +727,9 @@ def _normal_error_text(test: Sequence[Episode], variants: dict) -> list[str]:
                 f"{int((k.peak_score_m >= BIG_SCORE_M).sum())} |"
             )
     counts = []
-    for key, (label, _) in {"mbdet": ("default", None), **variants}.items():
+    for key, (label, params) in {"mbdet": ("default", None), **variants}.items():
+        if _is_speed(params):
+            continue  # a score in m/s: its windows are not comparable
         n = 0
         for e in test:
             sc = e.scores[key]
@@ -775,6 +783,9 @@ def analyse(
         by_case.setdefault(ep.spec.case, []).append(ep)
     roads = sorted({e.spec.road for e in episodes})
     mb_grid = np.arange(0.5, 30.01, 0.25)
+    speed_grid = np.arange(0.05, 10.01, 0.05)  # m/s, for the speed score
+    unit = {k: "m/s" if _is_speed(prm) else "m" for k, (_, prm) in variants.items()}
+    unit["mbdet"] = "m"
     lines = ["# The model-based UA detector (chapter 3) and the fused detector", ""]
     lines += [
         f"Regenerate: `python -m ua_sumo.detect.model_report{' --quick' if quick else ''}`. "
@@ -804,7 +815,8 @@ def analyse(
         train = [e for e in episodes if e.spec.road != r] or episodes
         test = [e for e in episodes if e.spec.road == r]
         for key in mb_keys:
-            chosen[key].append(choose_threshold(train, key, mb_grid))
+            grid = speed_grid if unit[key] == "m/s" else mb_grid
+            chosen[key].append(choose_threshold(train, key, grid))
             _set_warnings(test, key, chosen[key][-1])
         t_mb = chosen["mbdet"][-1]
         if has_cascade:
@@ -880,7 +892,7 @@ def analyse(
         "on the other two roads' normal rows (UA-free rows of every case, minus "
         f"{GRACE_S:g} s after each UA event). Model-based thresholds chosen (road held out: "
         + ", ".join(roads) + "): default " + ", ".join(f"{t:g} m" for t in chosen["mbdet"])
-        + "".join(f"; {variants[k][0]} " + ", ".join(f"{t:g} m" for t in chosen[k])
+        + "".join(f"; {variants[k][0]} " + ", ".join(f"{t:g} {unit[k]}" for t in chosen[k])
                   for k in variants)
         + ". The cascade keeps its own trained thresholds. A false alarm is a run of "
         "warning rows; DR counts an event detected when a warning falls inside it (2.18); "
