@@ -4,6 +4,8 @@ Per traffic size (``--densities``, vehicles per km per lane over both lanes of t
 and 24 on oval_climb are about 70, 140 and 400 vehicles) the cases are:
 
 * bare SUMO: the same world (same seeds, same planned traffic) stepped with no ego;
+* the same with about 1.5 MB of Python objects built and dropped between steps, SUMO's step
+  timed alone: what our per-tick Python costs SUMO's own step through the caches;
 * ego loop, point mass + IDM stand-ins: the cost of driving an ego through SUMO at all;
 * ego loop, full vehicle + human driver;
 * complete default episode: what ``python -m ua_sumo.experiment`` runs per episode (the
@@ -33,6 +35,7 @@ from multiprocessing import get_context
 
 CASES = {
     "bare SUMO (traffic only)": None,
+    "bare SUMO + 1.5 MB Python between steps": "churn",
     "ego loop: point mass + IDM stand-ins": ("point_mass", "simple"),
     "ego loop: full vehicle + human driver": ("vehicle", "human"),
     "complete default episode, Rerun off": {"record": False},
@@ -116,6 +119,18 @@ def run_case(
             for _ in range(n):
                 world.step()
             return n, time.perf_counter() - t0, {}, len(plan)
+        if case == "churn":
+            # SUMO's own step, timed alone, with Python work between steps that touches about
+            # as much memory as a tick of the pipeline (built and dropped): how much dearer the
+            # step gets when our Python evicts SUMO's data from the caches.
+            spent = 0.0
+            for _ in range(n):
+                junk = [[float(i), i * 0.5, str(i)] for i in range(8000)]
+                del junk
+                t0 = time.perf_counter()
+                world.step()
+                spent += time.perf_counter() - t0
+            return n, spent, {}, len(plan)
         plant, driver = case
         episode = Episode(
             world, make_plant(plant), make_driver(driver, np.random.default_rng(seeds.driver))
@@ -131,7 +146,8 @@ def main() -> None:
     ap.add_argument("--road", default="oval_climb")
     ap.add_argument("--detectors", default="model_based",
                     help="detector kinds of the detector case, comma-separated")  # fmt: skip
-    ap.add_argument("--cases", default="", help="only the cases whose names contain this")
+    ap.add_argument("--cases", default="",
+                    help="only the cases whose names contain this (and the bare ones)")  # fmt: skip
     ap.add_argument("--clock", choices=("wall", "cpu"), default="wall",
                     help="time the ticks by wall clock or by the process's CPU time (a "
                          "machine shared with other jobs inflates CPU time far less)")  # fmt: skip
@@ -143,7 +159,7 @@ def main() -> None:
     )
     args = ap.parse_args()
     densities = [float(d) for d in args.densities.split(",")]
-    names = [n for n in CASES if n == next(iter(CASES)) or args.cases in n]
+    names = [n for n in CASES if CASES[n] in (None, "churn") or args.cases in n]
     # Interleaved rounds: the machine's speed drifts, so each round's ratios compare cases run
     # back to back, and the median over rounds damps the drift.
     per_step = {(d, name): [] for d in densities for name in names}
