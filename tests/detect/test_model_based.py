@@ -15,6 +15,7 @@ from ua_sumo.detect.model_based import (
     StepInput,
     detect_trace,
     detector_value,
+    params_fingerprint,
     update_q,
 )
 from ua_sumo.detect.rational import RationalDriver, RoadInfo
@@ -294,6 +295,39 @@ def test_offline_twin_gives_identical_columns_with_noisy_sensors():
     # Other weights on the same sensed inputs give other values: the offline path recomputes.
     other = detect_trace(f, ModelBasedParams(w2_per_m2=0.0))
     assert not np.array_equal(other.mbdet_value.to_numpy(), f.mbdet_value.to_numpy())
+
+
+def test_offline_twin_is_the_online_run_bit_for_bit_on_a_faithful_exact_run(faithful):
+    # Issue 11: "offline 2.09 m against 1.5e-5 m online in the first window" was the offline
+    # path run with the defaults on a trace recorded with EXACT. With the recorded parameters
+    # the replay is the online run bit for bit, from the first tick and its first reset on,
+    # for the printed reset and for the default bumpless one.
+    bumpless = dataclasses.replace(EXACT, bumpless_reset=True)
+    for params, f in ((EXACT, faithful), (bumpless, run(RationalDriver(), 30.0, False, bumpless))):
+        off = detect_trace(f, params)
+        assert len(off.columns) == 12
+        for c in off.columns:
+            np.testing.assert_array_equal(off[c].to_numpy(), f[c].to_numpy(), err_msg=c)
+        assert (f.mbdet_params_crc == params_fingerprint(params)).all()
+        first = (f.mbdet_snapshot_time_s <= 3.0).to_numpy()  # the first window and its reset
+        assert f.mbdet_window_end[first].sum() == 1 and f.mbdet_window_end.iloc[150]
+    # The defaults are another detector: their bumpless reset starts the copy's PID at the
+    # car's 2 m/s^2 where the faithful driver's starts afresh. Without parameters the trace's
+    # fingerprint refuses them; given explicitly, they replay with the reported difference.
+    with pytest.raises(ValueError, match="recorded with other ModelBasedParams"):
+        detect_trace(faithful)
+    first = (faithful.mbdet_snapshot_time_s < 3.0).to_numpy()
+    dfx = detect_trace(faithful, ModelBasedParams()).mbdet_dfx_m.to_numpy()
+    assert np.abs(dfx[first]).max() > 1.0 > 1e-3 > faithful.mbdet_dfx_m.abs().max()
+
+
+def test_params_fingerprint_covers_what_the_offline_path_uses():
+    exact_sensing = dataclasses.replace(P, sensing=NSP.exact(), localiser=LocaliserParams.exact())
+    assert params_fingerprint(exact_sensing) == params_fingerprint(P)  # online-only parts
+    assert params_fingerprint(dataclasses.replace(P, w2_per_m2=1.0)) != params_fingerprint(P)
+    rational = dataclasses.replace(P.rational, headway=None)
+    assert params_fingerprint(dataclasses.replace(P, rational=rational)) != params_fingerprint(P)
+    assert params_fingerprint(ModelBasedParams()) == params_fingerprint(P)
 
 
 def test_offline_refuses_a_trace_without_the_sensed_columns():

@@ -42,15 +42,21 @@ How each constant was chosen is written beside it in ``ModelBasedParams``.
 
 ``ModelBasedDetector`` is the loop's detector (name ``mbdet``); ``detect_trace`` is the offline
 path over a trace: it replays the same core from the trace's ``meas_*`` columns and the
-detector's own sensed columns (``mbdet_sense_*``, ``mbdet_map_*``) and gives identical columns
-(tested).
+detector's own sensed columns (``mbdet_sense_*``, ``mbdet_map_*``) and, given the parameters the
+trace was recorded with, gives identical columns, bit for bit from the first tick (tested with
+noisy sensors and on a faithful driver with exact ones). The trace records which parameters
+those were as a fingerprint (``mbdet_params_crc``, ``params_fingerprint``); called without
+parameters, ``detect_trace`` refuses a trace recorded with other than the defaults, instead of
+replaying another detector (the default bumpless reset against a recorded printed reading
+differs by 2 m in the first window: issue 11's "offline differs from online").
 """
 
 from __future__ import annotations
 
 import math
+import zlib
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -161,6 +167,18 @@ class ModelBasedParams:
     def q_forget(self) -> float:
         """Factor on q(t_{k-1}) per window [-]."""
         return math.exp(-self.window_s / self.q_decay_s)
+
+
+ONLINE_ONLY = ("sensing", "localiser")
+"""Parameters that act before the sensed columns are recorded (the offline path reads those)."""
+
+
+def params_fingerprint(params: ModelBasedParams) -> int:
+    """CRC-32 of the parameters the core uses (all but ``ONLINE_ONLY``): recorded in the trace
+    as ``<name>_params_crc``, so a replay can tell whether it runs the recorded detector."""
+    used = tuple((f.name, getattr(params, f.name)) for f in fields(params)
+                 if f.name not in ONLINE_ONLY)  # fmt: skip
+    return zlib.crc32(repr(used).encode())
 
 
 def detector_value(dfx_m: float, dfy_m: float, w1: float, w2: float) -> float:
@@ -334,8 +352,13 @@ MAP_FIELDS = (
 )
 
 
+PARAMS_CRC = "params_crc"
+
+
 def model_based_columns(name: str) -> tuple[Column, ...]:
     cols = [Column(f"{name}_{f}", t, u, d) for f, t, u, d in OUTPUT_FIELDS]
+    doc = "fingerprint of the detector's parameters (params_fingerprint)"
+    cols.append(Column(f"{name}_{PARAMS_CRC}", "i8", "-", doc))
     cols += [Column(f"{name}_{f}", t, u, d) for f, t, u, d in MAP_FIELDS]
     cols += [Column(*c) for c in reading_columns(f"{name}_{SENSE}")]
     return tuple(cols)
@@ -350,6 +373,8 @@ class ModelBasedDetector:
         self.columns = model_based_columns(name)
         self._out_keys = tuple(f"{name}_{f[0]}" for f in OUTPUT_FIELDS)
         self._map_keys = tuple(f"{name}_{f[0]}" for f in MAP_FIELDS)
+        self._crc_key = f"{name}_{PARAMS_CRC}"
+        self._crc = params_fingerprint(self.params)
         self._prefix = f"{name}_{SENSE}"
         self.sensor = NeighbourSensor(self.params.sensing, self.params.localiser)
         self.core = ModelBasedCore(self.params)
@@ -391,6 +416,7 @@ class ModelBasedDetector:
         self._prev = now
         out = self.core.step_values(snapshot.time_s, nb, road, *prev)
         values = dict(zip(self._out_keys, out, strict=True))
+        values[self._crc_key] = self._crc
         values.update(zip(self._map_keys, (snapshot.time_s, road.grade, road.curvature_1pm,
                                            road.speed_limit_mps, road.lane_width_m),
                           strict=True))  # fmt: skip
@@ -428,8 +454,17 @@ def detect_trace(
     ``ModelBasedDetector`` stepping through the same readings). Needs the trace's
     ``meas_speed_mps``, ``meas_vx_mps``, ``meas_vy_mps``, ``meas_yaw_rate_radps`` columns and the
     detector's own ``<name>_sense_*`` and ``<name>_map_*`` columns (recorded online), so it can
-    also rerun with other parameters (weights, gains, threshold) on the same sensed inputs."""
+    also rerun with other parameters (weights, gains, threshold) on the same sensed inputs.
+    ``params=None`` means the defaults and is refused on a trace whose ``<name>_params_crc``
+    says it was recorded with others (pass those to replay it; older traces lack the column)."""
     p = params or ModelBasedParams()
+    crc = f"{name}_{PARAMS_CRC}"
+    if params is None and crc in frame.columns:
+        recorded = sorted({int(v) for v in frame[crc].to_numpy()})
+        if recorded != [params_fingerprint(p)]:
+            raise ValueError(f"detect_trace: the trace was recorded with other ModelBasedParams "
+                             f"than the defaults (fingerprint {recorded}, defaults "
+                             f"{params_fingerprint(p)}); pass them as params")  # fmt: skip
     prefix = f"{name}_{SENSE}"
     need = ["meas_speed_mps", "meas_vx_mps", "meas_vy_mps", "meas_yaw_rate_radps"]
     need += ["meas_long_accel_mps2"]
@@ -468,5 +503,6 @@ __all__ = [
     "detect_trace",
     "detector_value",
     "model_based_columns",
+    "params_fingerprint",
     "update_q",
 ]
