@@ -46,6 +46,19 @@ def review_trace() -> pd.DataFrame:
     )
 
 
+def test_a_parameter_fingerprint_is_not_a_timeline():
+    trace = pd.DataFrame(
+        {
+            "time_s": [0.0, 0.02],
+            "mbdet_params_crc": [7, 7],
+            "mbdet_q": [0.1, 0.2],
+            "fused_mb_params_crc": [7, 7],
+            "driver_reaction": ["none", "noticed"],
+        }
+    )
+    assert rec_mod._numeric_columns(trace) == ["mbdet_q", "driver_reaction"]
+
+
 def test_groups_of_the_new_columns():
     g = rec_mod.timeline_group
     assert g("seqdet_score") == g("seqdet_peak_threshold") == g("seqdet_warning") == "detector"

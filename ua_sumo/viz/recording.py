@@ -682,11 +682,15 @@ def _log_neighbours(rec: rr.RecordingStream, v: pd.DataFrame) -> int:
 
 
 def _numeric_columns(trace: pd.DataFrame) -> list[str]:
-    """Columns logged as timelines: numeric and boolean ones, and the driver's reaction."""
+    """Columns logged as timelines: numeric and boolean ones, and the driver's reaction.
+
+    A detector's parameter fingerprint (``*_params_crc``) is an identifier, not a signal: a flat
+    line of a checksum says nothing in the viewer."""
     return [
         c
         for c in trace.columns
         if c != "time_s"
+        and not c.endswith("_params_crc")
         and (
             pd.api.types.is_numeric_dtype(trace[c])
             or pd.api.types.is_bool_dtype(trace[c])
