@@ -44,8 +44,10 @@ def test_missing_file_and_bad_toml(tmp_path):
 
 
 def test_round_trip_and_overrides(tmp_path):
-    cfg = from_mapping(ExperimentConfig, {"experiment": {"episodes": 7, "record": [1, 2]},
-                                          "traffic": {"truck_share": 0.25}})
+    cfg = from_mapping(
+        ExperimentConfig,
+        {"experiment": {"episodes": 7, "record": [1, 2]}, "traffic": {"truck_share": 0.25}},
+    )
     path = tmp_path / "cfg.toml"
     path.write_text(to_toml(cfg))
     assert load_toml(ExperimentConfig, path) == cfg
