@@ -6,13 +6,13 @@ import numpy as np
 import pytest
 
 from ua_sumo.detect.features import FeatureParams, PointSeries, lag_filter
+from ua_sumo.detect.metrics import settled_normal
 from ua_sumo.detect.residual import (
     bootstrap_stats,
     fit_expected,
     main,
     residual_of,
     residual_stats,
-    settled_normal,
 )
 from ua_sumo.detect.train import TrainParams
 

@@ -49,7 +49,7 @@ from ua_sumo.detect.cusum import (
 )
 from ua_sumo.detect.data import load_trials, point_table, row_interval_s
 from ua_sumo.detect.features import PointSeries, feature_matrix
-from ua_sumo.detect.metrics import event_runs, wilson_interval
+from ua_sumo.detect.metrics import event_runs, settled_normal, wilson_interval
 from ua_sumo.detect.sequential import SequentialModel, detect_series, residual_columns
 
 DISSERTATION_RT_S = 0.82
@@ -133,19 +133,11 @@ def build_traces(series: Sequence[PointSeries], model: SequentialModel) -> list[
     return out
 
 
-def normal_mask(ua: np.ndarray, settle_points: int) -> np.ndarray:
-    """Normal points at least ``settle_points`` after the end of any UA."""
-    recent = np.zeros(len(ua), dtype=bool)
-    for _, b in event_runs(ua):
-        recent[b : b + settle_points] = True
-    return ~ua & ~recent
-
-
 def noise_sigma(traces: Sequence[Trace], settle_points: int) -> tuple[float, float]:
     """Standard deviation and lag-1 autocorrelation of the residual on settled normal points."""
     vals, lag = [], []
     for tr in traces:
-        m = normal_mask(tr.ua, settle_points) & np.isfinite(tr.residual)
+        m = settled_normal(tr.ua, settle_points) & np.isfinite(tr.residual)
         vals.append(tr.residual[m])
         pair = m[1:] & m[:-1]
         lag.append(np.column_stack([tr.residual[:-1][pair], tr.residual[1:][pair]]))

@@ -29,6 +29,15 @@ Z95 = 1.959963984540054
 """Standard normal quantile of a two-sided 95 % interval."""
 
 
+def settled_normal(ua: np.ndarray, settle_points: int) -> np.ndarray:
+    """Normal points with no UA in them nor in the ``settle_points`` before them (the car still
+    answers a UA that has just ended)."""
+    recent = np.zeros(len(ua), dtype=bool)
+    for i in np.nonzero(ua)[0]:
+        recent[i : i + settle_points + 1] = True
+    return ~recent
+
+
 def event_runs(ua: np.ndarray, trial: np.ndarray | None = None) -> list[tuple[int, int]]:
     """Errors as (first, end) index pairs, end exclusive: runs of True within one trial."""
     ua = np.asarray(ua, dtype=bool)

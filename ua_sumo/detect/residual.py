@@ -33,6 +33,7 @@ import numpy as np
 from ua_sumo.constants import GRAVITY_MPS2
 from ua_sumo.detect.data import Trial, load_trials, point_table, row_interval_s, split_trials
 from ua_sumo.detect.features import FeatureParams, PointSeries, feature_matrix
+from ua_sumo.detect.metrics import settled_normal
 from ua_sumo.detect.sequential import Mlp, expected_inputs
 from ua_sumo.detect.train import (
     TrainParams,
@@ -51,14 +52,6 @@ class Variant:
     name: str
     features: FeatureParams
     train: TrainParams
-
-
-def settled_normal(ua: np.ndarray, settle_points: int) -> np.ndarray:
-    """Points with no UA in them nor in the ``settle_points`` before them."""
-    recent = np.zeros(len(ua), dtype=bool)
-    for i in np.nonzero(ua)[0]:
-        recent[i : i + settle_points + 1] = True
-    return ~recent
 
 
 def residual_stats(parts: Sequence[np.ndarray]) -> tuple[float, float]:

@@ -40,6 +40,7 @@ from ua_sumo.detect.metrics import (
     event_score,
     false_alarms_per_hour,
     reaction_times,
+    settled_normal,
 )
 from ua_sumo.detect.sequential import (
     Mlp,
@@ -179,11 +180,8 @@ def normal_points(
     for s in series:
         feats = feature_matrix(s, fp)[:, idx]
         ma = s.ma
-        recent = np.zeros(len(s), dtype=bool)
         back = max(1, round(settle_s / fp.point_interval_s))
-        for i in np.nonzero(s.ua)[0]:
-            recent[i : i + back + 1] = True
-        ok = ~recent & np.all(np.isfinite(feats), axis=1) & np.isfinite(ma)
+        ok = settled_normal(s.ua, back) & np.all(np.isfinite(feats), axis=1) & np.isfinite(ma)
         xs.append(feats[ok])
         ys.append(ma[ok])
     x, y = np.concatenate(xs), np.concatenate(ys)
