@@ -187,3 +187,25 @@ def test_normal_windows_are_classified_by_their_cause():
     # The leader in the other lane is no car following.
     frame["mbdet_sense_leader_lane"] = 1
     assert window_classes(frame, grace_steps=150).kind.tolist() == ["free", "lateral", "free"]
+
+
+def test_cascade_matched_to_a_false_alarm_budget():
+    """The matched threshold is the lowest of the front within the budget on the given
+    episodes; none within it gives the highest."""
+    import pandas as pd
+
+    from ua_sumo.detect.model_report import match_false_alarms, warning_fa_per_h
+
+    n = 180_000  # 1 h of rows at 50 Hz, no UA
+    frame = pd.DataFrame({"time_s": np.arange(1, n + 1) * 0.02, "ua_active": np.zeros(n, bool)})
+    ep = Episode(Spec("x", "r", 0, 0, 3600.0), frame)
+    for key, alarms in (("seqdet", 6), ("seqdet@0.97", 3), ("seqdet@0.99", 1)):
+        w = np.zeros(n, bool)
+        w[np.linspace(1000, n - 1000, alarms).astype(int)] = True
+        ep.warnings[key] = w
+    assert warning_fa_per_h([ep], "seqdet@0.97") == pytest.approx(3.0)
+    front = [(0.944, "seqdet"), (0.97, "seqdet@0.97"), (0.99, "seqdet@0.99")]
+    assert match_false_alarms([ep], front, 3.0) == (0.97, "seqdet@0.97")
+    assert match_false_alarms([ep], front, 2.9) == (0.99, "seqdet@0.99")
+    assert match_false_alarms([ep], front, 10.0) == (0.944, "seqdet")
+    assert match_false_alarms([ep], front, 0.5) == (0.99, "seqdet@0.99")

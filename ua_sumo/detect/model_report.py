@@ -348,6 +348,73 @@ def add_cascade(episodes: Sequence[Episode], weights: str | None) -> dict | None
     return card
 
 
+CASCADE_PEAK_GRID = (0.95, 0.96, 0.97, 0.98, 0.99, 0.995, 0.998)
+"""Thresholds of the cascade's peak classifier above the shipped one at which the cascade is
+run again (its own trade of detection against false alarms), so that the fused detector can be
+compared with the cascade alone at the same false-alarm rate [-]."""
+
+
+def _cascade_warnings(job: tuple[str, str | None, float]) -> np.ndarray:
+    """The cascade's warnings on one cached episode with its peak threshold set to ``t``."""
+    from ua_sumo.detect.default import load_default
+    from ua_sumo.detect.online import detect_trace
+
+    path, weights, t = job
+    model, _ = load_default(weights)
+    model = replace(model, peak=model.peak.with_threshold(t))
+    frame = pd.read_parquet(path)
+    steps = round(model.features.point_interval_s / STEP_S)
+    return detect_trace(frame, _oversampled(frame), model, "seqdet", steps)[
+        "seqdet_warning"
+    ].to_numpy(bool)
+
+
+def add_cascade_front(
+    episodes: Sequence[Episode], paths: Sequence[Path], weights: str | None, workers: int
+) -> list[tuple[float, str]]:
+    """The cascade rerun (offline, exactly its online chain, hold-off included) at each
+    threshold of ``CASCADE_PEAK_GRID`` above its own: warnings under ``seqdet@<t>``. Returns
+    (threshold, key) in rising order, the shipped threshold (key ``seqdet``) first."""
+    from ua_sumo.detect.default import load_default
+
+    base = load_default(weights)[0].peak.threshold
+    ts = [t for t in CASCADE_PEAK_GRID if t > base]
+    jobs = [(str(p), weights, t) for t in ts for p in paths]
+    if workers > 1 and len(jobs) > 1:
+        with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
+            results = list(pool.map(_cascade_warnings, jobs, chunksize=4))
+    else:
+        results = [_cascade_warnings(j) for j in jobs]
+    it = iter(results)
+    for t in ts:
+        for ep in episodes:
+            ep.warnings[f"seqdet@{t:g}"] = next(it)
+    return [(base, "seqdet"), *((t, f"seqdet@{t:g}") for t in ts)]
+
+
+def match_false_alarms(
+    train: Sequence[Episode], front: Sequence[tuple[float, str]], budget_per_h: float
+) -> tuple[float, str]:
+    """The lowest threshold of the cascade's ``front`` whose false alarms per hour on ``train``
+    stay within ``budget_per_h``; the highest threshold when none does."""
+    for t, key in front:
+        if warning_fa_per_h(train, key) <= budget_per_h:
+            return t, key
+    return front[-1]
+
+
+def warning_fa_per_h(episodes: Sequence[Episode], key: str) -> float:
+    """False-alarm events per hour of normal rows of detector ``key``'s warnings."""
+    g = round(GRACE_S / STEP_S)
+    n_fa, steps = 0, 0
+    for ep in episodes:
+        ua = ep.ua
+        grace = grace_mask(ua, g)
+        n_fa += false_alarm_events(ua, ep.warnings[key], grace)
+        steps += int(np.sum(~ua & ~grace))
+    return n_fa / (steps * STEP_S / 3600.0) if steps else math.nan
+
+
 def _held(values: np.ndarray, decided: np.ndarray) -> np.ndarray:
     out = np.zeros(len(values))
     last = 0.0
@@ -750,14 +817,19 @@ def _hard_cases_text(test: Sequence[Episode], rng, names: dict[str, str]) -> lis
     out = ["## The hard cases (item 4), held-out roads", "", HEADER.rstrip("\n")]
     for case, label in HARD_CASES:
         eps = [e for e in test if e.spec.case == case]
-        for k in ("mbdet", "seqdet", "fused_gate", "fused_chosen"):
+        for k in ("mbdet", "seqdet", "seqdet_matched", "fused_gate", "fused_chosen"):
             if eps and k in eps[0].warnings:
                 out.append(f"| {label} | {names[k]} | {_fmt_scores(score_detector(eps, k, rng))} |")
     return [*out, ""]
 
 
 def analyse(
-    specs: Sequence[Spec], paths: Sequence[Path], out: Path, cascade: str | None, quick: bool
+    specs: Sequence[Spec],
+    paths: Sequence[Path],
+    out: Path,
+    cascade: str | None,
+    quick: bool,
+    workers: int = 1,
 ) -> None:
     """Figures, tables and REPORT.md from the cached episodes."""
     from dataclasses import replace as dc_replace
@@ -778,6 +850,7 @@ def analyse(
             ep.scores[key] = detect_trace(ep.frame, params)["mbdet_score"].to_numpy(float)
     card = add_cascade(episodes, cascade)
     has_cascade = card is not None
+    front = add_cascade_front(episodes, paths, cascade, workers) if has_cascade else []
     by_case: dict[str, list[Episode]] = {}
     for ep in episodes:
         by_case.setdefault(ep.spec.case, []).append(ep)
@@ -837,11 +910,21 @@ def analyse(
             best = max(fits, key=lambda k: _merit(_train_score(train, fusion_choice[k][-1], rng)))
             fusion_choice.setdefault("chosen", []).append(best)
             _apply_fusion(test, fusion_choice[best][-1], "fused_chosen")
+            # The cascade alone at the gate's false-alarm rate on the same training roads: a
+            # fusion gains only if it detects more than this, not more than the cascade at its
+            # own (higher) false-alarm rate.
+            _apply_fusion(train, fusion_choice["gate"][-1], "fused_fit")
+            t_match, key = match_false_alarms(train, front, warning_fa_per_h(train, "fused_fit"))
+            fusion_choice.setdefault("matched", []).append(t_match)
+            for ep in test:
+                ep.warnings["seqdet_matched"] = ep.warnings[key]
         held[r] = test
     test_all = [e for r in roads for e in held[r]]
     keys = [*mb_keys]
-    keys += ["seqdet", "fused_gate", "fused_logistic", "fused_chosen"] if has_cascade else []
+    keys += (["seqdet", "seqdet_matched", "fused_gate", "fused_logistic", "fused_chosen"]
+             if has_cascade else [])  # fmt: skip
     names = {"mbdet": "model-based (default)", "seqdet": "cascade (2.4.4)",
+             "seqdet_matched": "cascade at the gate's false-alarm rate",
              "fused_gate": "fused: gate", "fused_logistic": "fused: logistic",
              "fused_chosen": "fused: combiner chosen per fold"}  # fmt: skip
     names.update({k: label for k, (label, _) in variants.items()})
@@ -913,13 +996,54 @@ def analyse(
     if has_cascade:
         lines += _hard_cases_text(test_all, rng, names)
         lines += _fusion_text(test_all, fusion_choice, rng, names)
+        lines += _front_text(test_all, front, out / "cascade_front.png", rng)
     lines += _cost_text(measure_cost(1 if quick else 3, 5.0 if quick else 10.0))
     (out / "REPORT.md").write_text("\n".join(lines) + "\n")
 
 
+def _front_text(
+    test_all: Sequence[Episode],
+    front: Sequence[tuple[float, str]],
+    png: Path,
+    rng: np.random.Generator,
+) -> list[str]:
+    """The cascade's detection against its false alarms over its peak threshold on the held-out
+    roads, with the fused detectors' points beside it (table and plot)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = ["## The cascade's own trade of detection against false alarms", "",
+           "The cascade rerun offline (its exact online chain, hold-off included) with its "
+           "peak classifier's threshold raised, pooled over the held-out roads. A fused point "
+           "above this curve detects more than the cascade alone at its false-alarm rate.", "",
+           HEADER.rstrip("\n")]  # fmt: skip
+    pts = []
+    for t, key in front:
+        sc = score_detector(test_all, key, rng)
+        pts.append((sc.fa_per_h, sc.detection_rate))
+        out.append(f"| peak threshold {t:.3f} | cascade | {_fmt_scores(sc)} |")
+    fig, ax = plt.subplots(figsize=(6, 4))
+    ax.plot(*zip(*pts, strict=True), "o-", label="cascade over its peak threshold")
+    for key, mark in (("fused_gate", "s"), ("fused_logistic", "^"), ("mbdet", "x")):
+        if key in test_all[0].warnings:
+            sc = score_detector(test_all, key, rng)
+            ax.plot(sc.fa_per_h, sc.detection_rate, mark, ms=9, label=key)
+    ax.set_xlabel("false alarms per hour of normal driving")
+    ax.set_ylabel("event detection rate (2.18)")
+    ax.set_ylim(0, 1.02)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="lower right")
+    fig.tight_layout()
+    fig.savefig(png, dpi=110)
+    plt.close(fig)
+    return [*out, "", f"![cascade front]({png.name})", ""]
+
+
 def _fusion_text(test_all, fusion_choice, rng, names) -> list[str]:
     out = ["## Fusion: which combiner, and its gain", ""]
-    kinds = ("seqdet", "mbdet", "fused_gate", "fused_logistic", "fused_chosen")
+    kinds = ("seqdet", "seqdet_matched", "mbdet", "fused_gate", "fused_logistic", "fused_chosen")
     res = {k: score_detector(test_all, k, rng) for k in kinds}
     for k, v in res.items():
         out.append(f"- {names[k]}: DR {v.detection_rate:.2f}, false alarms {v.fa_per_h:.1f}/h, "
@@ -931,6 +1055,10 @@ def _fusion_text(test_all, fusion_choice, rng, names) -> list[str]:
     for fp in fusion_choice.get("gate", []):
         out.append(f"- gate chosen on the training roads: gate_m {fp.gate_m:g} m, hold_s "
                    f"{fp.hold_s:g} s, solo_m {fp.solo_m:g} m")  # fmt: skip
+    matched = fusion_choice.get("matched", [])
+    if matched:
+        out.append("- the cascade's peak threshold matching the gate's false alarms on each "
+                   f"fold's training roads: {', '.join(f'{t:.3f}' for t in matched)}")  # fmt: skip
     coefs = [fp.coef for fp in fusion_choice.get("logistic", [])]
     if coefs:
         mean = np.mean(np.array(coefs), axis=0)
@@ -940,7 +1068,7 @@ def _fusion_text(test_all, fusion_choice, rng, names) -> list[str]:
             "episodes, 95 %):", "", "| fused | against | DR gain [CI] | false alarms/h gain [CI] |",
             "|---|---|---|---|"]  # fmt: skip
     for a in ("fused_gate", "fused_logistic", "fused_chosen"):
-        for b in ("seqdet", "mbdet"):
+        for b in ("seqdet", "seqdet_matched", "mbdet"):
             g = paired_gain(test_all, a, b, rng)
             (d, dlo, dhi), (f, flo, fhi) = g["dr"], g["fa_per_h"]
             out.append(f"| {names[a]} | {names[b]} | {d:+.2f} [{dlo:+.2f}, {dhi:+.2f}] | "
@@ -1020,7 +1148,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     specs = plan(args.quick, args.episodes_per_case)
     print(f"model_report: {len(specs)} episodes into {out}", file=sys.stderr)
     paths = run_all(specs, out / "episodes", args.workers)
-    analyse(specs, paths, out, args.cascade or None, quick=args.quick)
+    analyse(specs, paths, out, args.cascade or None, quick=args.quick, workers=args.workers)
     print(f"model_report: wrote {out / 'REPORT.md'}", file=sys.stderr)
     return 0
 
