@@ -50,18 +50,17 @@ def kernel_parts(steps: int, clock=time.perf_counter) -> dict[str, float]:
     inputs = _inputs()
     car.step(inputs[0], STEP_S)
     n_sub = round(STEP_S / car.params.substep_s)
-    args = (car._x, car._u, car._p, car._tp, car._map_thr, car._map_rpm, car._map_tq,
-            car._tc_sr, car._tc_cap, car._tc_tr, car._ratios, car._up_lo, car._up_hi)  # fmt: skip
-    h, aux = car.params.substep_s, car._aux
+    h = car.params.substep_s
+    u = (0.3, 0.0, 0.2, 0.02, 0.0, 0.0, 1.0, 0.0, 1.0)  # the PlantInput fields, in order
     t0 = clock()
     for i in range(steps):
         car.step(inputs[i % 1000], STEP_S)
     t1 = clock()
     for _ in range(steps):
-        k.advance(*args, n_sub, h, aux)
+        k.advance(car._work, car._model, n_sub, h, *u)
     t2 = clock()
     for _ in range(steps):
-        k.advance(*args, 0, h, aux)
+        k.advance(car._work, car._model, 0, h, *u)
     t3 = clock()
     whole, kernel, call = (t1 - t0) / steps, (t2 - t1) / steps, (t3 - t2) / steps
     return {"step": whole, "kernel": kernel, "kernel call": call, "python": whole - kernel}

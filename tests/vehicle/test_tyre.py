@@ -55,3 +55,15 @@ def test_load_sensitivity_lowers_friction_coefficient():
     lo = tyre_forces(2000.0, 0.12, 0.0, T)[0] / 2000.0
     hi = tyre_forces(8000.0, 0.12, 0.0, T)[0] / 8000.0
     assert hi < lo
+
+
+def test_force_and_slope_together_are_the_two_formulas_bit_for_bit():
+    # tyre_forces takes both from one call that shares the arctangents; it must give exactly
+    # what the two separate formulas give (the plant's trajectories depend on every bit).
+    from ua_sumo.vehicle.tyre import magic_formula_and_slope
+
+    for b, c, d, e in ((11.2, 1.5, 4000.0, -0.5), (10.0, 1.65, 1.0, 0.95)):
+        for x in np.linspace(-1.0, 1.0, 401).tolist() + [0.0, 1e-9, -1e-9]:
+            f, s = magic_formula_and_slope(x, b, c, d, e)
+            assert f == magic_formula(x, b, c, d, e)
+            assert s == magic_formula_slope(x, b, c, d, e)

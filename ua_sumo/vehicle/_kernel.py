@@ -110,6 +110,8 @@ A_TE, A_TP, A_TT, A_TC, A_WT, A_LOAD = 0, 1, 2, 3, 4, 5
 A_FX0, A_FY0, A_FZ0, A_MZ0, A_TW0, A_TB0, A_SIG0, A_ALP0 = 6, 10, 14, 18, 22, 26, 30, 34
 A_AX, A_AY, A_DVX, A_DELTA, A_VAC_MAN = 38, 39, 40, 41, 42
 N_AUX = 43
+N_TYRE = 16
+"""Length of ``TyreParams.as_tuple``."""
 
 RPM = 2.0 * math.pi / 60.0
 
@@ -204,9 +206,66 @@ def initial_gear(p, map_rpm, map_tq, ratios, up_lo, up_hi, v, grade):
 
 
 @njit
-def advance(x, u, p, tp, map_thr, map_rpm, map_tq, tc_sr, tc_cap, tc_tr, ratios, up_lo, up_hi,
-            n_sub, h, aux):  # fmt: skip
-    """Advance ``x`` in place by ``n_sub`` sub-steps of ``h`` seconds under the inputs ``u``."""
+def unpack_model(model):
+    """Views of the parameter vector, the tyre coefficients and the tables in ``model``
+    (layout: ``pack_model``)."""
+    n_thr, n_rpm, n_tc, n_g = int(model[0]), int(model[1]), int(model[2]), int(model[3])
+    # Where each part starts: header, parameters, tyre, then the tables in their order.
+    o_tp = 4 + N_PARAM
+    o_thr = o_tp + N_TYRE
+    o_rpm = o_thr + n_thr
+    o_tq = o_rpm + n_rpm
+    o_sr = o_tq + n_thr * n_rpm
+    o_cap = o_sr + n_tc
+    o_tr = o_cap + n_tc
+    o_gear = o_tr + n_tc
+    o_lo = o_gear + n_g
+    o_hi = o_lo + n_g - 1
+    return (model[4:o_tp], model[o_tp:o_thr], model[o_thr:o_rpm], model[o_rpm:o_tq],
+            model[o_tq:o_sr].reshape((n_thr, n_rpm)), model[o_sr:o_cap], model[o_cap:o_tr],
+            model[o_tr:o_gear], model[o_gear:o_lo], model[o_lo:o_hi],
+            model[o_hi : o_hi + n_g - 1])  # fmt: skip
+
+
+def pack_model(p, tp, map_thr, map_rpm, map_tq, tc_sr, tc_cap, tc_tr, ratios, up_lo, up_hi):
+    """Everything constant that ``advance`` reads, in one float64 vector: a header of the
+    table sizes (throttle and rpm points of the engine map, converter points, gears), then
+    the parameter vector (``PARAM_NAMES``), the tyre coefficients (``TyreParams.as_tuple``)
+    and the tables. One array instead of eleven: numba unboxes each array argument at every
+    call (about 0.3 us each)."""
+    map_tq = np.asarray(map_tq, dtype=float)
+    n_thr, n_rpm = map_tq.shape
+    if len(p) != N_PARAM or len(tp) != N_TYRE:
+        raise ValueError(f"model needs {N_PARAM} parameters and {N_TYRE} tyre coefficients")
+    if len(map_thr) != n_thr or len(map_rpm) != n_rpm:
+        raise ValueError(f"engine map of shape {map_tq.shape} against grids of "
+                         f"{len(map_thr)} x {len(map_rpm)}")  # fmt: skip
+    if not len(tc_sr) == len(tc_cap) == len(tc_tr):
+        raise ValueError("converter tables differ in length")
+    if not len(up_lo) == len(up_hi) == len(ratios) - 1:
+        raise ValueError("shift schedule needs one upshift speed fewer than gears")
+    head = [float(n_thr), float(n_rpm), float(len(tc_sr)), float(len(ratios))]
+    parts = (head, p, tp, map_thr, map_rpm, map_tq.ravel(), tc_sr, tc_cap, tc_tr, ratios,
+             up_lo, up_hi)  # fmt: skip
+    return np.concatenate([np.asarray(v, dtype=float).ravel() for v in parts])
+
+
+@njit
+def advance(work, model, n_sub, h, accel_pedal, brake_pedal, steering_wheel_rad, grade,
+            torque_offset_nm, wheel_offset_mps, brake_effectiveness, assist_brake,
+            throttle_limit):  # fmt: skip
+    """Advance the state in ``work`` (``x``, then ``aux``: ``N_STATE + N_AUX`` values) in
+    place by ``n_sub`` sub-steps of ``h`` seconds under the inputs given (those of
+    ``PlantInput``, in its order; the ``U_*`` indices of ``N_INPUT`` name them), with the
+    constants of ``model`` (``pack_model``). Two arrays and floats: the arguments numba
+    unboxes fastest."""
+    x = work[:N_STATE]
+    aux = work[N_STATE : N_STATE + N_AUX]
+    p, tp, map_thr, map_rpm, map_tq, tc_sr, tc_cap, tc_tr, ratios, up_lo, up_hi = unpack_model(
+        model
+    )
+    u = (accel_pedal, brake_pedal, steering_wheel_rad, grade, torque_offset_nm,
+         wheel_offset_mps, brake_effectiveness, assist_brake, throttle_limit)  # fmt: skip
     g = p[P_G]
     radius = p[P_RAD]
     # Once per 50 Hz step: booster vacuum used by pushing the pedal further.
@@ -247,9 +306,6 @@ def advance(x, u, p, tp, map_thr, map_rpm, map_tq, tc_sr, tc_cap, tc_tr, ratios,
     sum_mh = mc * p[P_H] + p[P_MUF] * p[P_HUF] + p[P_MUR] * p[P_HUR]
     k_roll = p[P_KRF] + p[P_KRR]
     n_gears = int(p[P_NG])
-    wheel_x = np.empty(4)
-    wheel_y = np.empty(4)
-    fz = np.empty(4)
     for _ in range(n_sub):
         vx = x[X_VX]
         vy = x[X_VY]
@@ -324,12 +380,14 @@ def advance(x, u, p, tp, map_thr, map_rpm, map_tq, tc_sr, tc_cap, tc_tr, ratios,
         ax_prev = x[X_AX]
         ay_prev = x[X_AY]
         phi = x[X_ROLL]
+        cos_phi = math.cos(phi)  # twice below, at the same roll angle
+        sin_phi = math.sin(phi)
         vmag = math.sqrt(vx * vx + vy * vy)
         fdrag = p[P_DRAG] * vx * vmag
         long_f = (-p[P_H] * fdrag - sum_mh * g * sing - sum_mh * ax_prev) / (2.0 * wb)
         stat_f = m * g * p[P_LR] * cosg / (2.0 * wb)
         stat_r = m * g * p[P_LF] * cosg / (2.0 * wb)
-        roll_m = (ay_prev * math.cos(phi) + g * math.sin(phi)) * mc * p[P_DROLL]
+        roll_m = (ay_prev * cos_phi + g * sin_phi) * mc * p[P_DROLL]
         lat_f = (
             roll_m * p[P_KRF] / (p[P_TWF] * k_roll)
             + (mc * ay_prev * p[P_HUF] * p[P_LR] / wb + p[P_MUF] * ay_prev * p[P_HUF]) / p[P_TWF]
@@ -339,42 +397,48 @@ def advance(x, u, p, tp, map_thr, map_rpm, map_tq, tc_sr, tc_cap, tc_tr, ratios,
             + (mc * ay_prev * p[P_HUR] * p[P_LF] / wb + p[P_MUR] * ay_prev * p[P_HUR]) / p[P_TWR]
         )
         # ISO: a positive (leftward) lateral acceleration unloads the left wheels.
-        fz[0] = max(stat_f + long_f - lat_f, 0.0)
-        fz[1] = max(stat_f + long_f + lat_f, 0.0)
-        fz[2] = max(stat_r - long_f - lat_r, 0.0)
-        fz[3] = max(stat_r - long_f + lat_r, 0.0)
+        fz_fl = max(stat_f + long_f - lat_f, 0.0)
+        fz_fr = max(stat_f + long_f + lat_f, 0.0)
+        fz_rl = max(stat_r - long_f - lat_r, 0.0)
+        fz_rr = max(stat_r - long_f + lat_r, 0.0)
         # ---- wheel-centre velocities (A.2-A.9, ISO signs), slips (2.9, A.1), tyres, wheels
-        wheel_x[0] = vx - r * 0.5 * p[P_TWF]
-        wheel_x[1] = vx + r * 0.5 * p[P_TWF]
-        wheel_x[2] = vx - r * 0.5 * p[P_TWR]
-        wheel_x[3] = vx + r * 0.5 * p[P_TWR]
-        wheel_y[0] = vy + r * p[P_LF]
-        wheel_y[1] = vy + r * p[P_LF]
-        wheel_y[2] = vy - r * p[P_LR]
-        wheel_y[3] = vy - r * p[P_LR]
+        # (scalars, not arrays: numba would allocate an array at every call)
+        wx_l = vx - r * 0.5 * p[P_TWF]
+        wx_r = vx + r * 0.5 * p[P_TWF]
+        wx_rl = vx - r * 0.5 * p[P_TWR]
+        wx_rr = vx + r * 0.5 * p[P_TWR]
+        wy_f = vy + r * p[P_LF]
+        wy_r = vy - r * p[P_LR]
         sum_fx = 0.0
         sum_fy = 0.0
         yaw_m = 0.0
         press = x[X_PRESS]
         for i in range(4):
             front = i < 2
+            if i == 0:
+                wxi, wyi, fzi = wx_l, wy_f, fz_fl
+            elif i == 1:
+                wxi, wyi, fzi = wx_r, wy_f, fz_fr
+            elif i == 2:
+                wxi, wyi, fzi = wx_rl, wy_r, fz_rl
+            else:
+                wxi, wyi, fzi = wx_rr, wy_r, fz_rr
             if front:
-                vlong = wheel_x[i] * cd + wheel_y[i] * sd
-                vlat = -wheel_x[i] * sd + wheel_y[i] * cd
+                vlong = wxi * cd + wyi * sd
+                vlat = -wxi * sd + wyi * cd
                 iw = p[P_IWF]
                 bcap = p[P_KBF] * press * eff
                 td = t_drive
                 dtdi = dtd
             else:
-                vlong = wheel_x[i]
-                vlat = wheel_y[i]
+                vlong = wxi
+                vlat = wyi
                 iw = p[P_IWR]
                 bcap = p[P_KBR] * press * eff
                 td = 0.0
                 dtdi = 0.0
             w = x[X_W0 + i]
             kap = x[X_KAP0 + i]
-            fzi = fz[i]
             vabs = abs(vlong)
             den = max(vabs, p[P_VTH])
             vs = w * radius - vlong  # slip velocity, the numerator of eq. 2.9
@@ -469,7 +533,7 @@ def advance(x, u, p, tp, map_thr, map_rpm, map_tq, tc_sr, tc_cap, tc_tr, ratios,
             x[X_E_SLIP] += (fw * vs - fy * vlat - mz * r) * h
             aux[A_FX0 + i] = fx
             aux[A_FY0 + i] = fy
-            aux[A_FZ0 + i] = fz[i]
+            aux[A_FZ0 + i] = fzi
             aux[A_MZ0 + i] = mz
             aux[A_TW0 + i] = td - tb
             aux[A_TB0 + i] = tb
@@ -489,11 +553,12 @@ def advance(x, u, p, tp, map_thr, map_rpm, map_tq, tc_sr, tc_cap, tc_tr, ratios,
             # its stiffness c_x instead of along the falling branch (negative stiffness), which
             # threw the car backwards at the full sliding force after every locked stop.
             for i in range(4):
-                x[X_KAP0 + i] = rising_branch_slip(fz[i], x[X_KAP0 + i], aux[A_ALP0 + i], tp)
+                x[X_KAP0 + i] = rising_branch_slip(aux[A_FZ0 + i], x[X_KAP0 + i],
+                                                   aux[A_ALP0 + i], tp)  # fmt: skip
         x[X_VY] = vy + h * (ay - vx * r)
         x[X_R] = r + h * yaw_m / p[P_IZ]
         roll_acc = (
-            mc * p[P_DROLL] * (ay * math.cos(phi) + g * math.sin(phi))
+            mc * p[P_DROLL] * (ay * cos_phi + g * sin_phi)
             - (p[P_CRF] + p[P_CRR]) * x[X_ROLL_RATE]
             - k_roll * phi
         ) / (p[P_IX] + mc * p[P_DROLL] ** 2)

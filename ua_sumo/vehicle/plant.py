@@ -177,20 +177,21 @@ class Vehicle:
     def __init__(self, params: VehicleParams | None = None) -> None:
         self.params = params if params is not None else midsize_sedan()
         vp = self.params
-        self._p = _pack(vp)
-        self._tp = np.array(vp.tyre.as_tuple())
-        self._map_thr = np.array(vp.engine.map_throttle)
-        self._map_rpm = np.array(vp.engine.map_rpm)
-        self._map_tq = np.ascontiguousarray(vp.engine.torque_map_nm)
-        self._tc_sr = np.array(vp.converter.speed_ratio)
-        self._tc_cap = vp.converter.capacity_table
-        self._tc_tr = vp.converter.torque_ratio_table
-        self._ratios = np.array(vp.gearbox.ratios)
-        self._up_lo = np.array(vp.gearbox.upshift_closed_mps)
-        self._up_hi = np.array(vp.gearbox.upshift_open_mps)
-        self._x = np.zeros(k.N_STATE)
-        self._u = np.zeros(k.N_INPUT)
-        self._aux = np.zeros(k.N_AUX)
+        self._model = k.pack_model(
+            _pack(vp), vp.tyre.as_tuple(), vp.engine.map_throttle, vp.engine.map_rpm,
+            vp.engine.torque_map_nm, vp.converter.speed_ratio, vp.converter.capacity_table,
+            vp.converter.torque_ratio_table, vp.gearbox.ratios, vp.gearbox.upshift_closed_mps,
+            vp.gearbox.upshift_open_mps,
+        )  # fmt: skip
+        # Views of the packed model (the grade logic's helpers take them one by one).
+        (self._p, self._tp, self._map_thr, self._map_rpm, self._map_tq, self._tc_sr,
+         self._tc_cap, self._tc_tr, self._ratios, self._up_lo, self._up_hi) = k.unpack_model(
+            self._model
+        )  # fmt: skip
+        # State and last sub-step's outputs in one array (``_kernel.advance``), as two views.
+        self._work = np.zeros(k.N_STATE + k.N_AUX)
+        self._x = self._work[: k.N_STATE]
+        self._aux = self._work[k.N_STATE :]
         self._grade = 0.0
         self._last = PlantInput(0.0, 0.0, 0.0, 0.0)
         self.reset(0.0, 0.0)
@@ -276,19 +277,12 @@ class Vehicle:
         n_sub = round(dt_s / h)
         if n_sub < 1 or abs(n_sub * h - dt_s) > 1e-9:
             raise ValueError(f"dt_s={dt_s} is not a whole number of sub-steps of {h} s")
-        u = self._u
-        u[k.U_ACCEL] = inp.accel_pedal
-        u[k.U_BRAKE] = inp.brake_pedal
-        u[k.U_STEER] = inp.steering_wheel_rad
-        u[k.U_GRADE] = inp.grade
-        u[k.U_TORQUE_OFFSET] = inp.engine_torque_offset_nm
-        u[k.U_WHEEL_OFFSET] = inp.drive_wheel_speed_offset_mps
-        u[k.U_BRAKE_EFF] = inp.brake_effectiveness
-        u[k.U_ASSIST] = inp.assist_brake
-        u[k.U_THR_LIMIT] = inp.throttle_limit
-        k.advance(self._x, u, self._p, self._tp, self._map_thr, self._map_rpm, self._map_tq,
-                  self._tc_sr, self._tc_cap, self._tc_tr, self._ratios, self._up_lo,
-                  self._up_hi, n_sub, h, self._aux)  # fmt: skip
+        # Floats always (an int would make numba compile another signature in the episode).
+        k.advance(self._work, self._model, n_sub, h, float(inp.accel_pedal),
+                  float(inp.brake_pedal), float(inp.steering_wheel_rad), float(inp.grade),
+                  float(inp.engine_torque_offset_nm), float(inp.drive_wheel_speed_offset_mps),
+                  float(inp.brake_effectiveness), float(inp.assist_brake),
+                  float(inp.throttle_limit))  # fmt: skip
         self._grade = inp.grade
         self._last = inp
         return self._output(inp)

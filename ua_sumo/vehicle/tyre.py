@@ -154,6 +154,19 @@ def magic_formula_slope(x, b, c, d, e):
 
 
 @njit
+def magic_formula_and_slope(x, b, c, d, e):
+    """``magic_formula`` and ``magic_formula_slope`` at the same x, sharing their two
+    arctangents (the same operations in the same order: the same bits as the two calls)."""
+    u = b * x
+    atan_u = math.atan(u)
+    phi = u - e * (u - atan_u)
+    atan_phi = math.atan(phi)
+    dphi = b * (1.0 - e + e / (1.0 + u * u))
+    force = d * math.sin(c * atan_phi)
+    return force, d * math.cos(c * atan_phi) * c / (1.0 + phi * phi) * dphi
+
+
+@njit
 def cornering_stiffness(fz, c_max, fz_peak):
     """Cornering stiffness B_y C_y D_y = c_max sin(2 atan(F_z / F_z,peak)) [N/rad]."""
     if fz <= 0.0:
@@ -190,13 +203,13 @@ def tyre_forces(fz, sigma, alpha, tp):
     mz0 = -dz * math.sin(cz * math.atan(bz * phi))
     if s < 1e-12:
         return 0.0, 0.0, mz0, magic_formula_slope(0.0, bx, cx, d, ex)
-    fx0 = magic_formula(s * sx_peak, bx, cx, d, ex)
+    fx0, slope = magic_formula_and_slope(s * sx_peak, bx, cx, d, ex)
     fy0 = magic_formula(s * sy_peak, by, cy, d, ey)
     fx = fx0 * nx / s
     fy = fy0 * ny / s
     fy_pure = magic_formula(alpha, by, cy, d, ey)
     mz = mz0 * fy / fy_pure if abs(fy_pure) > 1e-9 else mz0
-    return fx, fy, mz, magic_formula_slope(s * sx_peak, bx, cx, d, ex)
+    return fx, fy, mz, slope
 
 
 @njit
