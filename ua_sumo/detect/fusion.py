@@ -51,7 +51,12 @@ class FusionParams:
     cascade alone it kept 61 of its 71 detected events (DR 0.99 -> 0.85, paired bootstrap gain
     -0.14 [-0.26, -0.04]) and cut false alarms from 38.1 to 28.5 per hour (gain -9.5 [-19.5,
     -1.2]; precision 0.69 -> 0.72); the logistic combiner cut them to 7.1 per hour but lost 36
-    % of the events (DR 0.62)."""
+    % of the events (DR 0.62). With the cascade's hold-off (48 episodes, rerun): the gate 63/72
+    at 20.2 per hour against the cascade's 71/72 at 26.2; and the cascade alone with its peak
+    threshold raised until its false alarms on each fold's training roads match the gate's
+    (0.96-0.99) keeps 71/72 at 19.0 per hour: against it the gate's gain is -0.11 [-0.17,
+    -0.05] in detection and +1.2 [-7.2, +9.4] false alarms per hour. The gate stays the
+    default of the two combiners, but neither gains over the cascade at equal false alarms."""
     coef: tuple[float, float, float, float, float] = (-0.28, 1.15, 1.71, 0.23, -0.10)
     """logistic: (b0, b1 on s_c, b2 on w_c, b3 on s_m [1/m], b4 on q): the mean of the three
     held-out fits of the report."""
