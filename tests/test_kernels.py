@@ -79,6 +79,16 @@ competitor_answer(sit, 1, True, 0, ints, 0)
 competitor_answer(m, 1, 1, 0, ints, 0)
 competitor_payoff_terms(m, 0, True, 1, ints)
 competitor_payoff_terms(sit, 0, 1, 1, ints)
+
+# The shipped sequential detector online over a scripted drive with UA (its forward passes).
+from ua_sumo.detect.default import default_sequential_detector
+from ua_sumo.detect.synthetic import ScriptedDrive, scripted_drive
+readings = []
+scripted_drive(ScriptedDrive(duration_s=8.0, block_probability=1.0), seed=3, readings=readings)
+det = default_sequential_detector()
+det.reset(np.random.default_rng(0))
+for r in readings:
+    det.step(r, None, {"engine_cut": False})
 """
 
 _EPISODE = """
@@ -126,7 +136,8 @@ def test_without_warm_all_the_components_do_compile():
     # (loaded from the disk cache or compiled, either counts).
     new = _new_signatures(_COMPONENTS, warm=False)
     for name in ("_kernel.advance", "_game_kernel.solve", "_game_kernel.competitor_answer",
-                 "_game_kernel.competitor_best", "_game_kernel.follower_cell"):  # fmt: skip
+                 "_game_kernel.competitor_best", "_game_kernel.follower_cell",
+                 "_mlp_kernel.mlp_residual", "_mlp_kernel.mlp_logit"):  # fmt: skip
         assert any(k.endswith(name) for k in new), name
 
 

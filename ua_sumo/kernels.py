@@ -26,6 +26,7 @@ KERNEL_MODULES = (
     "ua_sumo.drivers._game_kernel",
     "ua_sumo.drivers.steering",
     "ua_sumo.detect.rational",
+    "ua_sumo.detect._mlp_kernel",
 )
 """Every module that defines numba kernels (``njit`` from ``ua_sumo.vehicle._jit``)."""
 
@@ -57,12 +58,14 @@ def warm_all() -> None:
       solve (with C choosing, and under constant velocity), C's answer from a situation (one
       call) and from matrices, and C's payoff terms from both (eq. 3.29);
     * the lateral driver's steering step (``steering.steering_step_compiled``);
-    * the model-based detector's copy of the car (``detect.rational``): one step.
+    * the model-based detector's copy of the car (``detect.rational``): one step;
+    * the sequential detector's forward passes (``detect._mlp_kernel.warm``).
 
     Idempotent and cheap once the cache exists (loading, about 0.1-0.5 s per process).
     """
     if not HAVE_NUMBA:  # pragma: no cover - plain Python: nothing is compiled
         return
+    from ua_sumo.detect._mlp_kernel import warm as warm_mlp
     from ua_sumo.detect.rational import _copy_kernel, kernel_params
     from ua_sumo.drivers.game import (
         CarState,
@@ -107,6 +110,7 @@ def warm_all() -> None:
 
     k = kernel_params(single_track)
     _copy_kernel(25.0, 0.0, 0.0, 500.0, 0.01, 0.02, k, 0.02, 100.0, 0.0, 0.0, 0.001)
+    warm_mlp()
 
 
 __all__ = ["KERNEL_MODULES", "dispatchers", "signatures", "warm_all"]

@@ -61,26 +61,30 @@ warning"), applied in this order to a peak that passed it:
 The warning belongs to the peak point j; it is decided when point j + 1 is known (its peak test
 needs MA(j + 1)), so ``decision_time_s`` is the time of point j + 1.
 
-``Mlp.prob`` is the forward pass in numpy from the trained weights (torch only trains them, in
-``train.py``); the offline ``detect_series`` and the online detector (``online.py``) both run
+``Mlp.prob`` is the forward pass from the trained weights (torch only trains them, in
+``train.py``), compiled (``_mlp_kernel``; ``Mlp.logits``, for whole training sets, is numpy);
+the offline ``detect_series`` and the online detector (``online.py``) both run
 ``ChainState.push`` point by point, so their decisions are the same on the same trace.
 """
 
 from __future__ import annotations
 
 import math
+import operator
 from collections import deque
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
 
+from ua_sumo.detect._mlp_kernel import mlp_logit, mlp_residual, pack
 from ua_sumo.detect.features import (
     EXPECTED_ONLY_PREFIXES,
     FeatureParams,
     PointSeries,
     feature_matrix,
 )
+from ua_sumo.vehicle._jit import HAVE_NUMBA
 
 
 @dataclass(frozen=True, slots=True)
@@ -162,6 +166,9 @@ class Mlp:
     """(weights, biases, tanh after?) per layer with the standardisation folded into the first
     layer (W (x - m) / s + b = (W / s) x + (b - W m / s)): two array operations fewer per
     point online."""
+    _params: np.ndarray = field(init=False, repr=False, compare=False)
+    """``_layers`` packed for the compiled pass (``_mlp_kernel.pack``)."""
+    _layout: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         w0 = self.weights[0] / self.scale
@@ -171,9 +178,20 @@ class Mlp:
         last = len(ws) - 1
         layers = tuple((w, b, k < last) for k, (w, b) in enumerate(zip(ws, bs, strict=True)))
         object.__setattr__(self, "_layers", layers)
+        params, layout = pack(layers)
+        object.__setattr__(self, "_params", params)
+        object.__setattr__(self, "_layout", layout)
 
     def logit(self, x: np.ndarray) -> float:
-        """Forward pass of one feature vector (1-D), before the logistic output."""
+        """Forward pass of one feature vector (1-D float array), before the logistic output:
+        the compiled pass (``_mlp_kernel``; the numpy pass ``logit_numpy`` without numba).
+        The two differ in the last bits only (a few 1e-15)."""
+        if not HAVE_NUMBA:  # pragma: no cover - the plain-Python kernel would be far slower
+            return self.logit_numpy(x)
+        return mlp_logit(x, self._params, self._layout)
+
+    def logit_numpy(self, x: np.ndarray) -> float:
+        """``logit`` in numpy (the reference of the compiled pass)."""
         h = x
         for w, b, squash in self._layers:
             h = w @ h + b
@@ -258,9 +276,13 @@ def is_shift(
 ) -> bool:
     """A gear shift between two points a (earlier) and b, each (GR, speed, RPM)."""
     (gr_a, v_a, rpm_a), (gr_b, v_b, rpm_b) = a, b
-    if min(v_a, v_b) <= p.shift_min_speed_mps or min(rpm_a, rpm_b) <= p.shift_min_rpm:
+    # Python's min(x, y) and max(x, y) written out (y if y < x else x; y if y > x else x, NaN
+    # included): the chain calls this at every point, and the builtins cost more.
+    if (v_b if v_b < v_a else v_a) <= p.shift_min_speed_mps or (
+        rpm_b if rpm_b < rpm_a else rpm_a
+    ) <= p.shift_min_rpm:
         return False
-    hi = max(gr_a, gr_b)
+    hi = gr_b if gr_b > gr_a else gr_a
     return bool(hi > 0 and abs(gr_b - gr_a) / hi > p.shift_rel_change)
 
 
@@ -283,28 +305,44 @@ class ChainOutput(NamedTuple):
 
 
 class ChainState:
-    """Explicit state of the chain; ``push`` takes one point's values in time order."""
+    """Explicit state of the chain; ``push`` takes one point's values in time order.
+
+    A point's classifier vector (its features up to ``classifier_width`` and the residual
+    taps) is built only when a classifier reads it (a rise candidate, an armed peak: a few
+    points in ten), and once; the expected network's residual is computed at every point by
+    one compiled call (``_mlp_kernel.mlp_residual``), since later points' taps read it."""
 
     def __init__(self, model: SequentialModel) -> None:
         self.model = model
         self.reset()
 
     def reset(self) -> None:
+        m = self.model
+        c = m.chain
         self.k = -1
-        self._ma: deque[float] = deque(maxlen=max(3, self.model.chain.rise_span_points + 1))
-        self._feat: deque[np.ndarray] = deque(maxlen=2)
-        tau = self.model.features.point_interval_s
-        self._span = self.model.chain.span_points(tau)
-        self._window = self.model.chain.window_points(tau)
+        self._ma: deque[float] = deque(maxlen=max(3, c.rise_span_points + 1))
+        # Per point [features, residual taps (None: no residual stage), vector or None,
+        # vector finite]: the last two filled by ``_vector`` when first needed.
+        self._feat: deque[list] = deque(maxlen=2)
+        tau = m.features.point_interval_s
+        self._span = c.span_points(tau)
+        self._window = c.window_points(tau)
         self._gr: deque[tuple[float, float, float]] = deque(maxlen=self._span + 1)
         self._fires: deque[int] = deque()
         self._shifts: deque[int] = deque()
-        self._spacing = self.model.features.tap_spacing_points
-        taps = self.model.chain.residual_taps
+        self._spacing = m.features.tap_spacing_points
+        taps = c.residual_taps
         self._res: deque[float] = deque(maxlen=max(1, (taps - 1) * self._spacing + 1))
-        self._res_idx = expected_inputs(self.model.features.names)
-        self._width = classifier_width(self.model.features.names)
-        self._hold = self.model.chain.hold_points(tau)
+        # Tap j is the residual j * spacing points back: self._res[-back] when stored.
+        self._tap_back = tuple(1 + j * self._spacing for j in range(taps))
+        # All of them at once (a tuple) once the deque is full: its maxlen is the farthest.
+        backs = tuple(-b for b in self._tap_back)
+        self._get_taps = (
+            operator.itemgetter(*backs) if len(backs) > 1 else lambda d: tuple(d[i] for i in backs)
+        )
+        self._res_idx = np.ascontiguousarray(expected_inputs(m.features.names), dtype=np.int64)
+        self._width = classifier_width(m.features.names)
+        self._hold = c.hold_points(tau)
         self._last_warning = -(10**9)
         self._last_warning_ma = math.inf
 
@@ -321,53 +359,72 @@ class ChainState:
         p = m.chain
         self.k += 1
         k = self.k
-        if m.expected is not None:
-            features = self._augment(features, ma)
-        elif self._width < len(features):
-            features = features[: self._width]
-        self._ma.append(ma)
-        self._feat.append(features)
-        self._gr.append((gear_ratio, speed_mps, engine_rpm))
-        if len(self._gr) == self._span + 1 and is_shift(self._gr[0], self._gr[-1], p):
+        taps = None
+        expected = m.expected
+        if expected is not None:
+            res = self._res
+            if HAVE_NUMBA:
+                r = mlp_residual(features, self._res_idx, ma, expected._params, expected._layout)
+            else:  # pragma: no cover - the numpy pass
+                x = features[self._res_idx]
+                ok = math.isfinite(float(x.sum())) and math.isfinite(ma)
+                r = ma - expected.logit(x) if ok else math.nan
+            res.append(r)
+            if len(res) == res.maxlen:  # every tap stored (after the first few points)
+                taps = self._get_taps(res)
+            else:
+                n = len(res)
+                taps = tuple(res[-b] if n >= b else math.nan for b in self._tap_back)
+        entry = [features, taps, None, False]
+        self._feat.append(entry)
+        ma_hist = self._ma
+        ma_hist.append(ma)
+        gr = self._gr
+        gr.append((gear_ratio, speed_mps, engine_rpm))
+        if len(gr) == self._span + 1 and is_shift(gr[0], gr[-1], p):
             self._shifts.append(k)
-        while self._shifts and self._shifts[0] < k - self._window - 2:
-            self._shifts.popleft()
-        # Stage 1 at k.
+        shifts = self._shifts
+        while shifts and shifts[0] < k - self._window - 2:
+            shifts.popleft()
+        # Stage 1 at k (the vector's finiteness asked only of a rise candidate).
         rise_prob = math.nan
-        valid_k = math.isfinite(float(features.sum()))
         span = p.rise_span_points
-        if (
-            valid_k
-            and len(self._ma) > span
-            and self._ma[-1] - self._ma[-1 - span] > p.rise_min_mps2
-        ):
-            rise_prob = m.rise.prob(features)
-            if rise_prob >= m.rise.threshold:
-                self._fires.append(k)
-        while self._fires and self._fires[0] < k - p.peak_window_points:
-            self._fires.popleft()
+        if len(ma_hist) > span and ma_hist[-1] - ma_hist[-1 - span] > p.rise_min_mps2:
+            vec, valid_k = self._vector(entry)
+            if valid_k:
+                rise_prob = m.rise.prob(vec)
+                if rise_prob >= m.rise.threshold:
+                    self._fires.append(k)
+        fires = self._fires
+        while fires and fires[0] < k - p.peak_window_points:
+            fires.popleft()
         # Stages 2 and 3 at j = k - 1.
-        if len(self._ma) < 3:
+        if len(ma_hist) < 3:
             return ChainOutput(k - 1, False, 0.0, rise_prob)
         j = k - 1
-        ma_prev, ma_j, ma_next = self._ma[-3], self._ma[-2], self._ma[-1]
-        f_j = self._feat[0]
-        peak = ma_j >= ma_prev and ma_j > ma_next
-        armed = peak and any(j - p.peak_window_points + 1 <= i <= j for i in self._fires)
+        ma_prev, ma_j, ma_next = ma_hist[-3], ma_hist[-2], ma_hist[-1]
         score = 0.0
         shift_prob = math.nan
-        if armed and math.isfinite(float(f_j.sum())):
-            p2 = m.peak.prob(f_j)
-            near = any(j - self._window <= s <= k for s in self._shifts)
-            passed = True
-            if near and m.shift is not None:
-                shift_prob = m.shift.prob(f_j)
-                passed = shift_prob >= m.shift.threshold
-            if passed:
-                score = p2
-        warning = score >= m.peak.threshold and score > 0.0
+        if (
+            ma_j >= ma_prev
+            and ma_j > ma_next
+            and any(j - p.peak_window_points + 1 <= i <= j for i in fires)
+        ):
+            f_j, valid_j = self._vector(self._feat[0])
+            if valid_j:
+                p2 = m.peak.prob(f_j)
+                near = any(j - self._window <= s <= k for s in shifts)
+                passed = True
+                if near and m.shift is not None:
+                    shift_prob = m.shift.prob(f_j)
+                    passed = shift_prob >= m.shift.threshold
+                if passed:
+                    score = p2
+        if not (score >= m.peak.threshold and score > 0.0):
+            return ChainOutput(j, False, score, rise_prob, shift_prob)
+        warning = True
         suppressed = ""
-        if warning and p.confirm_min_residual_mps2 is not None:
+        if p.confirm_min_residual_mps2 is not None:
             r_k = self._res[-1]  # NaN (unknown) fails the comparison: no confirmation
             if not r_k >= p.confirm_min_residual_mps2:
                 warning, suppressed = False, "residual"
@@ -381,17 +438,19 @@ class ChainState:
                 self._last_warning, self._last_warning_ma = j, ma_j
         return ChainOutput(j, warning, score, rise_prob, shift_prob, suppressed)
 
-    def _augment(self, features: np.ndarray, ma: float) -> np.ndarray:
-        """The vector with the residual taps appended (NaN where not yet known)."""
-        x = features[self._res_idx]
-        ok = math.isfinite(float(x.sum())) and math.isfinite(ma)
-        self._res.append(ma - self.model.expected.logit(x) if ok else math.nan)
-        n = len(self._res)
-        taps = [
-            self._res[-1 - j * self._spacing] if n > j * self._spacing else math.nan
-            for j in range(self.model.chain.residual_taps)
-        ]
-        return np.concatenate([features[: self._width], taps])
+    def _vector(self, entry: list) -> tuple[np.ndarray, bool]:
+        """A point's classifier vector and whether it is finite (built once per point)."""
+        if entry[2] is None:
+            features, taps = entry[0], entry[1]
+            if taps is not None:
+                vec = np.concatenate([features[: self._width], taps])
+            elif self._width < len(features):
+                vec = features[: self._width]
+            else:
+                vec = features
+            entry[2] = vec
+            entry[3] = math.isfinite(float(vec.sum()))
+        return entry[2], entry[3]
 
 
 @dataclass(frozen=True, slots=True)
