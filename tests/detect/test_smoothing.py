@@ -103,3 +103,21 @@ def test_online_values_are_identical_to_offline_also_with_invalid_samples():
     k = SmoothingParams().kernel(10)
     ok = np.isfinite(x[5])
     assert off[5] == pytest.approx(float(k[ok] @ x[5, ok]) / k[ok].sum(), rel=1e-12)
+
+
+def test_rows_of_a_block_give_the_values_of_push():
+    # The online detector smooths two rows of each point's (channels, samples) block at once.
+    rng = np.random.default_rng(2)
+    on = OnlineSmoother(50)
+    for _ in range(20):
+        block = rng.standard_normal((3, 50))
+        block[1, rng.integers(50)] = np.nan
+        for b in (block, np.asfortranarray(block), block.astype(np.float32)):
+            got = on.push_rows(b, 0, 2, 1)
+            ref = [on.push(np.asarray(b[i], dtype=float)) for i in (0, 2, 1)]
+            assert np.array_equal(got, ref, equal_nan=True)
+            assert all(isinstance(v, float) for v in got)
+    with pytest.raises(ValueError, match="50 samples per row"):
+        on.push_rows(rng.standard_normal((3, 40)), 0)
+    with pytest.raises(ValueError, match="50 samples per row"):
+        on.push_rows(rng.standard_normal(50), 0)

@@ -86,6 +86,8 @@ class SequentialUADetector:
         self._undecided = Detection(
             False, math.nan, MappingProxyType(dict(zip(self._keys, undecided, strict=True)))
         )
+        # A decided step's row before its five decision values are set.
+        self._row = dict(zip(self._keys, (True, *undecided[1:]), strict=True))
         self._smoother: OnlineSmoother | None = None
         self._section: list[np.ndarray] = []
         self._prev_point_time = math.nan
@@ -112,22 +114,28 @@ class SequentialUADetector:
             np.concatenate(self._section, axis=1) if self.steps_per_point > 1 else self._section[0]
         )
         self._section = []
-        if self._smoother is None:
-            self._smoother = OnlineSmoother(block.shape[1], self.model.features.smoothing)
-        v = self._smoother.push(block[self._i_speed])
-        a = self._smoother.push(block[self._i_accel])
+        smoother = self._smoother
+        if smoother is None:
+            smoother = self._smoother = OnlineSmoother(
+                block.shape[1], self.model.features.smoothing
+            )
+        v, a = smoother.push_rows(block, self._i_speed, self._i_accel)
         gp = 0.0 if context.get("engine_cut") else reading.accel_pedal
-        feats = self._features.push(
-            gp, reading.brake_pedal, reading.engine_rpm, v, a, reading.grade_est_rad
-        )
-        out = self._chain.push(
-            feats, self._features.last_ma, self._features.last_gear_ratio, v, reading.engine_rpm
-        )
+        rpm = reading.engine_rpm
+        features = self._features
+        feats = features.push(gp, reading.brake_pedal, rpm, v, a, reading.grade_est_rad)
+        out = self._chain.push(feats, features.last_ma, features.last_gear_ratio, v, rpm)
         t_point, self._prev_point_time = self._prev_point_time, reading.time_s
         if out.point < 0:
             return self._undecided
-        row = (True, out.warning, out.score, t_point, out.rise_prob, out.shift_prob)
-        values = dict(zip(self._keys, row + self._thresholds, strict=True))
+        # The row from a copy of the fixed part (the thresholds): cheaper than zipping keys.
+        values = self._row.copy()
+        k = self._keys
+        values[k[1]] = out.warning
+        values[k[2]] = out.score
+        values[k[3]] = t_point
+        values[k[4]] = out.rise_prob
+        values[k[5]] = out.shift_prob
         return Detection(out.warning, out.score, values)
 
 

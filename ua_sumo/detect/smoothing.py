@@ -92,6 +92,18 @@ class OnlineSmoother:
             raise ValueError(f"expected {self.samples_per_section} samples, got {sec.shape}")
         return smooth_row(sec, self.kernel)
 
+    def push_rows(self, block: np.ndarray, *rows: int) -> tuple[float, ...]:
+        """``push`` of the given rows of a (channels, samples) block: the same values, with
+        one check of the block for all of them."""
+        if block.dtype != np.float64 or not block.flags.c_contiguous:
+            block = np.ascontiguousarray(block, dtype=float)
+        if block.ndim != 2 or block.shape[1] != self.samples_per_section:
+            raise ValueError(
+                f"expected {self.samples_per_section} samples per row, got shape {block.shape}"
+            )
+        kernel = self.kernel
+        return tuple([smooth_row(block[i], kernel) for i in rows])
+
 
 # ----------------------------------------------------------------------- the plain EMA baseline
 
