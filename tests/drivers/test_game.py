@@ -1,5 +1,7 @@
 """The lane-change game (section 3.3.2, eq. 3.10-3.28)."""
 
+import math
+
 import numpy as np
 import pytest
 from scipy.optimize import minimize_scalar
@@ -489,11 +491,107 @@ def test_kernel_nearest_grid_point_is_numpys_argmin():
 
 
 def test_cars_rows_and_flags_as_the_kernels_take_them():
-    from ua_sumo.drivers.game import _cars
+    from ua_sumo.drivers import _game_kernel as K
+    from ua_sumo.drivers.game import _car, _car_args
 
     ego, a = CarState(0, 25, 1, 5), CarState(90.0, 28.0, -0.5, 4.5)  # ints as a config gives
-    cars, has = _cars(GameSituation(ego, None, a, None, 3.0))
+    args = _car_args(_car(ego), None, _car(a), None)
+    assert all(type(x) is float for x in args[:16]) and args[16:] == (False, True, False)
+    cars, has = K.pack_cars(*args)
     assert cars.dtype == np.float64 and cars.shape == (4, 4) and cars.flags.c_contiguous
     np.testing.assert_array_equal(cars, [[0, 25, 1, 5], [0] * 4, [90, 28, -0.5, 4.5], [0] * 4])
     np.testing.assert_array_equal(has, [True, False, True, False])
-    assert not has.flags.writeable  # shared between calls
+
+
+# --------------------------------------------------------------------------- fast paths
+# The paths the lateral driver and the SUMO competitor take every tick (cars as values, the
+# game's arrays reused, scalars out of the kernels) give what the situation API gives, bit for
+# bit.
+
+
+def test_solution_from_reused_arrays_equals_solve_game_bit_for_bit():
+    rng = np.random.default_rng(41)
+    p = GameParams()
+    sits = _dissertation_situations() + _blocked_situations()
+    sits += [_random_situation(rng) for _ in range(250)]
+    held = None
+    n_alone = 0
+    for sit in sits:
+        q_s, q_c = rng.uniform(-2.5, 2.5, 2)
+        cars = [None if c is None else c.values() for c in
+                (sit.ego, sit.competitor, sit.target_leader, sit.origin_leader)]  # fmt: skip
+        m = _game.matrices_of_cars(float(sit.t_cl_s), *cars, p, into=held)
+        if held is not None:
+            assert m.ego is held.ego  # the arrays were reused ...
+        fresh = _game.build_matrices(sit, p)
+        for name in ("ego", "comp", "scalars"):  # ... and hold what fresh ones hold
+            np.testing.assert_array_equal(getattr(m, name), getattr(fresh, name))
+        beta_c = beta_of_q(q_c) if sit.competitor is not None else 0.0
+        got = _game.solution_values(m, beta_of_q(q_s), beta_c, p, -1, True)
+        want = _solution_tuple(solve_game(sit, q_s, q_c, p, prefer_change=True))
+        assert got == want and [math.copysign(1, x) for x in got[3:6]] == [
+            math.copysign(1, x) for x in want[3:6]
+        ]
+        n_alone += sit.competitor is None
+        held = m
+    assert n_alone >= 30  # the pass without a competitor is among them
+
+
+def test_without_a_competitor_the_one_pass_equals_the_full_search():
+    # solve's pass without C (no branch and bound) against the numpy reference's full search:
+    # the same strategies, and payoffs to rounding of exp.
+    rng = np.random.default_rng(8)
+    p = GameParams()
+    n_inf = n_change = 0
+    for s in _blocked_situations() * 3 + [_random_situation(rng) for _ in range(300)]:
+        sit = GameSituation(s.ego, None, s.target_leader, s.origin_leader, s.t_cl_s)
+        q_s = rng.uniform(-2.5, 2.5)
+        for pref in (False, True):
+            fast = _solution_tuple(solve_game(sit, q_s, 0.0, p, prefer_change=pref))
+            ref = _ref_solve(sit, q_s, 0.0, p, False, pref)
+            _assert_same_solution(fast, ref)
+            n_inf += not ref[7]
+            n_change += ref[0]
+    assert n_inf >= 5 and n_change >= 50
+
+
+def test_answer_from_values_equals_answer_from_a_situation():
+    from ua_sumo.drivers.lane_change import CompetitorPolicy
+
+    rng = np.random.default_rng(17)
+    p = GameParams()
+    n = 0
+    for _ in range(200):
+        sit = _random_situation(rng)
+        if sit.competitor is None:
+            continue
+        q_c, to_go = rng.uniform(-2.5, 2.5), rng.uniform(0.0, 3.6)
+        pol = CompetitorPolicy(q_c, p)
+        c, e, a, b = sit.competitor, sit.ego, sit.target_leader, sit.origin_leader
+        got = pol.answer(c.values(), e.values(), True, to_go, 3.6,
+                         a and a.values(), b and b.values())  # fmt: skip
+        t_cl = max(to_go * pol.lane_change_duration_s / 3.6, pol.min_horizon_s)
+        want = competitor_answer(GameSituation(e, c, a, b, t_cl), e.accel_mps2, True, q_c, p,
+                                 c.accel_mps2)  # fmt: skip
+        assert got == want == pol.accel(c, e, True, to_go, 3.6, a, b)
+        n += 1
+    assert n >= 150
+
+
+@pytest.mark.parametrize(
+    ("car", "match"),
+    [
+        ((0.0, math.nan, 0.0, 4.5), "speed_mps must be finite"),
+        ((0.0, 20.0, math.inf, 4.5), "accel_mps2 must be finite"),
+        ((0.0, -1.0, 0.0, 4.5), "speed_mps must be >= 0"),
+        ((0.0, 20.0, 0.0, 0.0), "length_m must be positive"),
+    ],
+)
+def test_cars_as_values_are_checked_as_car_states(car, match):
+    ego = (0.0, 25.0, 0.0, 4.5)
+    with pytest.raises(ValueError, match=match):
+        _game.matrices_of_cars(3.0, ego, car, None, None)
+    with pytest.raises(ValueError, match=match):
+        _game.competitor_answer_of_cars(3.0, ego, car, None, None, 0.0, True, 0.0)
+    with pytest.raises(ValueError, match="t_cl_s"):
+        _game.matrices_of_cars(0.0, ego, None, None, None)

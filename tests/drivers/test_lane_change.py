@@ -277,3 +277,33 @@ def test_snapshot_with_held_leaders_equals_dataclasses_replace():
                    sumo_speed_mps=24.5, sumo_lane_index=1)  # fmt: skip
     assert _with_leaders(snap, b, a) == replace(snap, leader=b, adjacent_leader=a)
     assert _with_leaders(snap, None, a) == replace(snap, adjacent_leader=a)
+
+
+def test_reused_game_arrays_give_the_encounters_of_fresh_ones(monkeypatch):
+    # The driver fills one of two sets of the game's arrays each step, never the one its last
+    # prediction holds (eq. 3.29 reads it a step later). Fresh arrays every step give the same
+    # encounters bit for bit; overwriting the held set (the bug this guards against) does not.
+    from ua_sumo.drivers import lane_change as lc
+
+    def run():
+        out = {}
+        for name in ("timid_vs_aggressive", "aggressive_vs_timid"):
+            r = run_encounter(appendix_c_setups()[name])
+            out[name] = (r.ego_s_m, r.ego_lateral_m, r.competitor_s_m, r.competitor_q_hat)
+        return out
+
+    reused = run()
+    real = lc.matrices_of_cars
+
+    def fresh(*a, into=None, **k):
+        return real(*a, **k)
+
+    monkeypatch.setattr(lc, "matrices_of_cars", fresh)
+    assert _same(run(), reused)
+    monkeypatch.setattr(lc, "matrices_of_cars", real)
+    monkeypatch.setattr(lc.LateralDriver, "_free_matrices", lambda self: 0)
+    assert not _same(run(), reused)
+
+
+def _same(a, b):
+    return all(np.array_equal(x, y) for k in a for x, y in zip(a[k], b[k], strict=True))

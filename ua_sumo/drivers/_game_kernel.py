@@ -6,7 +6,11 @@ Every formula repeats the numpy reference of ``game.py`` operation by operation,
 order, so the results agree to rounding of ``exp`` (numpy's and libm's may differ in the last
 bit). Without numba the same code runs as plain Python (slow, same results).
 
-Layout of the per-situation vectors (built by :func:`game_vectors`):
+Calls from Python pass scalars and the caller's buffers and return scalars: an array built in
+Python per call, a read-only array argument (numba's slow type check) and every array returned
+(boxed, with a pickled dtype looked up per array) each cost more than the vectors themselves.
+
+Layout of the per-situation vectors (filled by :func:`game_vectors`):
 
 * ``ego``  (EGO_ROWS, n): per ego acceleration a_s of the ego grid.
 * ``comp`` (COMP_ROWS, n_c): per competitor acceleration a_c of the full grid.
@@ -109,15 +113,47 @@ def jerk(a, a0, t, w):
 
 
 @njit
+def pack_cars(s_s, s_v, s_a, s_l, c_s, c_v, c_a, c_l, a_s, a_v, a_a, a_l, b_s, b_v, b_a, b_l,
+              has_c, has_a, has_b):  # fmt: skip
+    """The cars as :func:`fill_vectors` reads them: rows S, C, A, B (``CAR_*``), columns
+    position, speed, acceleration, length; and which of them are present (S always). Built
+    here from scalars: an array made in Python per call costs more than the game's vectors."""
+    cars = np.empty((4, 4))
+    cars[CAR_S, 0], cars[CAR_S, 1], cars[CAR_S, 2], cars[CAR_S, 3] = s_s, s_v, s_a, s_l
+    cars[CAR_C, 0], cars[CAR_C, 1], cars[CAR_C, 2], cars[CAR_C, 3] = c_s, c_v, c_a, c_l
+    cars[CAR_A, 0], cars[CAR_A, 1], cars[CAR_A, 2], cars[CAR_A, 3] = a_s, a_v, a_a, a_l
+    cars[CAR_B, 0], cars[CAR_B, 1], cars[CAR_B, 2], cars[CAR_B, 3] = b_s, b_v, b_a, b_l
+    has = np.empty(4, dtype=np.bool_)
+    has[CAR_S], has[CAR_C], has[CAR_A], has[CAR_B] = True, has_c, has_a, has_b
+    return cars, has
+
+
+@njit
 def game_vectors(
-    grid, ego_grid, t, cars, has, rule, min_breakpoint, min_gap, w, scale, sigma_per_tb,
-    ramp_sigma, min_speed,
+    ego, comp, sc, grid, ego_grid, t, s_s, s_v, s_a, s_l, c_s, c_v, c_a, c_l, a_s, a_v, a_a,
+    a_l, b_s, b_v, b_a, b_l, has_c, has_a, has_b, rule, min_breakpoint, min_gap, w, scale,
+    sigma_per_tb, ramp_sigma, min_speed,
 ):  # fmt: skip
-    """Everything of the game that depends on one player's action only (see module doc)."""
+    """:func:`fill_vectors` into the caller's buffers ``ego`` (EGO_ROWS, ego_grid.size),
+    ``comp`` (COMP_ROWS, grid.size) and ``sc`` (SCALARS,), from the cars as scalars (an
+    absent car's values are not read). Returns nothing: arrays returned from a kernel are
+    boxed at a price per array and per call."""
+    cars, has = pack_cars(s_s, s_v, s_a, s_l, c_s, c_v, c_a, c_l, a_s, a_v, a_a, a_l, b_s, b_v,
+                          b_a, b_l, has_c, has_a, has_b)  # fmt: skip
+    fill_vectors(ego, comp, sc, grid, ego_grid, t, cars, has, rule, min_breakpoint, min_gap, w,
+                 scale, sigma_per_tb, ramp_sigma, min_speed)  # fmt: skip
+
+
+@njit
+def fill_vectors(
+    ego, comp, sc, grid, ego_grid, t, cars, has, rule, min_breakpoint, min_gap, w, scale,
+    sigma_per_tb, ramp_sigma, min_speed,
+):  # fmt: skip
+    """Everything of the game that depends on one player's action only (see module doc),
+    written into ``ego``, ``comp`` and ``sc``: every entry of ``ego``; ``comp`` and the
+    competitor's scalars are zero without a competitor."""
     n, nc = ego_grid.size, grid.size
-    ego = np.empty((EGO_ROWS, n))
-    comp = np.zeros((COMP_ROWS, nc))
-    sc = np.zeros(SCALARS)
+    sc[:] = 0.0
     s_s, s_v, s_a, s_l = cars[CAR_S, 0], cars[CAR_S, 1], cars[CAR_S, 2], cars[CAR_S, 3]
     sigma_rule = sigma_per_tb * rule
     pa = 0.0
@@ -159,7 +195,8 @@ def game_vectors(
     sc[S_LEN_S] = s_l
     sc[S_MIN_V] = min_speed
     if not has[CAR_C]:
-        return ego, comp, sc
+        comp[:, :] = 0.0
+        return
     c_s, c_v, c_a, c_l = cars[CAR_C, 0], cars[CAR_C, 1], cars[CAR_C, 2], cars[CAR_C, 3]
     sp_c0 = 1.0
     tb_c = rule
@@ -190,7 +227,6 @@ def game_vectors(
     t_cs0 = (c_s - s_s) / max(c_v, min_speed)
     sc[S_RP0] = space_diff(t_cs0, scale, ramp_sigma)
     sc[S_LEN_C] = c_l
-    return ego, comp, sc
 
 
 @njit
@@ -468,50 +504,61 @@ def _change_safety_high(ego, sc, i, pc_lo, pc_hi, vc_lo):
 def solve(ego, comp, sc, has_c, beta_s, beta_c, k_min, tol, force_c):
     """Best leader action per c_l (stay, change) by eq. 3.27-3.28, branch and bound.
 
-    Returns (value[2], index[2], answer[2], fallback, fallback_answer), exactly as the full
-    search over every leader action: the first index among equal values; value -inf and
-    index 0 where no action is feasible. ``fallback`` is the highest stay action that keeps
-    behind B (0 if none) and ``fallback_answer`` C's answer to it (computed only when no stay
-    action is feasible, else 0). An action's value is at most S's payoff with its safety at
-    its best (for a change, against C too: :func:`_change_safety_high`) and C's space payoff
-    at its worst; actions are tried from the highest such bound down, and the search of one
-    c_l stops once the bound falls below the best value found.
+    Returns (value_stay, value_change, index_stay, index_change, answer_stay, answer_change,
+    fallback, fallback_answer), scalars (arrays returned from a kernel cost a boxing each),
+    exactly as the full search over every leader action: the first index among equal values;
+    value -inf and index 0 where no action is feasible. ``fallback`` is the highest stay
+    action that keeps behind B (0 if none) and ``fallback_answer`` C's answer to it (computed
+    only when no stay action is feasible, else 0). An action's value is at most S's payoff
+    with its safety at its best (for a change, against C too: :func:`_change_safety_high`) and
+    C's space payoff at its worst; actions are tried from the highest such bound down, and the
+    search of one c_l stops once the bound falls below the best value found. Without C an
+    action's value is that bound less the margin, so the search is one pass in index order
+    (:func:`_solve_alone`, the same result).
     """
-    n, nc = ego.shape[1], comp.shape[1]
-    best_v = np.full(2, -np.inf)
-    best_i = np.zeros(2, dtype=np.int64)
-    best_a = np.zeros(2, dtype=np.int64)
+    n = ego.shape[1]
+    fallback = 0
+    for i in range(n):
+        if ego[E_OK_STAY, i] != 0.0:
+            fallback = i
+    if not has_c:
+        v0, i0 = _solve_alone(ego, sc, 0, beta_s, k_min)
+        v1, i1 = _solve_alone(ego, sc, 1, beta_s, k_min)
+        return v0, v1, i0, i1, 0, 0, fallback, 0
+    nc = comp.shape[1]
     any_ok = False
     for j in range(nc):
         any_ok = any_ok or comp[C_OK, j] != 0.0
-    blocks = competitor_blocks(comp, sc, any_ok)
+    if force_c < 0:
+        blocks = competitor_blocks(comp, sc, any_ok)
+    else:
+        blocks = np.empty((BLOCK_ROWS, 0))  # C's answer is forced: no search over blocks
     scratch = np.empty((3, nc))
     ws = (blocks, any_ok, scratch[0], scratch[1], scratch[2], np.zeros(nc, dtype=np.bool_),
           np.empty(blocks.shape[1]))  # fmt: skip
-    pc_lo, pc_hi, d_lo, d_hi, vc_lo = 0.0, 0.0, 1.0, 1.0, 0.0
-    if has_c:
-        min_v = sc[S_MIN_V]
-        pc_lo, pc_hi = comp[C_POS].min(), comp[C_POS].max()
-        vc_lo = comp[C_SPEED].min()
-        d_lo, d_hi = max(vc_lo, min_v), max(comp[C_SPEED].max(), min_v)
+    min_v = sc[S_MIN_V]
+    pc_lo, pc_hi = comp[C_POS].min(), comp[C_POS].max()
+    vc_lo = comp[C_SPEED].min()
+    d_lo, d_hi = max(vc_lo, min_v), max(comp[C_SPEED].max(), min_v)
     ub = np.empty(n)
+    v_out = np.empty(2)
+    i_out = np.zeros(2, dtype=np.int64)
+    a_out = np.zeros(2, dtype=np.int64)
     for cl in range(2):
         ok_row = E_OK_STAY if cl == 0 else E_OK_CHANGE
         sp_row = E_SP_STAY if cl == 0 else E_SP_CHANGE
         for i in range(n):
             saf = (ego[sp_row, i] - sc[S_SP_S0]) * 0.5
-            if cl == 1 and has_c:
+            if cl == 1:
                 saf = _change_safety_high(ego, sc, i, pc_lo, pc_hi, vc_lo)
             if ego[ok_row, i] == 0.0 or not saf + _BOUND_MARGIN > k_min:
                 # Infeasible, or S's safety fails for every answer of C.
                 ub[i] = -np.inf
                 continue
-            neg_space = 0.0
-            if has_c:
-                neg_space = -_space_low(
-                    cl, ego[E_POS, i], pc_lo, pc_hi, d_lo, d_hi, sc[S_RP0], sc[S_SCALE],
-                    sc[S_RAMP_SIGMA],
-                )  # fmt: skip
+            neg_space = -_space_low(
+                cl, ego[E_POS, i], pc_lo, pc_hi, d_lo, d_hi, sc[S_RP0], sc[S_SCALE],
+                sc[S_RAMP_SIGMA],
+            )  # fmt: skip
             ub[i] = total(ego[E_FW, i], saf, neg_space, beta_s) + _BOUND_MARGIN
         order = np.argsort(-ub, kind="mergesort")
         v_best, i_best, a_best = -np.inf, n, 0
@@ -528,17 +575,35 @@ def solve(ego, comp, sc, has_c, beta_s, beta_c, k_min, tol, force_c):
                 v_best, i_best, a_best = v, i, a
         if v_best == -np.inf:
             i_best, a_best = 0, 0
-        best_v[cl], best_i[cl], best_a[cl] = v_best, i_best, a_best
-    fallback = 0
-    for i in range(n):
-        if ego[E_OK_STAY, i] != 0.0:
-            fallback = i
+        v_out[cl], i_out[cl], a_out[cl] = v_best, i_best, a_best
     fallback_a = 0
-    if best_v[0] == -np.inf:
+    if v_out[0] == -np.inf:
         fallback_a = row_value(
             0, fallback, ego, comp, sc, has_c, beta_s, beta_c, k_min, tol, force_c, ws
         )[1]
-    return best_v, best_i, best_a, fallback, fallback_a
+    return v_out[0], v_out[1], i_out[0], i_out[1], a_out[0], a_out[1], fallback, fallback_a
+
+
+@njit
+def _solve_alone(ego, sc, cl, beta_s, k_min):
+    """The best leader action for one c_l without a competitor: S's value of an action is
+    ``row_value``'s (its safety payoff, no space term; -inf below K or infeasible); the first
+    of the highest values, (-inf, 0) when none is finite. The branch and bound of
+    :func:`solve` finds the same: there every bound is the value plus the margin, so no
+    action of the highest value is cut off, and among equal values it keeps the first."""
+    ok_row = E_OK_STAY if cl == 0 else E_OK_CHANGE
+    sp_row = E_SP_STAY if cl == 0 else E_SP_CHANGE
+    sp_s0 = sc[S_SP_S0]
+    v_best, i_best = -np.inf, 0
+    for i in range(ego.shape[1]):
+        if ego[ok_row, i] == 0.0:
+            continue
+        saf = (ego[sp_row, i] - sp_s0) * 0.5
+        if saf > k_min:
+            v = total(ego[E_FW, i], saf, -0.0, beta_s)
+            if v > v_best:
+                v_best, i_best = v, i
+    return v_best, i_best
 
 
 @njit
@@ -606,16 +671,23 @@ def nearest(grid, x):
 
 @njit
 def competitor_answer(
-    grid, t, cars, has, ego_accel, changing, rule, min_breakpoint, min_gap, w, scale,
-    sigma_per_tb, ramp_sigma, min_speed, beta_c, tol, accel_now,
+    grid, t, s_s, s_v, s_a, s_l, c_s, c_v, c_a, c_l, a_s, a_v, a_a, a_l, b_s, b_v, b_a, b_l,
+    has_a, has_b, ego_accel, changing, rule, min_breakpoint, min_gap, w, scale, sigma_per_tb,
+    ramp_sigma, min_speed, beta_c, tol, accel_now,
 ):  # fmt: skip
     """Index in ``grid`` of C's answer (:func:`competitor_best`) to the ego's acceleration
-    ``ego_accel`` and lane choice ``changing`` (0 or 1), from the cars in one call: the ego's
-    action is rounded to the grid as ``np.argmin(np.abs(grid - ego_accel))`` does (the first
-    nearest) and only that action's vectors are built (:func:`game_vectors`)."""
+    ``ego_accel`` and lane choice ``changing`` (0 or 1), from the cars (as scalars, C present)
+    in one call: the ego's action is rounded to the grid as ``np.argmin(np.abs(grid -
+    ego_accel))`` does (the first nearest) and only that action's vectors are built
+    (:func:`fill_vectors`)."""
     i = nearest(grid, ego_accel)
-    ego, comp, sc = game_vectors(
-        grid, grid[i : i + 1], t, cars, has, rule, min_breakpoint, min_gap, w, scale,
-        sigma_per_tb, ramp_sigma, min_speed,
+    cars, has = pack_cars(s_s, s_v, s_a, s_l, c_s, c_v, c_a, c_l, a_s, a_v, a_a, a_l, b_s, b_v,
+                          b_a, b_l, True, has_a, has_b)  # fmt: skip
+    ego = np.empty((EGO_ROWS, 1))
+    comp = np.empty((COMP_ROWS, grid.size))
+    sc = np.empty(SCALARS)
+    fill_vectors(
+        ego, comp, sc, grid, grid[i : i + 1], t, cars, has, rule, min_breakpoint, min_gap, w,
+        scale, sigma_per_tb, ramp_sigma, min_speed,
     )  # fmt: skip
     return competitor_best(changing, 0, ego, comp, sc, grid, beta_c, tol, accel_now)

@@ -24,6 +24,7 @@ from __future__ import annotations
 import enum
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 from ua_sumo.constants import GRAVITY_MPS2
 
@@ -117,9 +118,9 @@ class AccState:
     prev_error_mps: float = 0.0
 
 
-@dataclass(frozen=True, slots=True)
-class AccOutput:
-    """What the ACC-like model decides this step."""
+class AccOutput(NamedTuple):
+    """What the ACC-like model decides this step (an immutable named tuple: one is built every
+    50 Hz step, in a third of a frozen dataclass's time)."""
 
     mode: Mode
     desired_speed_mps: float

@@ -121,6 +121,11 @@ class CarState:
         if self.length_m <= 0:
             raise ValueError(f"CarState.length_m must be positive, got {self.length_m}")
 
+    def values(self) -> Car:
+        """The car as the kernels take it (``Car``: floats; an int from a config would make
+        numba compile another specialisation)."""
+        return float(self.s_m), float(self.speed_mps), float(self.accel_mps2), float(self.length_m)
+
 
 @dataclass(frozen=True, slots=True)
 class GameSituation:
@@ -318,9 +323,31 @@ def _grid(params: GameParams) -> np.ndarray:
 
 @functools.lru_cache(maxsize=16)
 def _grid_cached(lo: float, hi: float, step: float) -> np.ndarray:
-    g = GameParams(lo, hi, step).accel_grid_mps2
-    g.setflags(write=False)
-    return g
+    # Writable although shared, and never written: numba checks the type of a read-only array
+    # argument by its slow path, about a microsecond per array and call.
+    return GameParams(lo, hi, step).accel_grid_mps2
+
+
+_Setup = tuple[np.ndarray, tuple[float, ...], float, float]
+"""(grid, ``_kernel_params``, K, best-response tolerance) of one ``GameParams``."""
+
+_SETUPS: dict[int, tuple[GameParams, _Setup]] = {}
+"""``_setup``'s results by the id of the params object (kept in the value, so the id stays
+that object's): the game is solved with a handful of params objects, at 50 Hz each."""
+
+
+def _setup(params: GameParams) -> _Setup:
+    """What every solve with ``params`` passes to the kernels, built once per params object
+    (a frozen dataclass: the same object always has the same values)."""
+    hit = _SETUPS.get(id(params))
+    if hit is not None and hit[0] is params:
+        return hit[1]
+    if len(_SETUPS) >= 64:
+        _SETUPS.clear()
+    setup = (_grid(params), _kernel_params(params), float(params.min_safety_payoff),
+             float(params.best_response_tol))  # fmt: skip
+    _SETUPS[id(params)] = (params, setup)
+    return setup
 
 
 @dataclass(frozen=True, slots=True)
@@ -389,34 +416,44 @@ def _kernel_params(params: GameParams) -> tuple[float, ...]:
     )  # fmt: skip
 
 
-def _cars(sit: GameSituation) -> tuple[np.ndarray, np.ndarray]:
-    """The cars of a situation as the kernels take them: rows S, C, A, B (``_K.CAR_*``),
-    columns position, speed, acceleration, length; and which of them are present."""
-    four = (sit.ego, sit.competitor, sit.target_leader, sit.origin_leader)
-    flat: list[float] = []
-    for c in four:
-        flat += _NO_CAR if c is None else (c.s_m, c.speed_mps, c.accel_mps2, c.length_m)
-    # float64 always: ints in a CarState would otherwise make another kernel signature.
-    cars = np.array(flat, dtype=np.float64).reshape(4, 4)
-    return cars, _HAS[tuple(c is not None for c in four)]
+Car = tuple[float, float, float, float]
+"""A car as the kernels take it: (position of the centre, speed, acceleration, length), floats
+in the units of ``CarState``."""
+
+_NO_CAR: Car = (0.0, 0.0, 0.0, 0.0)
+"""The values passed for an absent car (not read)."""
 
 
-_NO_CAR = (0.0, 0.0, 0.0, 0.0)
-"""The row of an absent car in ``_cars``."""
+def _car(c: CarState | None) -> Car | None:
+    return None if c is None else c.values()
 
 
-def _has_arrays() -> dict[tuple[bool, ...], np.ndarray]:
-    out = {}
-    for bits in range(16):
-        key = tuple(bool(bits >> k & 1) for k in range(4))
-        arr = np.array(key, dtype=np.bool_)
-        arr.setflags(write=False)  # shared between calls
-        out[key] = arr
-    return out
+def _car_args(
+    ego: Car, competitor: Car | None, target_leader: Car | None, origin_leader: Car | None
+) -> tuple:
+    """The cars as the kernels take them: S, C, A, B (``_K.CAR_*``) as four values each
+    (``_NO_CAR`` for an absent one), then whether C, A and B are present."""
+    return (
+        *ego, *(competitor or _NO_CAR), *(target_leader or _NO_CAR), *(origin_leader or _NO_CAR),
+        competitor is not None, target_leader is not None, origin_leader is not None,
+    )  # fmt: skip
 
 
-_HAS = _has_arrays()
-"""``_cars``' presence flags, one read-only array per combination (built once, not per call)."""
+def check_car(car: Car) -> None:
+    """``CarState``'s checks on a car given as values (the fast paths build no ``CarState``):
+    one test in the common case, ``CarState``'s error otherwise."""
+    s_m, speed, accel, length = car
+    if not (math.isfinite(s_m + speed + accel + length) and speed >= 0.0 and length > 0.0):
+        CarState(s_m, speed, accel, length)
+
+
+def _check_cars(t_cl_s: float, *cars: Car | None) -> None:
+    """``GameSituation``'s checks on a horizon and cars given as values."""
+    if not (math.isfinite(t_cl_s) and t_cl_s > 0):
+        raise ValueError(f"t_cl_s must be positive and finite, got {t_cl_s}")
+    for car in cars:
+        if car is not None:
+            check_car(car)
 
 
 def _nearest(grid: np.ndarray, accel_mps2: float) -> int:
@@ -429,14 +466,41 @@ def _matrices(
 ) -> _Matrices:
     """The game's vectors; with ``ego_accel_mps2`` only for that ego action (rounded to the
     grid), which is all C's answer needs."""
-    gc = _grid(params)
-    g = gc
+    cars = (_car(sit.ego), _car(sit.competitor), _car(sit.target_leader),
+            _car(sit.origin_leader))  # fmt: skip
+    return matrices_of_cars(float(sit.t_cl_s), *cars, params, ego_accel_mps2=ego_accel_mps2)
+
+
+def matrices_of_cars(
+    t_cl_s: float,
+    ego: Car,
+    competitor: Car | None,
+    target_leader: Car | None,
+    origin_leader: Car | None,
+    params: GameParams = GameParams(),
+    *,
+    ego_accel_mps2: float | None = None,
+    into: _Matrices | None = None,
+) -> _Matrices:
+    """``build_matrices`` of the situation of these cars (S, C, A, B: each ``Car`` floats, or
+    None) and horizon ``t_cl_s`` (positive and finite floats; the cars are checked as
+    ``CarState`` checks them). ``into``: matrices of every ego action, whose arrays are
+    overwritten and reused (the caller must hold no other use of them)."""
+    _check_cars(t_cl_s, ego, competitor, target_leader, origin_leader)
+    grid, kp, _, _ = _setup(params)
+    g = grid
     if ego_accel_mps2 is not None:
-        i = _nearest(gc, ego_accel_mps2)
-        g = gc[i : i + 1]  # a read-only view like the full grid: one kernel signature
-    cars, has = _cars(sit)
-    ego, comp, sc = _K.game_vectors(gc, g, float(sit.t_cl_s), cars, has, *_kernel_params(params))
-    return _Matrices(gc, g, ego, comp, sc, sit.competitor is not None)
+        i = _nearest(grid, ego_accel_mps2)
+        g = grid[i : i + 1]  # a view like the full grid: one kernel signature
+    if into is not None and ego_accel_mps2 is None and into.grid is grid:
+        ego_v, comp_v, sc = into.ego, into.comp, into.scalars
+    else:
+        ego_v = np.empty((_K.EGO_ROWS, g.size))
+        comp_v = np.empty((_K.COMP_ROWS, grid.size))
+        sc = np.empty(_K.SCALARS)
+    cars = _car_args(ego, competitor, target_leader, origin_leader)
+    _K.game_vectors(ego_v, comp_v, sc, grid, g, t_cl_s, *cars, *kp)
+    return _Matrices(grid, g, ego_v, comp_v, sc, competitor is not None)
 
 
 def build_matrices(sit: GameSituation, params: GameParams = GameParams()) -> _Matrices:
@@ -461,37 +525,51 @@ def solve_game(
     between the best change and the best stay towards changing (the driver already wants to).
     """
     m = sit if isinstance(sit, _Matrices) else _matrices(sit, params)
-    if m.ego_grid.size != m.grid.size:
-        raise ValueError("solve_game needs the matrices of every ego action (build_matrices)")
     has_c = m.has_competitor
     force = int(np.argmin(np.abs(m.grid))) if assume_constant_velocity else -1
     beta_s = beta_of_q(q_s, params.aggressiveness)
     # C's weight matters only where C chooses its answer.
     beta_c = beta_of_q(q_c, params.aggressiveness) if has_c and force < 0 else 0.0
-    args = (m.ego, m.comp, m.scalars, bool(has_c), float(beta_s), float(beta_c),
-            float(params.min_safety_payoff), float(params.best_response_tol), force)  # fmt: skip
-    best_v, best_i, best_a, fallback, fallback_a = _K.solve(*args)
-    # As Python numbers at once (indexing numpy arrays item by item costs more).
-    (stay_v, change_v), best_i, best_a = best_v.tolist(), best_i.tolist(), best_a.tolist()
+    return GameSolution(*solution_values(m, beta_s, beta_c, params, force, prefer_change))
+
+
+def solution_values(
+    m: _Matrices,
+    beta_s: float,
+    beta_c: float,
+    params: GameParams,
+    force: int = -1,
+    prefer_change: bool = False,
+) -> tuple[bool, float, float | None, float, float, float, float, bool]:
+    """``solve_game``'s solution as the values of ``GameSolution``'s fields, in order, from the
+    payoff weights beta (eq. 3.24) of S and C; ``force`` >= 0 fixes C's answer to that grid
+    index (constant velocity)."""
+    if m.ego_grid.size != m.grid.size:
+        raise ValueError("solve_game needs the matrices of every ego action (build_matrices)")
+    has_c = m.has_competitor
+    _, _, k_min, tol = _setup(params)
+    stay_v, change_v, i_stay, i_change, a_stay, a_change, fallback, fallback_a = _K.solve(
+        m.ego, m.comp, m.scalars, has_c, float(beta_s), float(beta_c), k_min, tol, force
+    )
     cl = 1 if (change_v > stay_v or (prefer_change and change_v >= stay_v)) else 0
     v_cl = change_v if cl else stay_v
-    i_s, i_c = best_i[cl], best_a[cl]
+    i_s, i_c = (i_change, a_change) if cl else (i_stay, a_stay)
     feasible = math.isfinite(v_cl)
     if not feasible:
         # Nothing meets the constraints: stay and brake as little as keeps behind B (then no
         # stay action is feasible, so the solver has C's answer to that one).
-        cl, i_s, i_c = 0, int(fallback), int(fallback_a)
-    stay_i = best_i[0] if math.isfinite(stay_v) else int(fallback)
-    ego_grid = m.ego_grid
-    return GameSolution(
-        change=cl == 1,
-        ego_accel_mps2=float(ego_grid[i_s]),
-        competitor_accel_mps2=float(m.grid[i_c]) if has_c else None,
-        ego_payoff=v_cl if feasible else -math.inf,
-        best_stay_payoff=stay_v,
-        best_change_payoff=change_v,
-        stay_accel_mps2=float(ego_grid[stay_i]),
-        feasible=feasible,
+        cl, i_s, i_c = 0, fallback, fallback_a
+    stay_i = i_stay if math.isfinite(stay_v) else fallback
+    grid = m.grid  # the ego's grid too (checked above)
+    return (
+        cl == 1,
+        float(grid[i_s]),
+        float(grid[i_c]) if has_c else None,
+        v_cl if feasible else -math.inf,
+        stay_v,
+        change_v,
+        float(grid[stay_i]),
+        feasible,
     )
 
 
@@ -514,22 +592,58 @@ def competitor_answer(
     if not has_c:
         raise ValueError("competitor_answer needs a competitor in the situation")
     beta_c = float(beta_of_q(q_c, params.aggressiveness))
-    tol = float(params.best_response_tol)
     if isinstance(sit, GameSituation):
-        grid = _grid(params)
-        cars, has = _cars(sit)
-        j = _K.competitor_answer(
-            grid, float(sit.t_cl_s), cars, has, float(ego_accel_mps2), int(bool(ego_changing)),
-            *_kernel_params(params), beta_c, tol, float(competitor_accel_mps2),
+        return _answer_of_cars(
+            float(sit.t_cl_s), _car(sit.ego), _car(sit.competitor), _car(sit.target_leader),
+            _car(sit.origin_leader), ego_accel_mps2, ego_changing, beta_c, params,
+            competitor_accel_mps2,
         )  # fmt: skip
-        return float(grid[j])
     m = sit
     i_s = _nearest(m.ego_grid, ego_accel_mps2)
     j = _K.competitor_best(
-        int(bool(ego_changing)), i_s, m.ego, m.comp, m.scalars, m.grid, beta_c, tol,
-        float(competitor_accel_mps2),
+        int(bool(ego_changing)), i_s, m.ego, m.comp, m.scalars, m.grid, beta_c,
+        _setup(params)[3], float(competitor_accel_mps2),
     )  # fmt: skip
     return float(m.grid[j])
+
+
+def competitor_answer_of_cars(
+    t_cl_s: float,
+    ego: Car,
+    competitor: Car,
+    target_leader: Car | None,
+    origin_leader: Car | None,
+    ego_accel_mps2: float,
+    ego_changing: bool,
+    q_c: float,
+    params: GameParams = GameParams(),
+    competitor_accel_mps2: float = 0.0,
+) -> float:
+    """``competitor_answer`` of the situation of these cars (S, C, A, B as ``Car`` floats, A
+    and B may be None) and horizon ``t_cl_s``, without building a ``GameSituation`` (the SUMO
+    competitor answers every tick of an encounter); the cars are checked as ``CarState``
+    checks them. The same compiled call, so the same answer bit for bit."""
+    if competitor is None:
+        raise ValueError("competitor_answer needs a competitor in the situation")
+    _check_cars(t_cl_s, ego, competitor, target_leader, origin_leader)
+    beta_c = float(beta_of_q(q_c, params.aggressiveness))
+    return _answer_of_cars(
+        t_cl_s, ego, competitor, target_leader, origin_leader, ego_accel_mps2, ego_changing,
+        beta_c, params, competitor_accel_mps2,
+    )  # fmt: skip
+
+
+def _answer_of_cars(
+    t: float, ego: Car, comp: Car, a: Car | None, b: Car | None, ego_accel_mps2: float,
+    ego_changing: bool, beta_c: float, params: GameParams, competitor_accel_mps2: float,
+) -> float:  # fmt: skip
+    grid, kp, _, tol = _setup(params)
+    j = _K.competitor_answer(
+        grid, t, *ego, *comp, *(a or _NO_CAR), *(b or _NO_CAR), a is not None, b is not None,
+        float(ego_accel_mps2), int(bool(ego_changing)), *kp, beta_c, tol,
+        float(competitor_accel_mps2),
+    )  # fmt: skip
+    return float(grid[j])
 
 
 def competitor_payoff_terms(

@@ -24,20 +24,22 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 from numpy.random import Generator
 
 from ua_sumo.constants import STEP_S
-from ua_sumo.drivers.aggressiveness import AggressivenessEstimate, update_estimate
+from ua_sumo.drivers.aggressiveness import AggressivenessEstimate, beta_of_q, update_estimate
 from ua_sumo.drivers.game import (
+    Car,
     CarState,
     GameParams,
-    GameSituation,
-    build_matrices,
     competitor_answer,
+    competitor_answer_of_cars,
     competitor_payoff_terms,
-    solve_game,
+    matrices_of_cars,
+    solution_values,
 )
 from ua_sumo.drivers.steering import (
     SteeringParams,
@@ -146,9 +148,9 @@ class LateralParams:
         return max(self.slow_leader_margin_mps, self.slow_leader_fraction * desired_speed_mps)
 
 
-@dataclass(frozen=True, slots=True)
-class LateralDecision:
-    """What the lateral driver does this step."""
+class LateralDecision(NamedTuple):
+    """What the lateral driver does this step (an immutable named tuple: one is built every
+    50 Hz step, in a third of a frozen dataclass's time)."""
 
     steering_wheel_rad: float
     """Steering command, counter-clockwise (left) positive [rad]."""
@@ -217,10 +219,12 @@ def _fields(s: SteeringState) -> tuple[float, float, float, float]:
     return s.reference_m, s.integral_ms, s.path_m, s.path_rate_mps
 
 
-def _car(n: Neighbour, ego_length_m: float, ahead: bool) -> CarState:
-    """A neighbour as a game car, positioned relative to the ego's centre (s = 0)."""
-    offset = n.gap_m + 0.5 * (ego_length_m + n.length_m)
-    return CarState(offset if ahead else -offset, max(n.speed_mps, 0.0), n.accel_mps2, n.length_m)
+def _car(n: Neighbour, ego_length_m: float, ahead: bool) -> Car:
+    """A neighbour as a game car (``game.Car``: the values of a ``CarState``), positioned
+    relative to the ego's centre (s = 0)."""
+    offset = float(n.gap_m) + 0.5 * (ego_length_m + n.length_m)
+    return (offset if ahead else -offset, float(max(n.speed_mps, 0.0)), float(n.accel_mps2),
+            float(n.length_m))  # fmt: skip
 
 
 def _check_snapshot(snap: WorldSnapshot) -> None:
@@ -264,6 +268,11 @@ class LateralDriver:
         self._steer_k: np.ndarray | None = None
         """``steering_kernel_params`` of ``_steer_k_of`` (built again if the params change)."""
         self._steer_k_of: SteeringParams | None = None
+        self._matrices: list = [None, None]
+        """Two sets of the game's arrays, filled in turn: the one the last prediction holds
+        (read by eq. 3.29 a step later) is never overwritten."""
+        self._beta: dict[float, float] = {}
+        """beta of eq. 3.24 by q (``beta_of_q`` with the game's params; a few q per driver)."""
 
     # ------------------------------------------------------------------ public
 
@@ -467,29 +476,28 @@ class LateralDriver:
         t_cl = max(
             lane_change_time_left_s(to_go, lw, p.steering.lane_change_duration_s), p.min_horizon_s
         )
-        ego = CarState(0.0, max(speed, 0.0), snap.accel_mps2, p.ego_length_m)
-        L = p.ego_length_m
+        L = float(p.ego_length_m)
+        ego = (0.0, float(max(speed, 0.0)), float(snap.accel_mps2), L)
         comp_n = snap.adjacent_follower
-        sit = GameSituation(
-            ego=ego,
-            competitor=_car(comp_n, L, ahead=False) if comp_n is not None else None,
-            target_leader=_car(snap.adjacent_leader, L, True) if snap.adjacent_leader else None,
-            origin_leader=_car(snap.leader, L, True) if snap.leader is not None else None,
-            t_cl_s=t_cl,
-        )
+        comp = _car(comp_n, L, ahead=False) if comp_n is not None else None
+        a_car = _car(snap.adjacent_leader, L, True) if snap.adjacent_leader else None
+        b_car = _car(snap.leader, L, True) if snap.leader is not None else None
         gp = p.game
-        m = build_matrices(sit, gp)
+        k = self._free_matrices()
+        m = matrices_of_cars(float(t_cl), ego, comp, a_car, b_car, gp, into=self._matrices[k])
+        self._matrices[k] = m
         self._update_estimate(comp_n)
         q_hat = st.competitor_estimate.q_hat
-        sol = solve_game(m, self.q, q_hat, gp, prefer_change=True)
-
-        start = sol.change
-        if sol.change and comp_n is not None and sol.competitor_accel_mps2 is not None:
+        # solve_game(m, self.q, q_hat, gp, prefer_change=True), its fields as values.
+        beta_c = self._beta_of(q_hat) if comp is not None else 0.0
+        change, ego_accel, comp_accel, _, _, _, stay_accel, _ = solution_values(
+            m, self._beta_of(self.q), beta_c, gp, -1, True
+        )
+        start = change
+        if change and comp is not None and comp_accel is not None:
             t = t_cl
-            ps = 0.5 * sol.ego_accel_mps2 * t * t + speed * t
-            c = sit.competitor
-            assert c is not None
-            pc = c.s_m + c.speed_mps * t + 0.5 * sol.competitor_accel_mps2 * t * t
+            ps = 0.5 * ego_accel * t * t + speed * t
+            pc = comp[0] + comp[1] * t + 0.5 * comp_accel * t * t
             # Merge behind: C is still the follower in the target lane, so hold the lane and
             # slow until C is past (it then becomes car A), then change behind it.
             if ps < pc:
@@ -498,14 +506,14 @@ class LateralDriver:
             start = False
         if start and other == 0:
             # Not worth braking for: go on in the passing lane and return later.
-            staying = min(sol.stay_accel_mps2, 0.0)
-            start = sol.ego_accel_mps2 >= staying - p.return_max_decel_mps2
-        accel = sol.ego_accel_mps2
-        if sol.change and not start:
+            staying = min(stay_accel, 0.0)
+            start = ego_accel >= staying - p.return_max_decel_mps2
+        accel = ego_accel
+        if change and not start:
             # Holding the lane (yielding, or gaps too small): the best way to stay, which
             # respects B; the change row's accelerations would aim at a slot behind C at T_cl
             # and brake far harder than letting a faster C pass needs.
-            accel = sol.stay_accel_mps2
+            accel = stay_accel
         # A person negotiates with comfortable braking only (the grid reaches -6 m/s^2).
         accel = max(accel, -p.yield_decel_mps2)
         if start:
@@ -531,6 +539,21 @@ class LateralDriver:
             a_pred = competitor_answer(m, accel, True, q_hat, gp, comp_n.accel_mps2)
             st.prediction = _Prediction(comp_n.vehicle_id, m, accel, True, a_pred)
         return accel
+
+    def _free_matrices(self) -> int:
+        """Which of ``_matrices`` the stored prediction does not hold (to be filled now)."""
+        st = self.state
+        held = st.prediction.matrices if st is not None and st.prediction is not None else None
+        return 1 if self._matrices[0] is not None and self._matrices[0] is held else 0
+
+    def _beta_of(self, q: float) -> float:
+        """``beta_of_q(q, game.aggressiveness)``, kept per q (the same value every time)."""
+        beta = self._beta.get(q)
+        if beta is None:
+            if len(self._beta) >= 64:
+                self._beta.clear()
+            beta = self._beta[q] = beta_of_q(q, self.params.game.aggressiveness)
+        return beta
 
     def _gaps_acceptable(self, snap: WorldSnapshot) -> bool:
         """Hard check of the current gaps in the target lane (the game looks only at T_cl)."""
@@ -601,19 +624,32 @@ class CompetitorPolicy:
         ``ego_lateral_to_go_m`` is the lateral distance the ego still has to cover to the
         centre of C's lane (LW before it starts). ``competitor_leader`` is car A.
         """
+        return self.answer(
+            competitor.values(), ego.values(), ego_changing, ego_lateral_to_go_m, lane_width_m,
+            competitor_leader.values() if competitor_leader is not None else None,
+            ego_leader.values() if ego_leader is not None else None,
+        )  # fmt: skip
+
+    def answer(
+        self,
+        competitor: Car,
+        ego: Car,
+        ego_changing: bool,
+        ego_lateral_to_go_m: float,
+        lane_width_m: float,
+        competitor_leader: Car | None,
+        ego_leader: Car | None = None,
+    ) -> float:
+        """``accel`` with the cars as ``game.Car`` values (what a ``CarState`` holds), so that
+        the SUMO competitor builds no ``CarState`` per tick; the same answer bit for bit."""
         t_cl = max(
             lane_change_time_left_s(ego_lateral_to_go_m, lane_width_m, self.lane_change_duration_s),
             self.min_horizon_s,
         )
-        sit = GameSituation(ego, competitor, competitor_leader, ego_leader, t_cl)
-        return competitor_answer(
-            sit,
-            ego.accel_mps2,
-            ego_changing,
-            self.aggressiveness_q,
-            self.params,
-            competitor.accel_mps2,
-        )
+        return competitor_answer_of_cars(
+            float(t_cl), ego, competitor, competitor_leader, ego_leader, ego[2], ego_changing,
+            self.aggressiveness_q, self.params, competitor[2],
+        )  # fmt: skip
 
 
 def _moved_on(

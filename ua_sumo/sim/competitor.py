@@ -42,7 +42,7 @@ import numpy as np
 from numpy.random import Generator
 
 from ua_sumo.drivers.aggressiveness import sample_q
-from ua_sumo.drivers.game import CarState, GameParams
+from ua_sumo.drivers.game import Car, GameParams
 from ua_sumo.drivers.lane_change import CompetitorPolicy, lane_centre_m
 from ua_sumo.drivers.steering import SteeringParams
 from ua_sumo.signals import Neighbour, WorldSnapshot
@@ -108,10 +108,12 @@ class CompetitorWorld(Protocol):
     def release(self, vehicle_id: str) -> None: ...
 
 
-def _car_relative(n: Neighbour, ego_length_m: float, ahead: bool) -> CarState:
-    """A neighbour as a game car, its centre relative to the ego's centre (ego at s = 0)."""
+def _car_relative(n: Neighbour, ego_length_m: float, ahead: bool) -> Car:
+    """A neighbour as a game car (the values of a ``CarState``), its centre relative to the
+    ego's centre (ego at s = 0)."""
     offset = n.gap_m + 0.5 * (ego_length_m + n.length_m)
-    return CarState(offset if ahead else -offset, max(n.speed_mps, 0.0), n.accel_mps2, n.length_m)
+    return (float(offset if ahead else -offset), float(max(n.speed_mps, 0.0)),
+            float(n.accel_mps2), float(n.length_m))  # fmt: skip
 
 
 def _ego_length_m(world: CompetitorWorld, ego_id: str) -> float:
@@ -231,12 +233,12 @@ class CompetitorController:
         speed = snap.pose.speed_mps
         if not (math.isfinite(speed) and math.isfinite(snap.accel_mps2)):
             raise ValueError(f"ego {snap.ego_id!r} speed or acceleration is not finite")
-        ego = CarState(0.0, max(speed, 0.0), snap.accel_mps2, length)
+        ego = (0.0, float(max(speed, 0.0)), float(snap.accel_mps2), length)
         lw = snap.lane_width_m
         to_go = abs(lane_centre_m(target, lw) - snap.pose.lateral_m)
         a_car = snap.adjacent_leader
         b_car = snap.leader
-        return self._policy(comp.vehicle_id).accel(
+        return self._policy(comp.vehicle_id).answer(
             _car_relative(comp, length, ahead=False),
             ego,
             True,
