@@ -145,3 +145,20 @@ def test_bad_params_are_refused(kw):
 def test_step_before_reset_is_refused():
     with pytest.raises(RuntimeError, match="reset"):
         NeighbourSensor().step(snapshot())
+
+
+def test_row_values_follow_the_trace_columns():
+    # The detector writes row_values against the keys of reading_columns (no dict per field):
+    # every value must land in its own column.
+    from ua_sumo.sensors.neighbours import SLOTS, SensedCar, reading_columns, row_keys
+
+    cars = [SensedCar(10 * k, 10 * k + 1.0, 10 * k + 2.0, 10 * k + 3.0, 10 * k + 4.0, k % 2,
+                      k != 1) for k in range(4)]  # fmt: skip
+    r = NeighbourReading(3.0, 100.0, -1.5, 0.02, 0, *cars)
+    row = r.as_row("x")
+    assert tuple(row) == row_keys("x") == tuple(c[0] for c in reading_columns("x"))
+    assert row["x_ego_s_m"] == 100.0 and row["x_ego_heading_rad"] == 0.02
+    for k, slot in enumerate(SLOTS):
+        assert row[f"x_{slot}_track"] == 10 * k and row[f"x_{slot}_length_m"] == 10 * k + 4.0
+        assert row[f"x_{slot}_range_rate_mps"] == 10 * k + 2.0
+        assert row[f"x_{slot}_lane"] == k % 2 and row[f"x_{slot}_valid"] == (k != 1)

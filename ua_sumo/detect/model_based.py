@@ -70,6 +70,7 @@ from ua_sumo.sensors.neighbours import (
     NeighbourSensor,
     NeighbourSensorParams,
     reading_columns,
+    row_keys,
 )
 from ua_sumo.trace import Column
 
@@ -371,11 +372,13 @@ class ModelBasedDetector:
         self.params = params or ModelBasedParams()
         self.name = name
         self.columns = model_based_columns(name)
-        self._out_keys = tuple(f"{name}_{f[0]}" for f in OUTPUT_FIELDS)
-        self._map_keys = tuple(f"{name}_{f[0]}" for f in MAP_FIELDS)
-        self._crc_key = f"{name}_{PARAMS_CRC}"
+        # The keys of a step's values, in the order of its row: outputs, fingerprint, map,
+        # sensed (``NeighbourReading.row_values``).
+        self._keys = (
+            *(f"{name}_{f[0]}" for f in OUTPUT_FIELDS), f"{name}_{PARAMS_CRC}",
+            *(f"{name}_{f[0]}" for f in MAP_FIELDS), *row_keys(f"{name}_{SENSE}"),
+        )  # fmt: skip
         self._crc = params_fingerprint(self.params)
-        self._prefix = f"{name}_{SENSE}"
         self.sensor = NeighbourSensor(self.params.sensing, self.params.localiser)
         self.core = ModelBasedCore(self.params)
         self._prev: tuple[float, float, float, float, float] | None = None
@@ -415,13 +418,9 @@ class ModelBasedDetector:
         prev = self._prev if self._prev is not None else _back_one_tick(now, self._dt)
         self._prev = now
         out = self.core.step_values(snapshot.time_s, nb, road, *prev)
-        values = dict(zip(self._out_keys, out, strict=True))
-        values[self._crc_key] = self._crc
-        values.update(zip(self._map_keys, (snapshot.time_s, road.grade, road.curvature_1pm,
-                                           road.speed_limit_mps, road.lane_width_m),
-                          strict=True))  # fmt: skip
-        values.update(nb.as_row(self._prefix))
-        return Detection(bool(out[0]), float(out[1]), values)
+        row = (*out, self._crc, snapshot.time_s, road.grade, road.curvature_1pm,
+               road.speed_limit_mps, road.lane_width_m, *nb.row_values())  # fmt: skip
+        return Detection(bool(out[0]), float(out[1]), dict(zip(self._keys, row, strict=True)))
 
 
 Motion = tuple[float, float, float, float, float]

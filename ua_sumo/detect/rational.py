@@ -45,6 +45,7 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -182,9 +183,9 @@ class RoadInfo:
         )
 
 
-@dataclass(frozen=True, slots=True)
-class Decision:
-    """What the rational driver does in one step."""
+class Decision(NamedTuple):
+    """What the rational driver does in one step (an immutable named tuple: one is built every
+    50 Hz step, in a third of a frozen dataclass's time)."""
 
     force_n: float
     """Longitudinal tyre force F_x (eq. 3.2's input) [N]."""

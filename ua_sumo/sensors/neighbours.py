@@ -25,6 +25,7 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -34,6 +35,7 @@ SLOTS = ("leader", "follower", "adjacent_leader", "adjacent_follower")
 """The four neighbour slots in the order of ``NeighbourReading`` and its trace columns."""
 
 _SLOT_FIELDS = ("track", "range_m", "range_rate_mps", "accel_mps2", "length_m", "lane", "valid")
+"""A slot's trace fields: ``SensedCar``'s fields in order."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -106,9 +108,13 @@ class LocaliserParams:
         return LocaliserParams(0.0, 0.0, 0.0)
 
 
-@dataclass(frozen=True, slots=True)
-class SensedCar:
-    """One target as the sensor reports it; NaN values when ``valid`` is False."""
+class SensedCar(NamedTuple):
+    """One target as the sensor reports it; NaN values when ``valid`` is False.
+
+    An immutable named tuple rather than a frozen dataclass: four are built every 50 Hz step,
+    and a tuple is built in a third of the time (its values also unpack straight into the
+    trace row, in the order of ``_SLOT_FIELDS``).
+    """
 
     track: int
     """The tracker's number of the target: targets are numbered in the order they are first
@@ -129,9 +135,9 @@ class SensedCar:
 MISSING = SensedCar(-1, math.nan, math.nan, math.nan, math.nan, -1, False)
 
 
-@dataclass(frozen=True, slots=True)
-class NeighbourReading:
-    """The surround sensing of one step: localisation and the four neighbour slots."""
+class NeighbourReading(NamedTuple):
+    """The surround sensing of one step: localisation and the four neighbour slots (an
+    immutable named tuple, like ``SensedCar``: one is built every step)."""
 
     time_s: float
     s_m: float
@@ -150,13 +156,14 @@ class NeighbourReading:
     def cars(self) -> tuple[SensedCar, SensedCar, SensedCar, SensedCar]:
         return (self.leader, self.follower, self.adjacent_leader, self.adjacent_follower)
 
+    def row_values(self) -> tuple:
+        """The values of ``as_row`` in the order of its keys (``reading_columns``)."""
+        return (self.s_m, self.lateral_m, self.heading_rad, self.lane, *self.leader,
+                *self.follower, *self.adjacent_leader, *self.adjacent_follower)  # fmt: skip
+
     def as_row(self, prefix: str) -> dict[str, float | bool | int]:
         """Flat columns ``<prefix>_ego_s_m`` ... ``<prefix>_<slot>_<field>`` (trace schema)."""
-        values = [self.s_m, self.lateral_m, self.heading_rad, self.lane]
-        for car in self.cars():
-            values += (car.track, car.range_m, car.range_rate_mps, car.accel_mps2, car.length_m,
-                       car.lane, car.valid)  # fmt: skip
-        return dict(zip(_row_keys(prefix), values, strict=True))
+        return dict(zip(row_keys(prefix), self.row_values(), strict=True))
 
     @staticmethod
     def from_row(row: dict, prefix: str, time_s: float) -> NeighbourReading:
@@ -177,7 +184,7 @@ class NeighbourReading:
 
 
 @functools.cache
-def _row_keys(prefix: str) -> tuple[str, ...]:
+def row_keys(prefix: str) -> tuple[str, ...]:
     """The keys of ``as_row`` in order, built once per prefix (it runs at 50 Hz)."""
     keys = [f"{prefix}_ego_{f}" for f in ("s_m", "lateral_m", "heading_rad", "lane")]
     keys += [f"{prefix}_{slot}_{f}" for slot in SLOTS for f in _SLOT_FIELDS]
@@ -253,40 +260,43 @@ class NeighbourSensor:
         s_m = pose.s_m + ls[0] * noise[12]
         lat_m = pose.lateral_m + ls[1] * noise[13]
         head = pose.heading_rad + ls[2] * noise[14]
-        lw = snapshot.lane_width_m
         lane = 1 if lat_m > 0.0 else 0
         v = pose.speed_mps
-        own_off = 0.0
-        adj_off = lw if snapshot.adjacent_lane_index != snapshot.lane_index else 0.0
-        cars = []
-        targets = (
-            (snapshot.leader, True, own_off, snapshot.lane_index),
-            (snapshot.follower, False, own_off, snapshot.lane_index),
-            (snapshot.adjacent_leader, True, adj_off, snapshot.adjacent_lane_index),
-            (snapshot.adjacent_follower, False, adj_off, snapshot.adjacent_lane_index),
-        )
-        for i, (n, ahead, off, n_lane) in enumerate(targets):
-            cars.append(self._sense(n, ahead, off, n_lane, v, noise[3 * i : 3 * i + 3], drop[i]))
-        return NeighbourReading(snapshot.time_s, s_m, lat_m, head, lane, *cars)
+        own, adj = snapshot.lane_index, snapshot.adjacent_lane_index
+        adj_off = snapshot.lane_width_m if adj != own else 0.0
+        sense = self._sense
+        return NeighbourReading(
+            snapshot.time_s, s_m, lat_m, head, lane,
+            sense(snapshot.leader, True, 0.0, own, v, noise, 0, drop[0]),
+            sense(snapshot.follower, False, 0.0, own, v, noise, 3, drop[1]),
+            sense(snapshot.adjacent_leader, True, adj_off, adj, v, noise, 6, drop[2]),
+            sense(snapshot.adjacent_follower, False, adj_off, adj, v, noise, 9, drop[3]),
+        )  # fmt: skip
 
     def _sense(
         self, n: Neighbour | None, ahead: bool, offset_m: float, lane: int, ego_speed: float,
-        noise: list[float], drop: float,
+        noise: list[float], k: int, drop: float,
     ) -> SensedCar:  # fmt: skip
+        """One target from its noise ``noise[k : k + 3]`` and dropout draw ``drop``."""
         if n is None or drop < self._dropout:
             return MISSING
-        if not in_view(n.gap_m, offset_m, ahead, self.params):
+        gap = n.gap_m
+        if not in_view(gap, offset_m, ahead, self.params):
             return MISSING
         rate = (n.speed_mps - ego_speed) if ahead else (ego_speed - n.speed_mps)
         sd = self._std
-        track = self._tracks.setdefault(n.vehicle_id, len(self._tracks))
+        tracks = self._tracks
+        track = tracks.get(n.vehicle_id)
+        if track is None:
+            track = tracks[n.vehicle_id] = len(tracks)
+        n_lane = n.lane_index
         return SensedCar(
             track,
-            n.gap_m + sd[0] * noise[0],
-            rate + sd[1] * noise[1],
-            n.accel_mps2 + sd[2] * noise[2],
+            gap + sd[0] * noise[k],
+            rate + sd[1] * noise[k + 1],
+            n.accel_mps2 + sd[2] * noise[k + 2],
             n.length_m,
-            n.lane_index if n.lane_index in (0, 1) else lane,
+            n_lane if n_lane == 0 or n_lane == 1 else lane,
             True,
         )
 
@@ -301,4 +311,5 @@ __all__ = [
     "SensedCar",
     "in_view",
     "reading_columns",
+    "row_keys",
 ]
