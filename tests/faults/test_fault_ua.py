@@ -17,6 +17,8 @@ from ua_sumo.faults import (
     ScheduledUaFault,
     UaParams,
 )
+from ua_sumo.faults.labels import NO_FAULT_LABEL
+from ua_sumo.faults.ua import UA_MECHANISMS
 from ua_sumo.signals import DriverCommand, PlantInput, PlantOutput
 from ua_sumo.vehicle.point_mass import PointMassPlant
 
@@ -257,3 +259,43 @@ def test_ua_raises_the_acceleration_of_the_full_vehicle(drive_car):
     np.testing.assert_array_equal(ua[:200], base[:200])
     # Measured about +1.0 m/s^2 (at least +0.85) 1-3 s into a 0.5 pedal error at 20 m/s.
     assert (ua[250:350] - base[250:350]).min() > 0.6
+
+
+@pytest.mark.parametrize("mechanism", list(UA_MECHANISMS))
+def test_one_label_object_per_event_and_the_input_of_replace(mechanism):
+    # A pedal or wheel-speed error hands on one label object for all the ticks of an event (a
+    # new one for the next event; a torque error's label varies, so it is built each tick),
+    # and the input is field for field what dataclasses.replace gives.
+    from dataclasses import replace
+
+    fault = ScheduledUaFault(
+        FaultSchedule.from_windows([(1.0, 0.5, 0.3), (2.0, 0.5, 0.4)]), UaParams(mechanism)
+    )
+    fault.reset(np.random.default_rng(0))
+    prev = PlantOutput(0.3, 0.3, 0.0, 0.0, 2500.0, 20.0, 0.0, 0.0, 20.0, 0.0, 0.0, 3, 100.0)
+    labels = {}
+    for k in range(150):
+        t = k * STEP_S
+        cmd = DriverCommand(0.2 + 0.001 * k, 0.05, 0.01)
+        base = PlantInput(cmd.accel_pedal, 0.05, 0.01, 0.02, brake_effectiveness=0.7,
+                          assist_brake=0.1, throttle_limit=0.9)  # fmt: skip
+        inp, lab = fault.apply(t, base, cmd, replace(prev, engine_rpm=2000.0 + 10 * k))
+        if not lab.ua_active:
+            assert lab is NO_FAULT_LABEL and inp is base
+            continue
+        labels.setdefault(lab.ua_event_id, []).append(lab)
+        m = 0.3 if lab.ua_event_id == 0 else 0.4
+        if mechanism is FaultKind.UA_PEDAL:
+            assert inp == replace(base, accel_pedal=min(base.accel_pedal + m, 1.0))
+        elif mechanism is FaultKind.UA_WHEEL_SPEED:
+            assert inp == replace(base, drive_wheel_speed_offset_mps=m)
+        else:
+            assert inp == replace(base, engine_torque_offset_nm=lab.ua_engine_torque_offset_nm)
+            assert lab.ua_engine_torque_offset_nm > 0.0
+    assert sorted(labels) == [0, 1] and all(len(v) == 25 for v in labels.values())
+    for event_labels in labels.values():
+        assert all(lab == event_labels[0] or mechanism is FaultKind.UA_TORQUE
+                   for lab in event_labels)  # fmt: skip
+        shared = all(lab is event_labels[0] for lab in event_labels)
+        assert shared == (mechanism is not FaultKind.UA_TORQUE)
+    assert labels[0][0] is not labels[1][0]

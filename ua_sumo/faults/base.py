@@ -21,6 +21,15 @@ from ua_sumo.signals import DriverCommand, PlantInput, PlantOutput
 
 def check_step_inputs(time_s: float, command: DriverCommand, grade: float) -> None:
     """Raise ValueError naming the first non-finite or out-of-range input."""
+    # The common case in a few comparisons (NaN fails them); the full check names the cause.
+    if (
+        0.0 <= command.accel_pedal <= 1.0
+        and 0.0 <= command.brake_pedal <= 1.0
+        and math.isfinite(time_s)
+        and math.isfinite(grade)
+        and math.isfinite(command.steering_wheel_rad)
+    ):
+        return
     if not math.isfinite(time_s):
         raise ValueError(f"time_s must be finite, got {time_s}")
     if not math.isfinite(grade):
@@ -64,7 +73,10 @@ class Fault(ABC):
     ) -> tuple[PlantInput, FaultLabel]:
         """The ``PlantInput`` for this step and its ground-truth label."""
         check_step_inputs(time_s, command, grade)
-        return self.apply(time_s, PlantInput.from_command(command, grade), command, plant_prev)
+        inp = PlantInput(
+            command.accel_pedal, command.brake_pedal, command.steering_wheel_rad, grade
+        )
+        return self.apply(time_s, inp, command, plant_prev)
 
 
 class NoFault(Fault):

@@ -113,30 +113,41 @@ def apply_ua_error(
     torque_map: EngineTorqueMap,
     plant_prev: PlantOutput | None,
     kind: FaultKind | None = None,
+    label: FaultLabel | None = None,
 ) -> tuple[PlantInput, FaultLabel]:
     """Apply one UA error of ``magnitude`` to ``inp`` by ``params.mechanism``.
 
     ``kind`` overrides the label's kind (the combined fault labels its pedal error
-    ``COMBINED``)."""
+    ``COMBINED``). ``label``, when given, is this event's label from an earlier tick, handed
+    on for a pedal or wheel-speed error (whose label is the same at every tick of the event;
+    a torque error's varies with the engine speed)."""
     label_kind = kind or params.mechanism
+    i = inp
+    # PlantInput built field by field (dataclasses.replace looks the fields up at every call,
+    # several times the cost at 50 Hz); the same values.
     if params.mechanism is FaultKind.UA_PEDAL:
         gp_real = min(inp.accel_pedal + magnitude, params.gp_max)
-        return replace(inp, accel_pedal=gp_real), ua_label(
-            label_kind, event_id, ua_gp_error=magnitude
-        )
+        out = PlantInput(gp_real, i.brake_pedal, i.steering_wheel_rad, i.grade,
+                         i.engine_torque_offset_nm, i.drive_wheel_speed_offset_mps,
+                         i.brake_effectiveness, i.assist_brake, i.throttle_limit)  # fmt: skip
+        return out, label or ua_label(label_kind, event_id, ua_gp_error=magnitude)
     if params.mechanism is FaultKind.UA_TORQUE:
         rpm = plant_prev.engine_rpm if plant_prev is not None else IDLE_RPM
         gp_d = inp.accel_pedal
         t_error = torque_map.torque_nm(min(gp_d + magnitude, params.gp_max), rpm)
         t_error -= torque_map.torque_nm(gp_d, rpm)
         t_error = max(t_error, 0.0)
-        return replace(
-            inp, engine_torque_offset_nm=inp.engine_torque_offset_nm + t_error
-        ), ua_label(label_kind, event_id, ua_gp_error=magnitude, ua_engine_torque_offset_nm=t_error)
+        out = PlantInput(i.accel_pedal, i.brake_pedal, i.steering_wheel_rad, i.grade,
+                         i.engine_torque_offset_nm + t_error, i.drive_wheel_speed_offset_mps,
+                         i.brake_effectiveness, i.assist_brake, i.throttle_limit)  # fmt: skip
+        return out, ua_label(
+            label_kind, event_id, ua_gp_error=magnitude, ua_engine_torque_offset_nm=t_error
+        )
     offset = inp.drive_wheel_speed_offset_mps + magnitude
-    return replace(inp, drive_wheel_speed_offset_mps=offset), ua_label(
-        label_kind, event_id, ua_drive_wheel_speed_offset_mps=magnitude
-    )
+    out = PlantInput(i.accel_pedal, i.brake_pedal, i.steering_wheel_rad, i.grade,
+                     i.engine_torque_offset_nm, offset, i.brake_effectiveness, i.assist_brake,
+                     i.throttle_limit)  # fmt: skip
+    return out, label or ua_label(label_kind, event_id, ua_drive_wheel_speed_offset_mps=magnitude)
 
 
 class ScheduledUaFault(Fault):
@@ -155,6 +166,8 @@ class ScheduledUaFault(Fault):
         self._schedule: FaultSchedule | None = None
         self._cursor = 0
         self._last_time_s = -math.inf
+        self._event: FaultEvent | None = None
+        self._label: FaultLabel | None = None
 
     @property
     def schedule(self) -> FaultSchedule:
@@ -170,6 +183,8 @@ class ScheduledUaFault(Fault):
             self._schedule = draw_block_schedule(rng, self.schedule_source)
         self._cursor = 0
         self._last_time_s = -math.inf
+        self._event = None
+        self._label = None
 
     def _event_at(self, time_s: float) -> FaultEvent | None:
         if time_s < self._last_time_s:
@@ -187,9 +202,14 @@ class ScheduledUaFault(Fault):
         event = self._event_at(time_s)
         if event is None:
             return inp, NO_FAULT_LABEL
-        return apply_ua_error(
-            inp, event.magnitude, event.event_id, self.params, self.torque_map, plant_prev
-        )
+        # One label object per event (where it does not vary): built once, and the trace reads
+        # its columns once.
+        out, label = apply_ua_error(
+            inp, event.magnitude, event.event_id, self.params, self.torque_map, plant_prev,
+            label=self._label if event is self._event else None,
+        )  # fmt: skip
+        self._event, self._label = event, label
+        return out, label
 
 
 class BrakeFault(Fault):

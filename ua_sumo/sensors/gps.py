@@ -19,6 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 
 _TIME_EPS_S = 1e-9
+GPS_NOISE_BATCH = 50
+"""Fixes' noise drawn from the generator at once (``GpsReceiver.step``)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -82,29 +84,45 @@ class GpsReceiver:
         self._rng: np.random.Generator | None = None
         self._next_fix_s = -math.inf
         self._last: tuple[float, float, float] = (math.nan, math.nan, math.nan)
+        self._noise: list[list[float]] = []
+        self._noise_at = 0
+        self._held: GpsFix | None = None
 
     def reset(self, rng: np.random.Generator) -> None:
         self._rng = rng
         self._next_fix_s = -math.inf
         self._last = (math.nan, math.nan, math.nan)
+        self._noise = []
+        self._noise_at = 0
+        self._held = None
 
     def step(self, time_s: float, vx_mps: float, vy_mps: float, vz_mps: float) -> GpsFix:
         """The receiver output at ``time_s`` for the plant's true vx, vy (body) and vz (up)."""
         if self._rng is None:
             raise RuntimeError("GpsReceiver needs reset(rng) before step")
-        fresh = time_s >= self._next_fix_s - _TIME_EPS_S
-        if fresh:
-            p = self.params
-            truth = earth_velocity(vx_mps, vy_mps, vz_mps)
-            n = self._rng.standard_normal(3).tolist()
-            h = p.horizontal_noise_std_mps
-            self._last = (truth[0] + h * n[0], truth[1] + h * n[1],
-                          truth[2] + p.vertical_noise_std_mps * n[2])  # fmt: skip
-            # Fixes on a fixed grid from the first one, so holding does not drift.
-            if math.isinf(self._next_fix_s):
-                self._next_fix_s = time_s
-            self._next_fix_s += p.period_s
-        return GpsFix(*self._last, fresh=fresh)
+        if time_s < self._next_fix_s - _TIME_EPS_S:
+            if self._held is None:
+                self._held = GpsFix(*self._last, False)
+            return self._held
+        p = self.params
+        truth = earth_velocity(vx_mps, vy_mps, vz_mps)
+        # Three normals per fix, drawn GPS_NOISE_BATCH fixes at a time: the generator's
+        # normals are one sequence however they are requested, so these are the draws of one
+        # call per fix.
+        if self._noise_at >= len(self._noise):
+            self._noise = self._rng.standard_normal((GPS_NOISE_BATCH, 3)).tolist()
+            self._noise_at = 0
+        n = self._noise[self._noise_at]
+        self._noise_at += 1
+        h = p.horizontal_noise_std_mps
+        self._last = (truth[0] + h * n[0], truth[1] + h * n[1],
+                      truth[2] + p.vertical_noise_std_mps * n[2])  # fmt: skip
+        self._held = None
+        # Fixes on a fixed grid from the first one, so holding does not drift.
+        if math.isinf(self._next_fix_s):
+            self._next_fix_s = time_s
+        self._next_fix_s += p.period_s
+        return GpsFix(*self._last, True)
 
 
 @dataclass(frozen=True, slots=True)

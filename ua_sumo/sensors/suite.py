@@ -109,6 +109,14 @@ if CHANNEL_NAMES[:_N_BUS] != _BUS_NAMES:  # step() takes the bus channels as the
     raise AssertionError("the bus channels must lead CHANNEL_NAMES")
 _TRUTH = operator.attrgetter(*CHANNEL_NAMES)
 _RANGES = tuple((c.min_value, c.max_value) for c in CHANNELS)
+_LO = tuple(lo for lo, _ in _RANGES)
+_HI = tuple(hi for _, hi in _RANGES)
+_ALL_VALID = np.ones(len(CHANNEL_NAMES), dtype=bool)
+_ALL_VALID.flags.writeable = False  # shared by every reading whose channels are all valid
+NOISE_BATCH = 50
+"""Ticks of bus noise drawn from the generator at once. A generator's normals are one
+sequence however they are requested, so the readings are those of one draw per tick; one
+numpy call per 50 ticks instead of one per tick (tests/sensors: identical readings)."""
 _ACCEL, _BRAKE = CHANNEL_INDEX["accel_pedal"], CHANNEL_INDEX["brake_pedal"]
 _N_CHANNELS = len(CHANNEL_NAMES)
 TRACE_KEYS: tuple[str, ...] = (
@@ -201,13 +209,13 @@ class SensorSuite:
         self._os_std = self._std[self._os_index]
         n_os = self.params.oversample_factor
         self._frac = (np.arange(n_os) + 1.0) / n_os
-        self._std_list = self._std.tolist()
         self._os_list = self._os_index.tolist()
-        self._os_std_list = self._os_std.tolist()
-        self._frac_list = self._frac.tolist()
         self._rng: np.random.Generator | None = None
         self._prev_truth: list[float] | None = None
         self._prev_time_s = math.nan
+        self._last_terms: list[list[float]] = []
+        self._os_terms = np.empty((0, len(self._os_list), n_os))
+        self._batch_at = 0
 
     def reset(self, rng: np.random.Generator) -> None:
         """Start an episode. The GPS noise draws from its own child stream."""
@@ -217,6 +225,23 @@ class SensorSuite:
         self.grade.reset()
         self._prev_truth = None
         self._prev_time_s = math.nan
+        self._last_terms = []
+        self._batch_at = 0
+
+    def _noise_terms(self) -> tuple[list[float], np.ndarray]:
+        """This tick's noise terms sd z: of the 50 Hz values (the last oversample), and of the
+        oversampled channels (rows: channels, columns: samples). The draw has the fixed shape
+        (oversample_factor, bus channels) per tick, taken ``NOISE_BATCH`` ticks at a time, so
+        the stream does not depend on validity; numpy's products are those of Python floats."""
+        if self._batch_at >= len(self._last_terms):
+            n_os = self.params.oversample_factor
+            z = self._rng.standard_normal((NOISE_BATCH, n_os, _N_BUS))
+            self._last_terms = (z[:, -1, :] * self._std).tolist()
+            self._os_terms = (z[:, :, self._os_index] * self._os_std).transpose(0, 2, 1).copy()
+            self._batch_at = 0
+        j = self._batch_at
+        self._batch_at = j + 1
+        return self._last_terms[j], self._os_terms[j]
 
     def step(
         self, time_s: float, plant: PlantOutput, command: DriverCommand | None = None
@@ -226,39 +251,34 @@ class SensorSuite:
             raise RuntimeError("SensorSuite needs reset(rng) before step")
         if not math.isfinite(time_s):
             raise ValueError(f"time_s must be finite, got {time_s}")
-        truth = [float(v) for v in _TRUTH(plant)]
+        truth = list(map(float, _TRUTH(plant)))
         if command is not None:
             truth[_ACCEL] = command.accel_pedal
             truth[_BRAKE] = command.brake_pedal
         # Out of range or NaN (which fails both comparisons): invalid, reported as NaN.
         clean = [
-            v if lo <= v <= hi else math.nan for v, (lo, hi) in zip(truth, _RANGES, strict=True)
+            v if lo <= v <= hi else math.nan for v, lo, hi in zip(truth, _LO, _HI, strict=True)
         ]
 
-        n_os = self.params.oversample_factor
-        # Fixed draw shape every step, so the stream does not depend on validity. The
-        # arithmetic below is numpy's elementwise float64 arithmetic on Python floats, in the
-        # same order (a 3 x 10 array costs more in numpy calls than in the sums themselves).
-        noise = self._rng.standard_normal((n_os, _N_BUS)).tolist()
+        last_terms, os_terms = self._noise_terms()
         bus_truth = clean[:_N_BUS]
-        last = noise[-1]
-        measured = [t + sd * z for t, sd, z in zip(bus_truth, self._std_list, last, strict=True)]
-        oversampled = self._oversample(time_s, bus_truth, noise)
+        measured = [t + e for t, e in zip(bus_truth, last_terms, strict=True)]
+        oversampled = self._oversample(time_s, bus_truth, os_terms)
         self._prev_truth, self._prev_time_s = bus_truth, time_s
 
         fix = self.gps.step(time_s, clean[-3], clean[-2], clean[-1])
         grade_rad, grade_ok = self.grade.step(time_s, fix)
         values = [*measured, fix.vx_mps, fix.vy_mps, fix.vz_mps]
-        valid = np.array([math.isfinite(v) for v in values])
-        return SensorReading(
-            time_s, *values, valid=valid, grade_est_rad=grade_rad, grade_valid=grade_ok,
-            gps_fresh=fix.fresh, oversampled=oversampled,
-        )  # fmt: skip
+        # A finite sum has no NaN or infinity in it (these values are far from overflow).
+        if math.isfinite(sum(values)):
+            valid = _ALL_VALID
+        else:
+            valid = np.array([math.isfinite(v) for v in values])
+        return SensorReading(time_s, *values, valid, grade_rad, grade_ok, fix.fresh, oversampled)
 
-    def _oversample(
-        self, time_s: float, truth: list[float], noise: list[list[float]]
-    ) -> np.ndarray:
-        """Rows: the oversampled channels; columns: oldest sample first (class docstring)."""
+    def _oversample(self, time_s: float, truth: list[float], terms: np.ndarray) -> np.ndarray:
+        """Rows: the oversampled channels; columns: oldest sample first (class docstring):
+        start + frac (now - start) + sd z, element by element as numpy adds them."""
         idx = self._os_list
         now = [truth[i] for i in idx]
         prev = self._prev_truth
@@ -268,9 +288,5 @@ class SensorSuite:
             # After an invalid step, start from the current truth rather than from NaN.
             before = [prev[i] for i in idx]
             start = [p if math.isfinite(p) else n for p, n in zip(before, now, strict=True)]
-        frac = self._frac_list
-        rows = [
-            [a + f * (b - a) + sd * z[i] for f, z in zip(frac, noise, strict=True)]
-            for i, a, b, sd in zip(idx, start, now, self._os_std_list, strict=True)
-        ]
-        return np.array(rows)
+        a = np.array(start)[:, None]
+        return a + self._frac * (np.array(now)[:, None] - a) + terms

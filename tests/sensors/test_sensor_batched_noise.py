@@ -1,0 +1,80 @@
+"""The sensors draw their noise many ticks at a time; the readings must be exactly those of
+one draw per tick (the straightforward reading of section 2.3.3 written out below), across
+batch boundaries, with an invalid tick and a GPS slower than the bus."""
+
+import math
+
+import numpy as np
+
+from ua_sumo.constants import STEP_S
+from ua_sumo.sensors import CHANNEL_NAMES, GpsParams, SensorParams, SensorSuite, earth_velocity
+from ua_sumo.sensors.channels import CHANNELS
+from ua_sumo.sensors.gps import GPS_NOISE_BATCH, grade_angle_from_gps
+from ua_sumo.sensors.suite import NOISE_BATCH
+
+PARAMS = SensorParams(
+    throttle_noise_std=0.02,
+    engine_rpm_noise_std=25.0,
+    oversampled_channels=("long_accel_mps2", "engine_rpm", "speed_mps"),
+    gps=GpsParams(rate_hz=10.0),
+)
+BUS = [n for n in CHANNEL_NAMES if not CHANNELS[CHANNEL_NAMES.index(n)].gps]
+
+
+def reference(outputs, seed):
+    """Per tick: draw (oversample, bus) normals, add them; GPS: three normals per fix."""
+    p = PARAMS
+    bus_rng, gps_rng = np.random.default_rng(seed).spawn(2)
+    std = [p.noise_std(n) for n in BUS]
+    idx = [BUS.index(n) for n in p.oversampled_channels]
+    n_os = p.oversample_factor
+    prev, last_fix, next_fix, rows = None, (math.nan,) * 3, -math.inf, []
+    for k, out in enumerate(outputs):
+        t = k * STEP_S
+        truth = [float(getattr(out, n)) for n in CHANNEL_NAMES]
+        clean = [v if c.min_value <= v <= c.max_value else math.nan
+                 for v, c in zip(truth, CHANNELS, strict=True)]  # fmt: skip
+        z = bus_rng.standard_normal((n_os, len(BUS))).tolist()
+        bus = clean[: len(BUS)]
+        measured = [a + s * b for a, s, b in zip(bus, std, z[-1], strict=True)]
+        start = [bus[i] if prev is None or not math.isfinite(prev[i]) else prev[i] for i in idx]
+        over = [[a + (f + 1.0) / n_os * (bus[i] - a) + std[i] * z[f][i] for f in range(n_os)]
+                for i, a in zip(idx, start, strict=True)]  # fmt: skip
+        prev = bus
+        fresh = t >= next_fix - 1e-9
+        if fresh:
+            e = earth_velocity(*clean[-3:])
+            n = gps_rng.standard_normal(3).tolist()
+            h, v = p.gps.horizontal_noise_std_mps, p.gps.vertical_noise_std_mps
+            last_fix = (e[0] + h * n[0], e[1] + h * n[1], e[2] + v * n[2])
+            next_fix = (t if math.isinf(next_fix) else next_fix) + p.gps.period_s
+        values = measured + list(last_fix)
+        rows.append((values, [math.isfinite(x) for x in values], over, fresh))
+    return rows
+
+
+def test_batched_noise_gives_the_readings_of_one_draw_per_tick(make_output):
+    n = 5 * NOISE_BATCH + 7
+    assert n // 5 > GPS_NOISE_BATCH  # the GPS (10 Hz) crosses a batch of its own too
+    outputs = [
+        make_output(speed_mps=20.0 + 0.01 * k, long_accel_mps2=0.5 * math.sin(0.1 * k),
+                    engine_rpm=math.nan if k == 60 else 2500.0 + k)
+        for k in range(n)
+    ]  # fmt: skip
+    suite = SensorSuite(PARAMS)
+    suite.reset(np.random.default_rng(11))
+    got = [suite.step(k * STEP_S, out) for k, out in enumerate(outputs)]
+    want = reference(outputs, 11)
+    for r, (values, valid, over, fresh) in zip(got, want, strict=True):
+        assert np.array_equal(r.values, np.array(values), equal_nan=True)
+        assert r.valid.tolist() == valid
+        assert np.array_equal(r.oversampled, np.array(over), equal_nan=True)
+        assert r.oversampled.flags.c_contiguous
+        assert r.gps_fresh == fresh
+    assert not got[60].is_valid("engine_rpm") and got[61].is_valid("engine_rpm")
+    assert sum(r.gps_fresh for r in got) == math.ceil(n / 5)
+    # The grade is eq. 2.21 on each fresh fix.
+    fix = [r for r in got if r.gps_fresh][-1]
+    assert fix.grade_est_rad == grade_angle_from_gps(fix.vx_mps, fix.vy_mps, fix.vz_mps)
+    # An all-valid reading shares a read-only flag array: nothing can change it in place.
+    assert not got[0].valid.flags.writeable
