@@ -329,6 +329,10 @@ class HumanDriver:
         self._car = car
         self.state: HumanState | None = None
         self.last_decision: LateralDecisionLike | None = None
+        # The most pedal travel the foot reaches, normally and in a UA panic (fixed per driver:
+        # computed once, not at every step).
+        self._max_brake = pedal_for_force(params.max_brake_force_n)
+        self._panic_brake = pedal_for_force(params.max_brake_force_n * params.panic_force_factor)
 
     @property
     def car(self) -> CarModel:
@@ -413,8 +417,8 @@ class HumanDriver:
         self.state = s
         steer = decision.steering_wheel_rad if decision is not None else self._keep_lane(snapshot)
         # The foot presses the brake no harder than the driver can; harder in a UA panic.
-        panic = p.panic_force_factor if s.reaction is Reaction.BRAKING else 1.0
-        brake = min(pedals.brake_pedal, pedal_for_force(p.max_brake_force_n * panic))
+        reach = self._panic_brake if s.reaction is Reaction.BRAKING else self._max_brake
+        brake = min(pedals.brake_pedal, reach)
         return DriverCommand(pedals.accel_pedal, brake, steer)
 
     def trace_row(self) -> dict:

@@ -54,6 +54,7 @@ class TraceRecorder:
         self._stacks: dict[str, EgoStack] = {}
         self._label = None
         self._label_values: tuple = ()
+        self._det_keys: dict[str, tuple[str, str]] = {}
 
     def start(self, world: World, stacks: Sequence[EgoStack]) -> None:
         self._road = world.road
@@ -126,8 +127,11 @@ class TraceRecorder:
                 rest.update(source.values())
             rest.update(e.mitigation_values)
             for name, det in e.detections.items():
-                rest[f"{name}_warning"] = det.warning
-                rest[f"{name}_score"] = det.score
+                keys = self._det_keys.get(name)
+                if keys is None:  # the column names, formatted once per detector
+                    keys = self._det_keys[name] = (f"{name}_warning", f"{name}_score")
+                rest[keys[0]] = det.warning
+                rest[keys[1]] = det.score
                 rest.update(det.values)
             self._buffers[ego_id].append(rest, fixed)
 
