@@ -134,31 +134,38 @@ def place_neighbours(
     ``own_lane``, built from the sensed targets (nearest per lane and side wins, the first of
     equals). A leader of the car that the copy has passed is behind the copy, and the reverse."""
     # Slots in the order of the result: own lane ahead, own lane behind, other lane ahead, ...
-    slots: list[Neighbour | None] = [None, None, None, None]
-    for car, ahead in zip(nb.cars(), _AHEAD, strict=True):
+    # Each slot's nearest target is found first, its ``Neighbour`` built once at the end.
+    best: list = [None, None, None, None]
+    s_m = nb.s_m
+    for car, ahead in ((nb.leader, True), (nb.follower, False), (nb.adjacent_leader, True),
+                       (nb.adjacent_follower, False)):  # fmt: skip
         if not car.valid:
             continue
         half = 0.5 * (ego_len_m + car.length_m)
         if ahead:
-            centre = nb.s_m + car.range_m + half
+            centre = s_m + car.range_m + half
             speed = car_speed_mps + car.range_rate_mps
         else:
-            centre = nb.s_m - car.range_m - half
+            centre = s_m - car.range_m - half
             speed = car_speed_mps - car.range_rate_mps
         # Bumper gap to the copy, on whichever side of it the target now is.
         forward = centre >= own_s_m
         gap = centre - half - own_s_m if forward else own_s_m - (centre + half)
         k = (0 if car.lane == own_lane else 2) + (0 if forward else 1)
-        old = slots[k]
-        if old is None or gap < old.gap_m:
-            slots[k] = Neighbour(
-                _track_id(car.track), gap, max(speed, 0.0), car.accel_mps2, car.lane, car.length_m
-            )
-    return slots[0], slots[1], slots[2], slots[3]
+        old = best[k]
+        if old is None or gap < old[0]:
+            best[k] = (gap, speed, car)
+    return (_neighbour(best[0]), _neighbour(best[1]), _neighbour(best[2]), _neighbour(best[3]))
 
 
-_AHEAD = (True, False, True, False)
-"""Whether each of ``NeighbourReading.cars()`` is ahead of the car."""
+def _neighbour(found: tuple | None) -> Neighbour | None:
+    """The ``Neighbour`` of ``place_neighbours``' (gap, speed, sensed car) of a slot."""
+    if found is None:
+        return None
+    gap, speed, car = found
+    return Neighbour(
+        _track_id(car.track), gap, max(speed, 0.0), car.accel_mps2, car.lane, car.length_m
+    )
 
 
 @functools.lru_cache(maxsize=4096)
