@@ -595,3 +595,32 @@ def test_cars_as_values_are_checked_as_car_states(car, match):
         _game.competitor_answer_of_cars(3.0, ego, car, None, None, 0.0, True, 0.0)
     with pytest.raises(ValueError, match="t_cl_s"):
         _game.matrices_of_cars(0.0, ego, None, None, None)
+
+
+def test_blockwise_answer_equals_the_search_over_every_answer():
+    # competitor_best searches C's answers block by block and stops at the payoff bound: the
+    # answer must be the full search's (numpy reference), C's current acceleration deciding
+    # among equal best responses, with the ego's action anywhere on the grid.
+    rng = np.random.default_rng(23)
+    p = GameParams()
+    grid = p.accel_grid_mps2
+    n = 0
+    for _ in range(400):
+        sit = _random_situation(rng)
+        if sit.competitor is None:
+            continue
+        ref = _ref_matrices(sit, p)
+        m = _game.build_matrices(sit, p)
+        i_s = int(rng.integers(grid.size))
+        cl = int(rng.random() < 0.5)
+        q_c, a_now = rng.uniform(-2.5, 2.5), float(rng.choice(grid))
+        u = _game.total_payoff(
+            ref["fw_c"][0, 0], ref["safety_c"][cl, i_s], ref["space_c"][cl, i_s], beta_of_q(q_c)
+        )
+        if ref["follower_ok"].any():
+            u = np.where(ref["follower_ok"], u, -np.inf)
+        cand = np.flatnonzero(u >= u.max() - p.best_response_tol)
+        want = grid[cand[np.argmin(np.abs(grid[cand] - a_now))]]
+        assert competitor_answer(m, grid[i_s], bool(cl), q_c, p, a_now) == want
+        n += 1
+    assert n >= 300

@@ -369,6 +369,19 @@ def _block_bound(cl, i, b, ego, sc, blocks, beta_c):
 
 
 @njit
+def _next_block(bub):
+    """The block of the highest bound not yet searched (the first of equals) and its bound;
+    (-1, -inf) when every bound is -inf."""
+    b_next = -1
+    ub_next = -np.inf
+    for b in range(bub.size):
+        if bub[b] > ub_next:
+            ub_next = bub[b]
+            b_next = b
+    return b_next, ub_next
+
+
+@njit
 def row_value(cl, i, ego, comp, sc, has_c, beta_s, beta_c, k_min, tol, force_c, ws, hint=-1):
     """S's guaranteed payoff for the leader action (cl, i) and C's pessimistic answer.
 
@@ -422,10 +435,7 @@ def row_value(cl, i, ego, comp, sc, has_c, beta_s, beta_c, k_min, tol, force_c, 
                 continue
             b_next, ub_next = hint, bub[hint]
         else:
-            for b in range(nb):
-                if bub[b] > ub_next:
-                    ub_next = bub[b]
-                    b_next = b
+            b_next, ub_next = _next_block(bub)
         if b_next < 0 or ub_next < best - tol:
             break
         bub[b_next] = -np.inf
@@ -627,25 +637,42 @@ def full_matrices(ego, comp, sc):
 @njit
 def competitor_best(cl, i, ego, comp, sc, grid, beta_c, tol, accel_now):
     """C's best answer (3.28) to the leader action (cl, i): of its best responses, the one
-    closest to its current acceleration ``accel_now`` (the first among equals)."""
+    closest to its current acceleration ``accel_now`` (the first among equals).
+
+    C's answers are searched block by block from the highest payoff bound down
+    (:func:`_block_bound`, as in :func:`row_value`), until the bound falls below the best
+    payoff found less the tolerance: every best response lies in a searched block, so the
+    answer is that of the search over every answer; the other cells' exps are saved."""
     nc = comp.shape[1]
     any_ok = False
     for j in range(nc):
         any_ok = any_ok or comp[C_OK, j] != 0.0
+    blocks = competitor_blocks(comp, sc, any_ok)
+    nb = blocks.shape[1]
+    bub = np.empty(nb)
+    for b in range(nb):
+        bub[b] = _block_bound(cl, i, b, ego, sc, blocks, beta_c)
     ps, vs = ego[E_POS, i], ego[E_SPEED, i]
     sp_c0, sigma_c, rp0 = sc[S_SP_C0], sc[S_SIGMA_C], sc[S_RP0]
     len_s, len_c, min_v = sc[S_LEN_S], sc[S_LEN_C], sc[S_MIN_V]
     scale, rs = sc[S_SCALE], sc[S_RAMP_SIGMA]
-    u_c = np.empty(nc)
+    u_c = np.full(nc, -np.inf)  # cells not searched: no best response
     best = -np.inf
-    for j in range(nc):
-        saf_c, spc, _ = _cell(
-            cl, ps, vs, comp[C_POS, j], comp[C_SPEED, j], comp[C_SP_A, j], comp[C_H_A, j],
-            sp_c0, sigma_c, rp0, len_s, len_c, min_v, scale, rs,
-        )  # fmt: skip
-        u = -np.inf if any_ok and comp[C_OK, j] == 0.0 else total(comp[C_FW, j], saf_c, spc, beta_c)
-        u_c[j] = u
-        best = max(best, u)
+    for _ in range(nb):
+        b_next, ub_next = _next_block(bub)
+        if b_next < 0 or ub_next < best - tol:
+            break
+        bub[b_next] = -np.inf
+        for j in range(b_next * BLOCK, min((b_next + 1) * BLOCK, nc)):
+            if any_ok and comp[C_OK, j] == 0.0:
+                continue  # not allowed: -inf
+            saf_c, spc, _ = _cell(
+                cl, ps, vs, comp[C_POS, j], comp[C_SPEED, j], comp[C_SP_A, j], comp[C_H_A, j],
+                sp_c0, sigma_c, rp0, len_s, len_c, min_v, scale, rs,
+            )  # fmt: skip
+            u = total(comp[C_FW, j], saf_c, spc, beta_c)
+            u_c[j] = u
+            best = max(best, u)
     pick = 0
     dist = np.inf
     for j in range(nc):
