@@ -12,6 +12,7 @@ from ua_sumo.detect.smoothing import (
     ema_ramp_lag_samples,
     matched_ema_alpha,
     noise_variance_ratio,
+    smooth_row,
     smooth_sections,
 )
 
@@ -121,3 +122,6 @@ def test_rows_of_a_block_give_the_values_of_push():
         on.push_rows(rng.standard_normal((3, 40)), 0)
     with pytest.raises(ValueError, match="50 samples per row"):
         on.push_rows(rng.standard_normal(50), 0)
+    # smooth_row's sum is numpy's dot of the kernel and the row, bit for bit.
+    rows = rng.standard_normal((500, 50)) * rng.uniform(0.01, 40.0, (500, 1))
+    assert all(smooth_row(r, on.kernel) == float(np.dot(on.kernel, r)) for r in rows)

@@ -60,7 +60,8 @@ def smooth_row(row: np.ndarray, kernel: np.ndarray) -> float:
     """Kernel average of one section. NaN samples (invalid readings) are left out and the
     weights of the rest renormalised; NaN when every sample is NaN. The offline and the online
     path both call this, so they do the same arithmetic bit for bit."""
-    value = float(np.dot(kernel, row))
+    # ndarray.dot: np.dot's C routine (the same sum, bit for bit) without its Python dispatch.
+    value = float(kernel.dot(row))
     if math.isfinite(value):  # a NaN or inf sample would have made the sum so
         return value
     ok = np.isfinite(row)
