@@ -486,6 +486,7 @@ def matrices_of_cars(
     None) and horizon ``t_cl_s`` (positive and finite floats; the cars are checked as
     ``CarState`` checks them). ``into``: matrices of every ego action, whose arrays are
     overwritten and reused (the caller must hold no other use of them)."""
+    t_cl_s = float(t_cl_s)  # an int would make numba compile another specialisation
     _check_cars(t_cl_s, ego, competitor, target_leader, origin_leader)
     grid, kp, _, _ = _setup(params)
     g = grid
@@ -625,6 +626,7 @@ def competitor_answer_of_cars(
     checks them. The same compiled call, so the same answer bit for bit."""
     if competitor is None:
         raise ValueError("competitor_answer needs a competitor in the situation")
+    t_cl_s = float(t_cl_s)  # an int would make numba compile another specialisation
     _check_cars(t_cl_s, ego, competitor, target_leader, origin_leader)
     beta_c = float(beta_of_q(q_c, params.aggressiveness))
     return _answer_of_cars(
