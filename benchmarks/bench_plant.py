@@ -7,14 +7,25 @@ one core. For the full vehicle it also splits the step: the compiled kernel call
 calling it: numba's argument unboxing and the per-step set-up), and the Python around it
 (input check and copy, ``PlantOutput``). The first call compiles the numba kernel (cached on
 disk).
+
+``--substep-error 0.002,0.004`` instead measures what a longer sub-step would cost in accuracy:
+each hard case (``hard_cases``: launches, an ABS stop, stop-and-go, a slalom, the wheel-speed
+fault, a random drive) is driven with the default sub-step (the reference) and each longer one,
+and the table gives the largest and RMS difference over the 50 Hz samples of speed, distance,
+longitudinal acceleration, yaw rate, engine speed and tyre slip, and the samples in another
+gear ("diverged": the run went to NaN).
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import math
 import statistics
 import time
 from collections.abc import Sequence
+
+import numpy as np
 
 from ua_sumo.constants import STEP_S
 from ua_sumo.signals import PlantInput
@@ -66,6 +77,71 @@ def kernel_parts(steps: int, clock=time.perf_counter) -> dict[str, float]:
     return {"step": whole, "kernel": kernel, "kernel call": call, "python": whole - kernel}
 
 
+def hard_cases() -> dict[str, tuple[float, float, str, list[PlantInput]]]:
+    """Input scripts where the sub-step matters most: (start speed, grade, lever, inputs)."""
+    rng = np.random.default_rng(3)
+    drive, a, b, st = [], 0.3, 0.0, 0.0
+    for i in range(3000):  # smooth random pedals and steering, brake phases, a rolling grade
+        a = min(max(a + rng.normal(0, 0.03), 0.0), 1.0)
+        b = min(max(b + rng.normal(0, 0.03), 0.0), 1.0) if i % 500 > 350 else 0.0
+        st = 0.98 * st + rng.normal(0, 0.05)
+        drive.append(PlantInput(a if b == 0 else 0.0, b, st, 0.03 * math.sin(i / 300)))
+    stop_go = []
+    for _ in range(6):
+        stop_go += [PlantInput(0.45, 0.0, 0.0, 0.02)] * 200 + [
+            PlantInput(0.0, 0.4, 0.0, 0.02)
+        ] * 200
+    return {
+        "launch, full throttle": (0.0, 0.0, "D", [PlantInput(1.0, 0.0, 0.0, 0.0)] * 1000),
+        "launch up 8 %": (0.0, 0.08, "D", [PlantInput(0.5, 0.0, 0.0, 0.08)] * 750),
+        "ABS stop from 30 m/s": (30.0, 0.0, "D", [PlantInput(0.0, 1.0, 0.0, 0.0)] * 400),
+        "stop-and-go": (0.0, 0.02, "D", stop_go),
+        "slalom at 15 m/s": (15.0, 0.0, "D", [
+            PlantInput(0.3, 0.0, 1.5 * math.sin(math.pi * i * STEP_S), 0.0) for i in range(600)
+        ]),
+        "wheel-speed UA at 5 m/s": (5.0, 0.0, "D", [
+            PlantInput(0.1, 0.0, 0.0, 0.0, drive_wheel_speed_offset_mps=0.1 * (50 <= i < 400))
+            for i in range(500)
+        ]),
+        "random drive": (8.0, 0.0, "D", drive),
+    }  # fmt: skip
+
+
+_ERROR_COLUMNS = ("speed m/s", "dist m", "accel m/s2", "yaw rad/s", "rpm", "slip")
+
+
+def _samples(substep_s: float, v0: float, grade: float, lever: str, inputs) -> np.ndarray:
+    car = Vehicle(dataclasses.replace(Vehicle().params, substep_s=substep_s))
+    car.reset(v0, grade, lever)
+    rows = []
+    for inp in inputs:
+        o = car.step(inp, STEP_S)
+        x = car.state
+        rows.append([o.speed_mps, x.distance_m, o.long_accel_mps2, o.yaw_rate_radps,
+                     o.engine_rpm, *x.tyre_slip, o.gear])  # fmt: skip
+    return np.array(rows)
+
+
+def substep_error(substeps_s: Sequence[float]) -> None:
+    """Print the error table of ``--substep-error`` (module docstring)."""
+    ref_h = Vehicle().params.substep_s
+    print(f"difference from the {ref_h * 1e3:g}-ms reference over the 50 Hz samples: max / RMS")
+    print(f"{'sub-step':>8s} {'case':24s}" + "".join(f" {c:>17s}" for c in _ERROR_COLUMNS)
+          + "  gear")  # fmt: skip
+    for name, (v0, grade, lever, inputs) in hard_cases().items():
+        ref = _samples(ref_h, v0, grade, lever, inputs)
+        for h in substeps_s:
+            e = _samples(h, v0, grade, lever, inputs) - ref
+            if not np.all(np.isfinite(e)):
+                print(f"{h * 1e3:6.2g}ms {name:24s} diverged")
+                continue
+            cols = [e[:, j] for j in range(5)] + [e[:, 5:9].ravel()]
+            cells = "".join(
+                f" {np.abs(c).max():8.3g}/{np.sqrt(np.mean(c * c)):<8.3g}" for c in cols
+            )
+            print(f"{h * 1e3:6.2g}ms {name:24s}{cells}  {int(np.sum(e[:, 9] != 0))}")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=20000)
@@ -73,7 +149,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--clock", choices=("wall", "cpu"), default="wall",
                         help="wall clock, or this thread's CPU time (a shared machine inflates "
                              "it far less)")  # fmt: skip
+    parser.add_argument("--substep-error", default="",
+                        help="comma-separated sub-steps [s]: print their error against the "
+                             "default sub-step on the hard cases instead of timing")  # fmt: skip
     args = parser.parse_args(argv)
+    if args.substep_error:
+        substep_error([float(h) for h in args.substep_error.split(",")])
+        return 0
     clock = time.thread_time if args.clock == "cpu" else time.perf_counter
     plants = (("full", Vehicle()), ("single-track", SingleTrackPlant()))
     times: dict[str, list[float]] = {name: [] for name, _ in plants}
