@@ -304,6 +304,11 @@ class ChainOutput(NamedTuple):
     (stage 4), 'hold' (stage 5), '' (none)."""
 
 
+_output = tuple.__new__
+"""``_output(ChainOutput, values)`` builds the named tuple without its Python-level ``__new__``
+(all six fields given): the chain makes one per point."""
+
+
 class ChainState:
     """Explicit state of the chain; ``push`` takes one point's values in time order.
 
@@ -343,6 +348,11 @@ class ChainState:
         self._res_idx = np.ascontiguousarray(expected_inputs(m.features.names), dtype=np.int64)
         self._width = classifier_width(m.features.names)
         self._hold = c.hold_points(tau)
+        # The settings push reads at every point, as plain attributes.
+        self._rise_span = c.rise_span_points
+        self._rise_min = c.rise_min_mps2
+        self._peak_window = c.peak_window_points
+        self._shift_drop = self._window + 2
         self._last_warning = -(10**9)
         self._last_warning_ma = math.inf
 
@@ -384,32 +394,29 @@ class ChainState:
         if len(gr) == self._span + 1 and is_shift(gr[0], gr[-1], p):
             self._shifts.append(k)
         shifts = self._shifts
-        while shifts and shifts[0] < k - self._window - 2:
+        while shifts and shifts[0] < k - self._shift_drop:
             shifts.popleft()
         # Stage 1 at k (the vector's finiteness asked only of a rise candidate).
         rise_prob = math.nan
-        span = p.rise_span_points
-        if len(ma_hist) > span and ma_hist[-1] - ma_hist[-1 - span] > p.rise_min_mps2:
+        span = self._rise_span
+        if len(ma_hist) > span and ma_hist[-1] - ma_hist[-1 - span] > self._rise_min:
             vec, valid_k = self._vector(entry)
             if valid_k:
                 rise_prob = m.rise.prob(vec)
                 if rise_prob >= m.rise.threshold:
                     self._fires.append(k)
         fires = self._fires
-        while fires and fires[0] < k - p.peak_window_points:
+        window = self._peak_window
+        while fires and fires[0] < k - window:
             fires.popleft()
         # Stages 2 and 3 at j = k - 1.
         if len(ma_hist) < 3:
-            return ChainOutput(k - 1, False, 0.0, rise_prob)
+            return _output(ChainOutput, (k - 1, False, 0.0, rise_prob, math.nan, ""))
         j = k - 1
         ma_prev, ma_j, ma_next = ma_hist[-3], ma_hist[-2], ma_hist[-1]
         score = 0.0
         shift_prob = math.nan
-        if (
-            ma_j >= ma_prev
-            and ma_j > ma_next
-            and any(j - p.peak_window_points + 1 <= i <= j for i in fires)
-        ):
+        if ma_j >= ma_prev and ma_j > ma_next and any(j - window + 1 <= i <= j for i in fires):
             f_j, valid_j = self._vector(self._feat[0])
             if valid_j:
                 p2 = m.peak.prob(f_j)
@@ -421,7 +428,7 @@ class ChainState:
                 if passed:
                     score = p2
         if not (score >= m.peak.threshold and score > 0.0):
-            return ChainOutput(j, False, score, rise_prob, shift_prob)
+            return _output(ChainOutput, (j, False, score, rise_prob, shift_prob, ""))
         warning = True
         suppressed = ""
         if p.confirm_min_residual_mps2 is not None:
