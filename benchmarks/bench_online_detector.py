@@ -1,46 +1,66 @@
 """The online detector's cost per 50 Hz step against the issue's 20-us target, not a test.
 
     python benchmarks/bench_online_detector.py [--model DIR] [--reference DIR] [--rounds 7]
+    python benchmarks/bench_online_detector.py --against TREE [--model DIR] [--rounds 7]
 
 Drives the full vehicle over a scripted 60-s drive (``detect.synthetic``, 50 Hz, sensors with
-oversampling) and times, in interleaved rounds, with the process's CPU time
-(``time.process_time``; on a shared machine wall time measures waiting):
+oversampling) and times, after one untimed round (compiled kernels loaded, caches warm), in
+interleaved rounds, with the process's CPU time (``time.process_time``; on a shared machine wall
+time measures waiting):
 
 * the feature step alone, ``OnlineFeatures.push`` per 0.1-s point, for the vector of 2.24 (the
   dissertation's) and for ours (the expected-acceleration network's extra inputs);
 * the chain alone, ``ChainState.push`` per point (stages 1-5 with the residual taps, over the
-  drive's offline feature vectors), and the expected-acceleration network's forward pass alone
-  (``Mlp.logit``, once per point inside the chain), for ``--model``: where the step's time goes;
+  drive's offline feature vectors), the expected-acceleration network's forward pass alone
+  (``Mlp.logit``, once per point inside the chain), the peak network's (``Mlp.prob`` per call;
+  the rise and peak networks run at their candidates, a few points in ten) and the two
+  smoothed channels' ``OnlineSmoother.push`` per point, for ``--model``: where the step's time
+  goes;
 * the whole ``SequentialUADetector.step`` per 50 Hz step (sections of 5 steps: smoothing,
-  features, the chain with its four networks) for ``--model`` (default: the shipped detector)
-  and ``--reference`` (another trained folder, e.g. the previous weights; optional).
+  features, the chain with its four networks, the trace row) for ``--model`` (default: the
+  shipped detector) and ``--reference`` (another trained folder, e.g. the previous weights).
 
-Prints the median per step (the feature step per point and per 50 Hz step, a point being 5 steps)
-and each case's ratio to the first case of its group in the same rounds, which is what a loaded
+Prints the median per step (the per-point cases also per 50 Hz step, a point being 5 steps) and
+each case's ratio to the first case of its group in the same rounds, which is what a loaded
 machine can compare; the target is 20 us per 50 Hz step on one core.
 
-Measured (5 rounds, load about 3 on 2 cores; shipped = retrained 1d17161, reference = 68bfec4's
-weights): the feature step 19.6 us per point (3.9 us per 50 Hz step) for 2.24 and 23.5 us
-(4.7 us, ratio 1.20) for ours; the whole detector step 36.6 us per 50 Hz step with the shipped
-weights against 33.8 us (ratio 0.94) with the earlier ones: the feature step meets the target,
-the whole step (smoothing, features, four networks, the trace row) does not.
+``--against TREE`` (an earlier checkout of the project, e.g. ``git worktree add``) compares code
+instead of weights: each round runs this script once on TREE's package and once on this one's
+(``PYTHONPATH``, one process each, the order alternating), both with the same ``--model``, and
+prints each case before -> after with the median and range over rounds of after / before.
 
-The breakdown (3 rounds, load about 5 on 2 cores, the shipped weights with the 3-s hold-off):
-whole step 31.3 us per 50 Hz step = 156 us per point, of which the chain 72 us (the expected
-network's forward pass 20 us of it, the rise and peak networks at their candidates, about 0.3
-calls per point, the rest Python and small-array numpy calls), the feature step 24 us, the rest
-(the two smoothers, joining the section, the trace row) about 60 us. ``ChainOutput`` as a named
-tuple instead of a frozen dataclass cut the chain by 8 % (ratio 0.92 in 7 interleaved rounds
-against the previous module, same decisions and scores). Each numpy call on these 16-32-element
-arrays costs about 1-3 us here, so the 20-us target needs the forward passes compiled (numba:
-a 3-layer forward pass of the expected network measured 22 -> 8 us per call with the arrays
-passed separately) rather than fewer Python lines.
+Measured with ``--against`` the session's starting commit bec7e11, 9 rounds, load 5.5-6.6 on
+2 cores, both with the shipped weights of bece52f (compiled forward passes, ``_mlp_kernel``; the
+chain computing the expected network's residual in one kernel call and a point's classifier
+vector only when a classifier reads it; both smoothed channels from one check of the block):
+
+    case                                       before -> after        ratio (range)
+    whole detector step, per 50 Hz step        33.1 -> 12.8 us        0.57 (0.34-0.62)
+    chain push, per point                      73.5 -> 14.5 us        0.25 (0.15-0.34)
+    expected network forward, per point        22.4 ->  4.0 us        0.25 (0.14-0.30)
+    peak network forward, per call             22.9 ->  3.2 us        0.16 (0.11-0.25)
+    smoothing, 2 channels, per point           10.9 ->  5.9 us        0.54 (0.30-0.87)
+    features (unchanged code), per point       21.9 -> 13.8 us        0.88 (0.50-1.13)
+
+The unchanged feature step's ratio shows how far one process's load differs from the next one's.
+The same comparison inside one process (the starting commit's sequential, smoothing and online
+modules beside the current ones, the same features module, 25 interleaved rounds) gave 0.62
+(5-95 %: 0.29-0.67) for the whole step, with identical warnings and values within 8e-15. At the
+previous session's conditions (31.3 us, load about 5) that is about 19-20 us; in the quietest
+rounds 19.7 -> 11.9 us. What remains, per 50 Hz step in context: the feature step and the chain
+about 4-5 us each (the chain's own Python, the expected network's kernel call about 1.2-1.7 us
+of dispatch and 2.7 us of arithmetic, 48 tanh of it), smoothing and joining the section about
+2.5 us, the trace row and the four steps that decide nothing about 1 us.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import statistics
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -50,18 +70,12 @@ STEPS_PER_POINT = 5
 TARGET_US = 20.0
 
 
-def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--model", type=Path, default=None, help="detector folder (default: shipped)")
-    ap.add_argument("--reference", type=Path, default=None, help="a second detector folder")
-    ap.add_argument("--rounds", type=int, default=7)
-    args = ap.parse_args()
-    if args.rounds < 1:
-        raise SystemExit("--rounds must be >= 1")
-
-    from ua_sumo.detect.default import default_weights_dir
-    from ua_sumo.detect.features import OnlineFeatures, point_series
+def measure(model_dir: Path, reference_dir: Path | None, rounds: int) -> dict[str, list[float]]:
+    """CPU microseconds per call of every case, one value per interleaved round."""
+    from ua_sumo.detect.features import OnlineFeatures, feature_matrix, point_series
     from ua_sumo.detect.online import SequentialUADetector
+    from ua_sumo.detect.sequential import ChainState, classifier_width, expected_inputs
+    from ua_sumo.detect.smoothing import OnlineSmoother
     from ua_sumo.detect.synthetic import ScriptedDrive, scripted_drive
     from ua_sumo.detect.train import load_model, params_for_interval
 
@@ -75,9 +89,9 @@ def main() -> int:
     ours, _ = params_for_interval(0.02 * STEPS_PER_POINT)
     plain = ours.__class__(point_interval_s=ours.point_interval_s,
                            tap_spacing_points=ours.tap_spacing_points)  # fmt: skip
-    folders = {"model": args.model or default_weights_dir()}
-    if args.reference is not None:
-        folders["reference"] = args.reference
+    folders = {"model": model_dir}
+    if reference_dir is not None:
+        folders["reference"] = reference_dir
     models = {k: load_model(Path(v) / "model.pt") for k, v in folders.items()}
 
     def cpu_us_per_call(call, items: list) -> float:
@@ -97,9 +111,6 @@ def main() -> int:
         return cpu_us_per_call(lambda r: det.step(r, None, ctx), readings)
 
     first = models["model"]
-    from ua_sumo.detect.features import feature_matrix
-    from ua_sumo.detect.sequential import ChainState, expected_inputs
-
     shipped = point_series(frame, over, STEPS_PER_POINT, first.features.smoothing)
     feats = feature_matrix(shipped, first.features)
     gr = feats[:, first.features.names.index("gr_lag0")]
@@ -111,34 +122,115 @@ def main() -> int:
         return cpu_us_per_call(lambda x: c.push(*x), pushes)
 
     idx = expected_inputs(first.features.names)
-    rows = [f[idx] for f in feats if np.isfinite(f).all()]
+    finite = [f for f in feats if np.isfinite(f).all()]
+    rows = [f[idx] for f in finite]
+    width = classifier_width(first.features.names)
+    taps = [0.1, 0.0, -0.1][: first.chain.residual_taps]
+    vectors = [np.concatenate([f[:width], taps]) for f in finite]
 
     def expected_net(model) -> float:
         return cpu_us_per_call(model.expected.logit, rows)
+
+    def peak_net(model) -> float:
+        return cpu_us_per_call(model.peak.prob, vectors)
+
+    # The sections of the two smoothed channels, as the detector joins them per point.
+    i_v, i_a = 0, 2  # speed, longitudinal acceleration (detect.online.DEFAULT_OVERSAMPLED)
+    blocks = [np.concatenate([r.oversampled for r in readings[k : k + STEPS_PER_POINT]], axis=1)
+              for k in range(0, len(readings) - STEPS_PER_POINT + 1, STEPS_PER_POINT)]  # fmt: skip
+
+    def smoothing(_) -> float:
+        sm = OnlineSmoother(blocks[0].shape[1], first.features.smoothing)
+        return cpu_us_per_call(lambda b: (sm.push(b[i_v]), sm.push(b[i_a])), blocks)
 
     cases = {
         "features 2.24, per point": (features, plain),
         "features ours, per point": (features, ours),
         "chain push (stages 1-5, model), per point": (chain, first),
         "expected network forward (model), per point": (expected_net, first),
+        "peak network forward (model), per call": (peak_net, first),
+        "smoothing, 2 channels, per point": (smoothing, None),
     }
-    cases.update({f"detector step, {k} ({folders[k]})": (detector, m) for k, m in models.items()})
+    cases.update({f"detector step, {k}": (detector, m) for k, m in models.items()})
+    for fn, arg in cases.values():  # an untimed round: compiled kernels loaded, caches warm
+        fn(arg)
     times: dict[str, list[float]] = {k: [] for k in cases}
-    for _ in range(args.rounds):
+    for _ in range(rounds):
         for name, (fn, arg) in cases.items():
             times[name].append(fn(arg))
-    print(f"{len(readings)} steps of 20 ms, {len(inputs)} points; CPU time, median of "
-          f"{args.rounds} interleaved rounds; target {TARGET_US:g} us per 50 Hz step")  # fmt: skip
-    names = list(cases)
-    groups = (names[:4], names[4:])
-    for group in groups:
+    return times
+
+
+def _per_step(name: str, us: float) -> str:
+    return f" ({us / STEPS_PER_POINT:6.2f} us per 50 Hz step)" if "per point" in name else ""
+
+
+def _report(times: dict[str, list[float]], rounds: int) -> None:
+    print(f"CPU time, median of {rounds} interleaved rounds; target {TARGET_US:g} us per 50 Hz "
+          "step")  # fmt: skip
+    names = list(times)
+    detector = [n for n in names if n.startswith("detector step")]
+    for group in ([n for n in names if n not in detector], detector):
         first = times[group[0]]
         for name in group:
             med = statistics.median(times[name])
             ratio = statistics.median(a / b for a, b in zip(times[name], first, strict=True))
-            per_step = med / STEPS_PER_POINT if "per point" in name else med
-            print(f"  {name:60s} {med:7.2f} us ({per_step:6.2f} us per 50 Hz step), "
+            print(f"  {name:48s} {med:7.2f} us{_per_step(name, med)}, "
                   f"ratio to {group[0]!r}: {ratio:.2f}")  # fmt: skip
+
+
+def _against(tree: Path, model_dir: Path, rounds: int) -> None:
+    """Each round one process of this script on ``tree``'s package and one on this one's,
+    in alternating order; the same weights (``model_dir``) for both."""
+    here = Path(__file__).resolve().parents[1]
+    runs: dict[str, list[dict]] = {"before": [], "after": []}
+    for r in range(rounds):
+        order = (("before", tree), ("after", here))
+        for label, root in order if r % 2 == 0 else order[::-1]:
+            env = {**os.environ, "PYTHONPATH": str(root)}
+            out = subprocess.run(
+                [sys.executable, __file__, "--model", str(model_dir), "--rounds", "1", "--json"],
+                cwd=root, env=env, capture_output=True, text=True, check=True,
+            )  # fmt: skip
+            runs[label].append(json.loads(out.stdout.strip().splitlines()[-1]))
+    print(f"before: {runs['before'][0]['package']}\nafter:  {runs['after'][0]['package']}")
+    print(f"CPU time, median of {rounds} rounds, one process per tree and round, alternating; "
+          "ratio = median over rounds of after / before")  # fmt: skip
+    for name in runs["after"][0]["times"]:
+        b = [run["times"][name][0] for run in runs["before"]]
+        a = [run["times"][name][0] for run in runs["after"]]
+        ratios = [x / y for x, y in zip(a, b, strict=True)]
+        mb, ma = statistics.median(b), statistics.median(a)
+        print(f"  {name:48s} {mb:7.2f} -> {ma:7.2f} us{_per_step(name, ma)}, ratio "
+              f"{statistics.median(ratios):.2f} ({min(ratios):.2f}-{max(ratios):.2f})")  # fmt: skip
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--model", type=Path, default=None, help="detector folder (default: shipped)")
+    ap.add_argument("--reference", type=Path, default=None, help="a second detector folder")
+    ap.add_argument("--against", type=Path, default=None,
+                    help="an earlier checkout: before/after in paired rounds")  # fmt: skip
+    ap.add_argument("--rounds", type=int, default=7)
+    ap.add_argument("--json", action="store_true", help="print the round times as JSON")
+    args = ap.parse_args()
+    if args.rounds < 1:
+        raise SystemExit("--rounds must be >= 1")
+    from ua_sumo.detect.default import default_weights_dir
+
+    model_dir = args.model or default_weights_dir()
+    if args.against is not None:
+        if not (args.against / "ua_sumo" / "detect" / "online.py").is_file():
+            raise SystemExit(f"--against {args.against}: no ua_sumo package there")
+        _against(args.against.resolve(), Path(model_dir).resolve(), args.rounds)
+        return 0
+    times = measure(Path(model_dir), args.reference, args.rounds)
+    if args.json:
+        import ua_sumo
+
+        print(json.dumps({"package": str(Path(ua_sumo.__file__).parent), "times": times}))
+        return 0
+    _report(times, args.rounds)
     return 0
 
 
