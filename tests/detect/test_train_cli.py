@@ -61,36 +61,3 @@ def test_importing_the_detector_pulls_in_neither_torch_nor_sklearn():
         "assert not bad, bad\n"
     )
     subprocess.run([sys.executable, "-c", code], check=True)
-
-
-def test_fast_points_send_peaks_up_to_a_second_after_a_shift_to_the_third_classifier(
-    trained, table
-):
-    from dataclasses import replace
-
-    from ua_sumo.detect.features import feature_matrix
-    from ua_sumo.detect.sequential import SequentialParams, detect_series, shift_flags
-    from ua_sumo.detect.train import SHIFT_WINDOW_S, params_for_interval
-
-    # The settings: 1 s at 0.1-s points, the text's chain (0.4 s) at the 1-s points.
-    assert params_for_interval(0.1)[1].shift_window_s == SHIFT_WINDOW_S == 1.0
-    assert params_for_interval(1.0)[1].shift_window_s == SequentialParams().shift_window_s == 0.4
-    assert params_for_interval(0.1, shift_window_s=0.4)[1].shift_window_s == 0.4
-    # The chain: with the wider window the third classifier also judges the peaks 0.5-1 s after
-    # a shift, and those only.
-    model = trained.model
-    tau = model.features.point_interval_s
-    extra_gaps = []
-    for s in table.series:
-        narrow, wide = (
-            detect_series(s, replace(model, chain=replace(model.chain, shift_window_s=w)))
-            for w in (0.4, 1.0)
-        )
-        a, b = np.isfinite(narrow.shift_prob), np.isfinite(wide.shift_prob)
-        assert not np.any(a & ~b)
-        gr = feature_matrix(s, model.features)[:, model.features.names.index("gr_lag0")]
-        shifts = np.nonzero(shift_flags(s, np.nan_to_num(gr), model.chain, tau))[0]
-        for j in np.nonzero(b & ~a)[0]:
-            extra_gaps.append((j - shifts[shifts <= j + 1].max()) * tau)
-    assert extra_gaps, "no peak 0.5-1 s after a shift in the drives"
-    assert min(extra_gaps) > 0.4 - 1e-9 and max(extra_gaps) <= 1.0 + 1e-9

@@ -182,11 +182,10 @@ FA_CONDITIONS = {
     "style": None,
 }
 """The condition groups of the false-alarm table and their bins (None: those present). A gear
-shift is 'near' within 0.5 s (the chain's own shift window is 0.4 s in the text's chain, 1 s at
-0.1-s points, ``train.SHIFT_WINDOW_S``); 1 s before an error catches warnings ahead of its label
-(a point labels the interval before it, and the powertrain answers about 0.5 s late); 3 s after
-one covers the simulator set's 3.1-s errors' after-effects: the powertrain's lag, the driver's
-reaction, a peak that falls after the end."""
+shift is 'near' within 0.5 s, a little beyond the chain's own shift window (0.4 s); 1 s before
+an error catches warnings ahead of its label (a point labels the interval before it, and the
+powertrain answers about 0.5 s late); 3 s after one covers the simulator set's 3.1-s errors'
+after-effects: the powertrain's lag, the driver's reaction, a peak that falls after the end."""
 
 FA_TITLES = {
     "pedal": "pedal at the point (gas rising / falling: GP_d moved > 0.05 over the last 1 s)",

@@ -417,7 +417,6 @@ def params_for_interval(
     residual_taps: int | None = None,
     hold_s: float | None = None,
     hold_rearm_mps2: float | None = None,
-    shift_window_s: float | None = None,
 ) -> tuple[FeatureParams, SequentialParams]:
     """Feature and chain settings for points every ``tau_s``; any argument given overrides.
 
@@ -428,10 +427,9 @@ def params_for_interval(
     moves by its noise, about 0.05 m/s^2), a peak looked for over 0.8 s after a rise, and three
     taps of the expected-acceleration residual (``sequential``), whose network also reads the
     pedals through their lags, the engine speed and GR at every point of the last 0.6 s
-    (``features``; none of these reach the classifiers), an alarm hold-off of
+    (``features``; none of these reach the classifiers), and an alarm hold-off of
     :data:`HOLD_S` after each warning with a re-arm at a peak :data:`HOLD_REARM_MPS2` higher
-    (``SequentialParams.hold_s``, ``hold_rearm_mps2``), and a shift window of
-    :data:`SHIFT_WINDOW_S` (``SequentialParams.shift_window_s``).
+    (``SequentialParams.hold_s``, ``hold_rearm_mps2``).
     These are our choices, made on simulator data sets other than any test split."""
     if tau_s >= FAST_POINTS_S:
         spacing, span, rise_min, window, res = 1, 1, SequentialParams().rise_min_mps2, 3, 0
@@ -455,11 +453,6 @@ def params_for_interval(
         hold_rearm_mps2=(HOLD_REARM_MPS2 if tau_s < FAST_POINTS_S else None)
         if hold_rearm_mps2 is None
         else hold_rearm_mps2,
-        shift_window_s=(
-            SHIFT_WINDOW_S if tau_s < FAST_POINTS_S else SequentialParams().shift_window_s
-        )
-        if shift_window_s is None
-        else shift_window_s,
     )
     return fp, sp
 
@@ -473,20 +466,6 @@ that kept every error the chain without a hold detected (175 of 212): 4 s and 0.
 with 0.5), false alarms 51 -> 28 (27.2 -> 14.9 per hour). Without the re-arm 3 s was the longest
 that kept them all (30 false alarms; 173 errors at 4 s). At the car-following set's 1-s points
 none (DR_UA counts every warned point)."""
-
-SHIFT_WINDOW_S = 1.0
-"""How long after a gear shift an acceleration peak still goes to the third classifier (the
-shift-shock stage of 2.4.4) at fast points [s]; ``SequentialParams`` has 0.4 s, kept at the
-car-following set's 1-s points. Why: a shift of the plant moves the ratio over 0.5 s
-(``GearboxParams.shift_time_s``) with a torque dip, and the torque comes back after it (and the
-lock-up clutch re-applies, 0.3-s time constant, above 15 m/s from third gear on): a rise and a
-peak of MA with the pedal steady, as UA gives, later than a 0.4-s window reaches. Measured on
-the validation trials (held out from fitting, inside the training trials) of the five 100/20
-folds of ``sim_protocol split``, never on their test trials: 8 of the 28 false alarms of the
-chain with the 0.4-s window came 0.45-1.05 s after the chain's shift test fired (13 of 212
-error onsets did); with 1.0 s, the only value tried, false alarms fell from 28 to 23 (paired
-over the 125 validation trials, bootstrap 95 % -11 to +1; 51 to 43, -16 to -1, without the
-hold-off) and detected errors from 175 to 174 of 212 (-3 to 0)."""
 
 HOLD_REARM_MPS2 = 0.2
 """The re-arm margin of the hold at fast points [m/s^2] (see :data:`HOLD_S`): about twice the
