@@ -1,6 +1,7 @@
 """The training command on a data-set folder, and what importing the package pulls in."""
 
 import json
+import math
 import subprocess
 import sys
 
@@ -61,3 +62,19 @@ def test_importing_the_detector_pulls_in_neither_torch_nor_sklearn():
         "assert not bad, bad\n"
     )
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_thresholds_are_set_with_the_numpy_pass(trained, table, monkeypatch):
+    # The chain's compiled pass differs from numpy's in the last bits; thresholds are set from
+    # the numpy pass, so a change of the compiled one must not move them.
+    from ua_sumo.detect.sequential import Mlp
+    from ua_sumo.detect.train import _probs
+
+    mlp = trained.model.peak
+    x = np.nan_to_num(table.features[:200, : len(mlp.mean)])
+    before = _probs(mlp, x)
+    expect = [1.0 / (1.0 + math.exp(-mlp.logit_numpy(r))) for r in x]
+    np.testing.assert_array_equal(before, expect)
+    monkeypatch.setattr(Mlp, "logit", lambda self, v: self.logit_numpy(v) + 1e-9)
+    monkeypatch.setattr(Mlp, "prob", lambda self, v: 0.5)
+    np.testing.assert_array_equal(_probs(mlp, x), before)

@@ -284,7 +284,12 @@ def mlp_from_state(state: dict, mean: np.ndarray, scale: np.ndarray, threshold: 
 
 
 def _probs(mlp: Mlp, x: np.ndarray) -> np.ndarray:
-    return np.array([mlp.prob(row) for row in x])
+    """Outputs of the rows of ``x`` by the numpy pass (``Mlp.logit_numpy``, the pass the
+    thresholds of the shipped card were set with): the chain's compiled pass differs from it in
+    the last bits, and a threshold is one of these outputs, so with it the same data and seed
+    would give thresholds that depend on whether numba is there."""
+    z = [mlp.logit_numpy(row) for row in x]
+    return np.array([1.0 / (1.0 + math.exp(-v)) if v > -700 else 0.0 for v in z])
 
 
 def recall_threshold(prob: np.ndarray, y: np.ndarray, target: float) -> float:
