@@ -405,12 +405,18 @@ def match_false_alarms(
 
 def warning_fa_per_h(episodes: Sequence[Episode], key: str) -> float:
     """False-alarm events per hour of normal rows of detector ``key``'s warnings."""
+    return _fa_per_h(episodes, [ep.warnings[key] for ep in episodes])
+
+
+def _fa_per_h(episodes: Sequence[Episode], warnings: Sequence[np.ndarray]) -> float:
+    """False-alarm events per hour of normal rows (UA and its grace left out), one warning
+    array per episode."""
     g = round(GRACE_S / STEP_S)
     n_fa, steps = 0, 0
-    for ep in episodes:
+    for ep, w in zip(episodes, warnings, strict=True):
         ua = ep.ua
         grace = grace_mask(ua, g)
-        n_fa += false_alarm_events(ua, ep.warnings[key], grace)
+        n_fa += false_alarm_events(ua, w, grace)
         steps += int(np.sum(~ua & ~grace))
     return n_fa / (steps * STEP_S / 3600.0) if steps else math.nan
 
@@ -426,14 +432,8 @@ def _held(values: np.ndarray, decided: np.ndarray) -> np.ndarray:
 
 
 def fa_rate(episodes: Sequence[Episode], score_key: str, threshold: float) -> float:
-    g = round(GRACE_S / STEP_S)
-    n_fa, steps = 0, 0
-    for ep in episodes:
-        ua = ep.ua
-        grace = grace_mask(ua, g)
-        n_fa += false_alarm_events(ua, ep.scores[score_key] >= threshold, grace)
-        steps += int(np.sum(~ua & ~grace))
-    return n_fa / (steps * STEP_S / 3600.0) if steps else math.nan
+    """False-alarm events per hour with warnings where the score reaches ``threshold``."""
+    return _fa_per_h(episodes, [ep.scores[score_key] >= threshold for ep in episodes])
 
 
 def choose_threshold(episodes: Sequence[Episode], key: str, grid: np.ndarray) -> float:
