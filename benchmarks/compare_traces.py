@@ -9,6 +9,7 @@ with that tree first on the import path; the Parquet files it writes are compare
 to NaN and every other value exactly.
 
     python benchmarks/compare_traces.py --against OLD_TREE [--duration 30] [--case NAME ...]
+        [--set SECTION.KEY=VALUE ...]
 
 Exit status 0 when every compared column is identical, 1 otherwise.
 """
@@ -89,6 +90,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--case", action="append", choices=sorted(CASES),
                     help="cases to run (default: all)")  # fmt: skip
     ap.add_argument("--keep", type=Path, default=None, help="keep the runs in this folder")
+    ap.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                    help="a config override added to every case, in both trees")  # fmt: skip
     args = ap.parse_args(argv)
     old_tree = args.against.resolve()
     if not (old_tree / "ua_sumo" / "__init__.py").is_file():
@@ -99,6 +102,7 @@ def main(argv: list[str] | None = None) -> int:
         root = args.keep or Path(tmp)
         for name in cases:
             run_args = [*CASES[name], "--duration", str(args.duration)]
+            run_args += [a for s in args.set for a in ("--set", s)]
             new_out, old_out = root / name / "new", root / name / "old"
             run_tree(HERE, run_args, new_out)
             run_tree(old_tree, run_args, old_out)
