@@ -51,7 +51,11 @@ def test_split_command_writes_a_report(tmp_path, drives, steps_per_point):
     assert sp.main(args) == 0
     text = (out / "REPORT.md").read_text()
     assert "Table 2.7, row 1" in text and "97.21%" in text  # the dissertation beside ours
-    assert text.count("| repeat ") == 2 and (out / "folds.png").stat().st_size > 0
+    # A row per fold in the per-fold table and in the peak-threshold choice's validation table.
+    assert text.count("| repeat ") == 4 and (out / "folds.png").stat().st_size > 0
+    assert "## The peak threshold: event-level against point-wise choice" in text
+    assert "| event-level choice |" in text and "| point-wise choice |" in text
+    assert "Paired, event minus point-wise" in text
     # The false-alarm table, and the paired table of the hold-off (on at 0.1-s points), twice.
     assert "## Where the false alarms come from" in text and "hold-off 4.0 s" in text
     assert text.count("| condition at the point | normal h (share) |") == 2

@@ -37,6 +37,10 @@ def test_train_command_writes_weights_and_card(tmp_path, drives, steps_per_point
     assert "Multilayer sequential" in (out / "CARD.md").read_text()
     model = load_model(out / "model.pt")
     assert model.rise.threshold == card["thresholds"]["rise"]
+    # The command's default: the peak threshold by the chain's event F-beta on validation.
+    sel = card["peak_threshold_selection"]
+    assert sel["chosen"] == "event" and model.peak.threshold == sel["event"]["threshold"]
+    assert "- peak threshold: the event choice" in (out / "CARD.md").read_text()
     # The same command again: the same weights (seeded, deterministic).
     first = (out / "model.pt").read_bytes()
     assert main(args) == 0

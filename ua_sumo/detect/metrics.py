@@ -126,6 +126,19 @@ class EventScore:
         return _ratio(self.n_detected, self.n_detected + self.n_false_alarm)
 
 
+def event_f_beta(n_detected: int, n_error: int, n_false_alarm: int, beta: float) -> float:
+    """F-beta of the event-level detection rate R (2.18) and precision P (2.19):
+    (1 + b^2) P R / (b^2 P + R) = (1 + b^2) D / (b^2 N_error + D + N_falsealarm), D the
+    detected errors; 0 when nothing is detected (NaN without errors). Near D = N_error with
+    few false alarms one more false alarm costs as much as 1 / b^2 more missed errors."""
+    if n_error <= 0:
+        return math.nan
+    if not beta > 0:
+        raise ValueError("event_f_beta: beta must be > 0")
+    b2 = beta * beta
+    return (1.0 + b2) * n_detected / (b2 * n_error + n_detected + n_false_alarm)
+
+
 def event_score(ua: np.ndarray, warning: np.ndarray, trial: np.ndarray | None = None) -> EventScore:
     ua = np.asarray(ua, dtype=bool)
     w = np.asarray(warning, dtype=bool)

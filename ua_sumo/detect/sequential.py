@@ -309,6 +309,34 @@ _output = tuple.__new__
 (all six fields given): the chain makes one per point."""
 
 
+class HoldOff:
+    """Stage 5, the alarm hold-off, with its state: ``ChainState.push`` asks it about every
+    peak that passed stages 1-4, and ``train.peak_threshold_sweep`` replays the same object
+    over such peaks at other peak thresholds (the stage reads only j and MA(j), so the replay
+    is the chain's decision)."""
+
+    __slots__ = ("hold_points", "rearm_mps2", "last_point", "last_ma")
+
+    def __init__(self, hold_points: int, rearm_mps2: float | None) -> None:
+        # No new warning within hold_points [-] of the last one, unless its peak's MA exceeds
+        # the held one's by more than rearm_mps2 [m/s^2] (None: never).
+        self.hold_points = hold_points
+        self.rearm_mps2 = rearm_mps2
+        self.last_point = -(10**9)
+        self.last_ma = math.inf
+
+    def admit(self, j: int, ma_j: float) -> bool:
+        """Whether a warning about peak j (MA(j) = ``ma_j``) stands; a standing one restarts
+        the hold, a suppressed one does not."""
+        rearm = self.rearm_mps2
+        if j - self.last_point <= self.hold_points and not (
+            rearm is not None and ma_j > self.last_ma + rearm
+        ):
+            return False
+        self.last_point, self.last_ma = j, ma_j
+        return True
+
+
 class ChainState:
     """Explicit state of the chain; ``push`` takes one point's values in time order.
 
@@ -347,14 +375,12 @@ class ChainState:
         )
         self._res_idx = np.ascontiguousarray(expected_inputs(m.features.names), dtype=np.int64)
         self._width = classifier_width(m.features.names)
-        self._hold = c.hold_points(tau)
+        self._holdoff = HoldOff(c.hold_points(tau), c.hold_rearm_mps2)
         # The settings push reads at every point, as plain attributes.
         self._rise_span = c.rise_span_points
         self._rise_min = c.rise_min_mps2
         self._peak_window = c.peak_window_points
         self._shift_drop = self._window + 2
-        self._last_warning = -(10**9)
-        self._last_warning_ma = math.inf
 
     def push(
         self,
@@ -435,14 +461,8 @@ class ChainState:
             r_k = self._res[-1]  # NaN (unknown) fails the comparison: no confirmation
             if not r_k >= p.confirm_min_residual_mps2:
                 warning, suppressed = False, "residual"
-        if warning:
-            rearm = p.hold_rearm_mps2
-            if j - self._last_warning <= self._hold and not (
-                rearm is not None and ma_j > self._last_warning_ma + rearm
-            ):
-                warning, suppressed = False, "hold"
-            else:
-                self._last_warning, self._last_warning_ma = j, ma_j
+        if warning and not self._holdoff.admit(j, ma_j):
+            warning, suppressed = False, "hold"
         return ChainOutput(j, warning, score, rise_prob, shift_prob, suppressed)
 
     def _vector(self, entry: list) -> tuple[np.ndarray, bool]:
@@ -472,6 +492,9 @@ class SeriesDetection:
     """Rise-classifier output at each point (NaN where it is no rise candidate)."""
     shift_prob: np.ndarray
     """Shift-classifier output about each point (NaN where it was not consulted)."""
+    suppressed: np.ndarray | None = None
+    """Per point, ``ChainOutput.suppressed``: why a peak over the threshold gave no warning
+    ('residual', 'hold', '': none)."""
 
 
 def detect_series(series: PointSeries, model: SequentialModel) -> SeriesDetection:
@@ -486,6 +509,7 @@ def detect_series(series: PointSeries, model: SequentialModel) -> SeriesDetectio
     dec = np.full(n, np.nan)
     rise = np.full(n, np.nan)
     shift = np.full(n, np.nan)
+    suppressed = np.full(n, "", dtype="<U8")
     chain = ChainState(model)
     for k in range(n):
         out = chain.push(
@@ -498,7 +522,8 @@ def detect_series(series: PointSeries, model: SequentialModel) -> SeriesDetectio
             score[out.point] = out.score
             dec[out.point] = series.time_s[k]
             shift[out.point] = out.shift_prob
-    return SeriesDetection(warn, score, dec, rise, shift)
+            suppressed[out.point] = out.suppressed
+    return SeriesDetection(warn, score, dec, rise, shift, suppressed)
 
 
 # --------------------------------------------------------------- training-set selection

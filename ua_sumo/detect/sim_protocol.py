@@ -51,6 +51,7 @@ from ua_sumo.detect.metrics import (
     bootstrap_median_interval,
     confusion,
     detection_by_magnitude,
+    event_f_beta,
     event_runs,
     event_score,
     false_alarms_by_condition,
@@ -63,7 +64,13 @@ from ua_sumo.detect.sequential import (
     residual_columns,
     shift_flags,
 )
-from ua_sumo.detect.train import TrainParams, params_for_interval, train_sequential
+from ua_sumo.detect.train import (
+    EVENT_BETA,
+    PEAK_THRESHOLD_CHOICES,
+    TrainParams,
+    params_for_interval,
+    train_sequential,
+)
 
 DISSERTATION_TABLE_2_7 = {
     "split": {"dr": (0.9721, 0.0055), "precision": (0.9957, 0.0035), "rt": (0.82, 0.19)},
@@ -391,9 +398,15 @@ class Setup:
     epochs: int = 400
     seed: int = 0
     peak_beta: float = 1.0
+    peak_threshold: str = "event"
+    """``TrainParams.peak_threshold_choice``; the other choice is scored beside it (paired)."""
+    event_beta: float = EVENT_BETA
 
     def train_params(self, seed: int) -> TrainParams:
-        return TrainParams(seed=seed, epochs=self.epochs, peak_beta=self.peak_beta)
+        return TrainParams(
+            seed=seed, epochs=self.epochs, peak_beta=self.peak_beta,
+            peak_threshold_choice=self.peak_threshold, event_beta=self.event_beta,
+        )  # fmt: skip
 
 
 def _load(setup: Setup):
@@ -407,8 +420,28 @@ def _load(setup: Setup):
 def _fold(table: PointTable, train_ids, test_ids, fp, sp, tau, tp: TrainParams, name: str,
           styles: dict[int, str] | None = None):  # fmt: skip
     train, test = table.select(np.asarray(train_ids)), table.select(np.asarray(test_ids))
-    model = train_sequential(train.series, fp, sp, tp).model
-    return score_with_plain(test.series, model, tau, name, series_styles(test, styles))
+    trained = train_sequential(train.series, fp, sp, tp)
+    test_styles = series_styles(test, styles)
+    res = score_with_plain(test.series, trained.model, tau, name, test_styles)
+    add_other_choice(res, trained, test.series, tau, test_styles)
+    return res
+
+
+def add_other_choice(res: FoldResult, trained, series, tau: float,
+                     styles: Sequence[str] | None = None) -> None:  # fmt: skip
+    """The fold's validation selection (``Trained.selection``) in ``res.extra['selection']``,
+    and the same test series scored by the same networks with the peak threshold of the other
+    choice in ``res.extra['other']`` (the paired comparison of the report)."""
+    sel = trained.selection
+    if not sel:
+        return
+    res.extra["selection"] = sel
+    other = "point" if sel["chosen"] == "event" else "event"
+    thr = sel[other]["threshold"]
+    model = trained.model
+    res.extra["other"] = score_series(
+        series, replace(model, peak=model.peak.with_threshold(thr)), tau, res.name, styles
+    )
 
 
 def without_stages(model: SequentialModel) -> SequentialModel | None:
@@ -481,6 +514,120 @@ def stage_lines(folds: Sequence[FoldResult], chain, seed: int = 0) -> list[str]:
         f"({_pct(removed / a['false_alarms']) if a['false_alarms'] else 'n/a'}, Wilson "
         f"{_pct(rlo)}-{_pct(rhi)}), {after} of them in the 3 s after an error; "
         f"{lost} detected errors lost.",
+    ]
+    return lines
+
+
+def _trial_counts(f: FoldResult) -> tuple[np.ndarray, np.ndarray]:
+    """Per test trial of a fold: errors detected and false alarms."""
+    ua, warn, trial = f.extra["ua"], f.extra["warn"], f.extra["trial"]
+    ids = np.unique(trial)
+    det = np.zeros(len(ids), dtype=np.int64)
+    fa = np.zeros(len(ids), dtype=np.int64)
+    for i, t in enumerate(ids):
+        m = trial == t
+        ev = event_score(ua[m], warn[m])
+        det[i], fa[i] = ev.n_detected, ev.n_false_alarm
+    return det, fa
+
+
+def paired_difference(a: Sequence[FoldResult], b: Sequence[FoldResult], seed: int = 0,
+                      n_boot: int = 4000) -> dict:  # fmt: skip
+    """b - a in errors detected and in false alarms over the same test trials of the same
+    folds, with percentile-bootstrap 95 % intervals over the (fold, trial) pairs."""
+    da, fa_a, db, fa_b = [], [], [], []
+    for fa_, fb_ in zip(a, b, strict=True):
+        d1, f1 = _trial_counts(fa_)
+        d2, f2 = _trial_counts(fb_)
+        da.append(d1), fa_a.append(f1), db.append(d2), fa_b.append(f2)
+    dd = np.concatenate(db) - np.concatenate(da)
+    df = np.concatenate(fa_b) - np.concatenate(fa_a)
+    rng = np.random.default_rng(seed)
+    idx = rng.integers(0, len(dd), size=(n_boot, len(dd))) if len(dd) else None
+    out = {"detected": int(dd.sum()), "false_alarms": int(df.sum()), "pairs": len(dd)}
+    for key, v in (("detected", dd), ("false_alarms", df)):
+        out[f"{key}_ci"] = (
+            tuple(np.quantile(v[idx].sum(axis=1), [0.025, 0.975])) if idx is not None
+            else (math.nan, math.nan)
+        )  # fmt: skip
+    return out
+
+
+def choice_lines(folds: Sequence[FoldResult], seed: int = 0) -> list[str]:
+    """The peak threshold by the event-level and the point-wise choice, paired: each fold's
+    validation counts (``Trained.selection``) and both scored on the same test trials."""
+    if not folds or any("other" not in f.extra for f in folds):
+        return []
+    chosen = folds[0].extra["selection"]["chosen"]
+    other = "point" if chosen == "event" else "event"
+    crit = folds[0].extra["selection"]["criterion"]
+    lines = [
+        f"The peak threshold of each fold is set on its validation trials (held out from "
+        f"fitting inside the training trials) by the {chosen} choice; the same networks with "
+        f"the {other} choice's threshold are scored beside it. Event choice: the online chain "
+        f"(hold-off included) at every candidate threshold, the highest {crit}. Point-wise: "
+        "F-beta of the held-out peak points.",
+        "",
+        "Validation trials (what the choice saw):",
+        "",
+        "| fold | threshold event / point | detected event / point | false alarms event / "
+        "point | event F-beta event / point |",
+        "|---|---|---|---|---|",
+    ]
+    tot = {k: [0, 0, 0, 0.0] for k in ("event", "point")}  # detected, errors, FA, hours
+    for f in folds:
+        sel = f.extra["selection"]
+        e, p = sel["event"], sel["point"]
+        for k, v in (("event", e), ("point", p)):
+            t = tot[k]
+            t[0] += v["detected"]
+            t[1] += v["errors"]
+            t[2] += v["false_alarms"]
+            t[3] += v["normal_hours"]
+        lines.append(
+            f"| {f.name} | {e['threshold']:.4f} / {p['threshold']:.4f} | {e['detected']} / "
+            f"{p['detected']} of {e['errors']} | {e['false_alarms']} / {p['false_alarms']} | "
+            f"{e['f_beta']:.4f} / {p['f_beta']:.4f} |"
+        )
+    beta = float(folds[0].extra["selection"]["beta"])
+    cells = []
+    for k in ("event", "point"):
+        d, n, fa, h = tot[k]
+        cells.append((d, n, fa, h, event_f_beta(d, n, fa, beta)))
+    (de, ne, fe, he, f_e), (dp, _, fp_, hp, f_p) = cells
+    lines.append(
+        f"| all | - | {de} / {dp} of {ne} | {fe} ({fe / he:.1f}/h) / {fp_} ({fp_ / hp:.1f}/h) "
+        f"| {f_e:.4f} / {f_p:.4f} |"
+    )
+    alt = [f.extra["other"] for f in folds]
+    ev_folds, pt_folds = (folds, alt) if chosen == "event" else (alt, folds)
+    lines += [
+        "",
+        "Test trials, the same networks (pooled over the folds):",
+        "",
+        "| peak threshold | detection rate (95 %) | false alarms | per hour (95 %) | precision "
+        "(95 %) | median RT [s] | p95 RT [s] |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for label, fs in (("event-level choice", ev_folds), ("point-wise choice", pt_folds)):
+        s = summarise(fs, seed)
+        lo, hi = s["dr_ci"]
+        flo, fhi = s["fa_per_h_ci"]
+        plo, phi = s["precision_ci"]
+        lines.append(
+            f"| {label} | {_pct(s['dr'])} ({_pct(lo)}-{_pct(hi)}); {s['detected']} of "
+            f"{s['errors']} | {s['false_alarms']} | {s['fa_per_h']:.1f} ({flo:.1f}-{fhi:.1f}) | "
+            f"{_pct(s['precision'])} ({_pct(plo)}-{_pct(phi)}) | {_sec(s['rt_median'][0])} | "
+            f"{_sec(s['rt_p95'][0])} |"
+        )
+    d = paired_difference(pt_folds, ev_folds, seed)
+    dlo, dhi = d["detected_ci"]
+    flo, fhi = d["false_alarms_ci"]
+    lines += [
+        "",
+        f"Paired, event minus point-wise, over {d['pairs']} (fold, test trial) pairs "
+        f"(bootstrap 95 %): errors detected {d['detected']:+d} ({dlo:+.0f} to {dhi:+.0f}), "
+        f"false alarms {d['false_alarms']:+d} ({flo:+.0f} to {fhi:+.0f}).",
     ]
     return lines
 
@@ -684,7 +831,11 @@ def report(kind: str, folds: Sequence[FoldResult], facts: dict, setup: Setup, ou
         "",
         f"Data: `{setup.data_dir.name}`, {facts['trials']} trials; points every "
         f"{facts['tau']} s ({setup.rows_per_point} rows); {len(folds)} folds"
-        + f"; peak threshold at the best F-beta, beta = {setup.peak_beta}"
+        + (
+            f"; peak threshold by the online chain's event F-beta, beta = {setup.event_beta:.3g}"
+            if setup.peak_threshold == "event"
+            else f"; peak threshold at the best point-wise F-beta, beta = {setup.peak_beta}"
+        )
         + (f" ({facts['split']} trials)" if "split" in facts else "")
         + f"; seed {setup.seed}; {setup.epochs} training epochs. Taps every "
         f"{fp.tap_spacing_points} points; rise over {sp.rise_span_points} points of > "
@@ -696,6 +847,10 @@ def report(kind: str, folds: Sequence[FoldResult], facts: dict, setup: Setup, ou
     ]
     lines += _summary_lines(s, DISSERTATION_TABLE_2_7.get(kind))
     lines += ["", "## Per fold", ""] + _fold_table(folds)
+    choice = choice_lines(folds, setup.seed)
+    if choice:
+        lines += ["", "## The peak threshold: event-level against point-wise choice", ""]
+        lines += choice
     lines += ["", "## Detection rate over UA magnitude", ""] + _magnitude_lines(folds)
     misses = miss_lines(folds)
     if misses:
@@ -849,7 +1004,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         p.add_argument("--epochs", type=int, default=400)
         p.add_argument("--seed", type=int, default=0)
         p.add_argument("--max-folds", type=int, default=None, help="run only the first N folds")
-        p.add_argument("--peak-beta", type=float, default=1.0, help="F-beta of the peak threshold")
+        p.add_argument("--peak-beta", type=float, default=1.0,
+                       help="point-wise F-beta of the peak threshold")  # fmt: skip
+        p.add_argument(
+            "--peak-threshold",
+            choices=PEAK_THRESHOLD_CHOICES,
+            default="event",
+            help="peak threshold choice (the other one is scored beside it)",
+        )
         if kind == "split":
             p.add_argument("--repeats", type=int, default=5)
             p.add_argument("--train-trials", type=int, default=100)
@@ -865,7 +1027,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.kind == "realtime":
         text = realtime(args.sets, args.out, args.weights)
     else:
-        setup = Setup(args.data_dir, args.rows_per_point, args.epochs, args.seed, args.peak_beta)
+        setup = Setup(
+            args.data_dir, args.rows_per_point, args.epochs, args.seed, args.peak_beta,
+            args.peak_threshold,
+        )  # fmt: skip
         folds, facts = run_folds(
             setup, args.kind, getattr(args, "repeats", 5), getattr(args, "train_trials", 100),
             args.max_folds,

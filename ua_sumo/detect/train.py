@@ -12,11 +12,29 @@ Reproducible: the weights are initialised from a ``torch.Generator`` seeded from
 batch Adam (no shuffling), ``torch.use_deterministic_algorithms(True)`` and one thread while
 training (both restored afterwards); the same data and seed give the same weights bit for bit.
 
-Thresholds (the "adjustable" last transfer functions), set on the points of held-out training
-trials (``validation_fraction``; the networks are fitted on the others): the rise classifier's is
-the highest that keeps ``rise_target_dr`` of the UA points ("a high detection rate regardless of
-its accuracy"); the peak and shift classifiers' maximise F1 ("a balance between the detection
-rate and accuracy").
+Thresholds (the "adjustable" last transfer functions), set on held-out training trials
+(``validation_fraction``; the networks are fitted on the others): the rise classifier's is the
+highest that keeps ``rise_target_dr`` of the UA points ("a high detection rate regardless of its
+accuracy"); the shift classifier's maximises point-wise F1. The peak classifier's ("a balance
+between the detection rate and accuracy") is chosen by ``TrainParams.peak_threshold_choice``:
+
+* ``"event"`` (the commands' default): the measures the reports give. The exact online chain
+  (``ChainState``, stages 1-5, the hold-off included) runs over the validation trials, and at
+  every peak threshold at which its warnings change the validation errors detected (2.18) and
+  false alarms (2.19) are counted; the threshold with the highest event F-beta
+  (``metrics.event_f_beta``) of the two is taken, with beta^2 = ``event_beta``^2 = 0.5. Why 0.5:
+  near the corner one more false alarm costs as much as 1 / beta^2 more missed errors, and the
+  issue's targets (detection rate >= 99 %, precision >= 99.5 %) allow twice as many misses
+  (1 % of the errors) as false alarms (0.5 % of the warnings). Decided before any test fold
+  was scored. (False alarms per hour, the third target, are this count over the normal hours,
+  which no threshold changes; a budget on them alone would be decided by one or two alarms in
+  the 0.3-0.4 h of normal driving a validation set holds.)
+* ``"point"``: the earlier choice, F-beta (``peak_beta``) of the held-out peak points, each
+  scored alone (``f1_threshold``); blind to the hold-off and to a repeat warning about an error
+  already warned about.
+
+Either way ``Trained.selection`` holds both choices' validation counts (the same networks: a
+paired comparison), and the card shows them.
 """
 
 from __future__ import annotations
@@ -27,7 +45,7 @@ import math
 import shlex
 import sys
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -36,6 +54,7 @@ from ua_sumo.detect.data import load_trials, point_table, row_interval_s, split_
 from ua_sumo.detect.features import FeatureParams, PointSeries, feature_matrix
 from ua_sumo.detect.metrics import (
     confusion,
+    event_f_beta,
     event_runs,
     event_score,
     false_alarms_per_hour,
@@ -43,6 +62,7 @@ from ua_sumo.detect.metrics import (
     settled_normal,
 )
 from ua_sumo.detect.sequential import (
+    HoldOff,
     Mlp,
     SequentialModel,
     SequentialParams,
@@ -55,6 +75,12 @@ from ua_sumo.detect.sequential import (
 from ua_sumo.detect.smoothing import SmoothingParams
 
 MODEL_FORMAT = 1
+
+PEAK_THRESHOLD_CHOICES = ("event", "point")
+"""``TrainParams.peak_threshold_choice``: event-level on the online chain, or point-wise."""
+
+EVENT_BETA = math.sqrt(0.5)
+"""beta of the event F-beta that sets the peak threshold (see the module docstring) [-]."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -94,8 +120,18 @@ class TrainParams:
     settle_s: float = 1.0
     """Points this soon after UA are left out of its training set [s]."""
     peak_beta: float = 1.0
-    """The peak threshold maximises F-beta on the held-out points (1: F1, "a balance between
-    the detection rate and accuracy"; below 1 favours precision) [-]."""
+    """With ``peak_threshold_choice="point"``: the peak threshold maximises F-beta on the
+    held-out points (1: F1, "a balance between the detection rate and accuracy"; below 1
+    favours precision) [-]."""
+    peak_threshold_choice: str = "point"
+    """How the peak threshold is set on the validation trials: "event" (the online chain's
+    event F-beta of 2.18-2.19, ``choose_peak_threshold``) or "point" (``f1_threshold``); see
+    the module docstring. "point" here, so that a caller that trains on a few drives (tests,
+    the model-based report, the car-following protocol, whose 1-s points are scored point-wise
+    by 2.27) keeps what it had; the commands (this module's and ``sim_protocol``'s) default
+    to "event"."""
+    event_beta: float = EVENT_BETA
+    """beta of the event F-beta of ``peak_threshold_choice="event"`` [-]."""
     ua_window_s: float | None = None
     """UA points later than this after their error's first point are left out of the
     classifiers' training and threshold points (None: every UA point counts). A 3-s error's
@@ -107,6 +143,13 @@ class TrainParams:
             raise ValueError("TrainParams.regression_batch_points must be >= 1 (or None)")
         if self.ua_window_s is not None and not self.ua_window_s > 0:
             raise ValueError("TrainParams.ua_window_s must be > 0 (or None)")
+        if self.peak_threshold_choice not in PEAK_THRESHOLD_CHOICES:
+            raise ValueError(
+                f"TrainParams.peak_threshold_choice must be one of {PEAK_THRESHOLD_CHOICES}, "
+                f"not {self.peak_threshold_choice!r}"
+            )
+        if not self.event_beta > 0:
+            raise ValueError("TrainParams.event_beta must be > 0")
 
 
 @dataclass(frozen=True, slots=True)
@@ -317,6 +360,131 @@ def f1_threshold(prob: np.ndarray, y: np.ndarray, beta: float = 1.0) -> float:
 
 
 @dataclass(frozen=True, slots=True)
+class PeakCandidates:
+    """The peaks of one validation series that passed stages 1-3 of the chain, in time order,
+    and what stages 4-5 and the counts of 2.18-2.19 need of them. A peak's score is the peak
+    classifier's output, and no peak threshold changes which peaks get one (stages 1-3 read the
+    rise and shift thresholds only), so the chain at any peak threshold t warns about exactly
+    those with score >= t that pass stage 4 and the hold-off (``replay_warnings``)."""
+
+    point: np.ndarray
+    """j, the peak points [-]."""
+    score: np.ndarray
+    """The peak classifier's output at j [0, 1]."""
+    ma: np.ndarray
+    """MA(j), what the hold-off's re-arm compares [m/s^2]."""
+    confirmed: np.ndarray
+    """Whether j passes stage 4 (the residual confirmation; all when it is off)."""
+    error: np.ndarray
+    """Index of the error (``event_runs``) j lies in; -1: a normal point."""
+    n_error: int
+    """Errors of the series [-]."""
+    normal_points: int
+    """Normal points of the series [-]."""
+
+
+def peak_candidates(series: PointSeries, model: SequentialModel) -> PeakCandidates:
+    """Run the chain (``detect_series``: ``ChainState``, the online code) over ``series`` with
+    the peak threshold at 0, so that every scored peak reaches stages 4-5, and keep them."""
+    probe = replace(model, peak=model.peak.with_threshold(0.0))
+    d = detect_series(series, probe)
+    pts = np.nonzero(d.score > 0.0)[0]
+    runs = event_runs(series.ua)
+    err = np.full(len(series), -1, dtype=np.int64)
+    for i, (a, b) in enumerate(runs):
+        err[a:b] = i
+    suppressed = d.suppressed if d.suppressed is not None else np.full(len(series), "")
+    return PeakCandidates(
+        pts, d.score[pts], np.asarray(series.ma, float)[pts], suppressed[pts] != "residual",
+        err[pts], len(runs), int(np.sum(~np.asarray(series.ua, bool))),
+    )  # fmt: skip
+
+
+def replay_warnings(
+    c: PeakCandidates, threshold: float, hold_points: int, rearm_mps2: float | None
+) -> np.ndarray:
+    """Which candidates the chain warns about at peak threshold ``threshold``: score >= it
+    (and > 0, as in ``ChainState.push``), stage 4 passed, and admitted by a fresh
+    ``sequential.HoldOff``, the stage-5 object of the chain itself."""
+    hold = HoldOff(hold_points, rearm_mps2)
+    out = np.zeros(len(c.point), dtype=bool)
+    for i in np.nonzero((c.score >= threshold) & (c.score > 0.0) & c.confirmed)[0]:
+        out[i] = hold.admit(int(c.point[i]), float(c.ma[i]))
+    return out
+
+
+@dataclass(frozen=True, slots=True)
+class ThresholdPoint:
+    """The validation counts of the chain at one peak threshold."""
+
+    threshold: float
+    errors: int
+    detected: int
+    """Errors with at least one warning (2.18) [-]."""
+    false_alarms: int
+    """Normal points with a warning (2.19) [-]."""
+    normal_hours: float
+    f_beta: float
+    """``metrics.event_f_beta`` of the counts [-]."""
+
+    @property
+    def false_alarms_per_hour(self) -> float:
+        return self.false_alarms / self.normal_hours if self.normal_hours > 0 else math.nan
+
+
+def threshold_point(
+    cands: Sequence[PeakCandidates], threshold: float, hold_points: int,
+    rearm_mps2: float | None, beta: float, point_interval_s: float,
+) -> ThresholdPoint:  # fmt: skip
+    """Errors detected and false alarms of the chain at ``threshold`` over all ``cands``."""
+    errors = detected = false_alarms = normal = 0
+    for c in cands:
+        w = replay_warnings(c, threshold, hold_points, rearm_mps2)
+        hit = c.error[w]
+        detected += len(np.unique(hit[hit >= 0]))
+        false_alarms += int(np.sum(hit < 0))
+        errors += c.n_error
+        normal += c.normal_points
+    f = event_f_beta(detected, errors, false_alarms, beta) if errors else math.nan
+    hours = normal * point_interval_s / 3600.0
+    return ThresholdPoint(float(threshold), errors, detected, false_alarms, hours, f)
+
+
+def choose_peak_threshold(
+    cands: Sequence[PeakCandidates], hold_points: int, rearm_mps2: float | None, beta: float,
+    point_interval_s: float,
+) -> tuple[ThresholdPoint, list[ThresholdPoint]] | None:  # fmt: skip
+    """The event-level peak threshold: the chain's counts at every distinct candidate score s
+    (the thresholds at which its warnings change), the highest ``f_beta`` taken, the highest
+    threshold among equals (fewer warnings for the same score). The threshold returned lies
+    halfway between that s and the next lower candidate score (the same warnings on these
+    trials; no candidate sits on it, so the last bits of a forward pass cannot flip one),
+    rounded to 10 decimals where that keeps it strictly inside. None without candidates or
+    errors. Also the whole sweep, highest threshold first."""
+    scores = np.unique(np.concatenate([c.score[c.score > 0.0] for c in cands] or [np.empty(0)]))
+    if not len(scores) or not sum(c.n_error for c in cands):
+        return None
+    sweep = [
+        threshold_point(cands, float(t), hold_points, rearm_mps2, beta, point_interval_s)
+        for t in scores[::-1]
+    ]
+    best = 0
+    for i, pt in enumerate(sweep):
+        if pt.f_beta > sweep[best].f_beta:
+            best = i
+    hi = sweep[best].threshold
+    k = len(scores) - 1 - best  # index of hi in the ascending scores
+    thr = hi
+    if k > 0:
+        lo = float(scores[k - 1])
+        thr = 0.5 * (lo + hi)
+        rounded = round(thr, 10)
+        if lo < rounded <= hi:
+            thr = rounded
+    return replace(sweep[best], threshold=thr), sweep
+
+
+@dataclass(frozen=True, slots=True)
 class Trained:
     model: SequentialModel
     states: dict
@@ -324,6 +492,10 @@ class Trained:
     counts: dict
     """Per stage: training points and UA points among them."""
     notes: tuple[str, ...]
+    selection: dict = field(default_factory=dict)
+    """The peak threshold on the validation trials by each choice (``peak_threshold_choice``)
+    with the chain's counts there: {"chosen", "criterion", "event": {...}, "point": {...}}
+    (empty without validation trials)."""
 
 
 def train_sequential(
@@ -403,7 +575,44 @@ def train_sequential(
     model = SequentialModel(
         features, chain, mlps["rise"], mlps["peak"], mlps["shift"], mlps["expected"]
     )  # type: ignore[arg-type]
-    return Trained(model, states, counts, tuple(notes))
+    validation = [s for i, s in enumerate(series) if i in val_idx]
+    selection = peak_selection(validation, model, tp)
+    if selection and tp.peak_threshold_choice == "event":
+        thr = selection["event"]["threshold"]
+        model = replace(model, peak=model.peak.with_threshold(thr))
+        states["peak"] = {**states["peak"], "threshold": thr}
+    elif not selection and tp.peak_threshold_choice == "event":
+        notes.append("peak threshold point-wise: no validation errors or peaks to choose by events")
+    return Trained(model, states, counts, tuple(notes), selection)
+
+
+def peak_selection(validation: Sequence[PointSeries], model: SequentialModel,
+                   tp: TrainParams) -> dict:  # fmt: skip
+    """Both peak-threshold choices on the validation series with the chain's counts there
+    (``model`` carries the point-wise one); empty when the event choice has nothing to go on."""
+    if not validation:
+        return {}
+    tau = model.features.point_interval_s
+    hold, rearm = model.chain.hold_points(tau), model.chain.hold_rearm_mps2
+    cands = [peak_candidates(s, model) for s in validation]
+    chosen = choose_peak_threshold(cands, hold, rearm, tp.event_beta, tau)
+    if chosen is None:
+        return {}
+    event, sweep = chosen
+    point = threshold_point(cands, model.peak.threshold, hold, rearm, tp.event_beta, tau)
+    return {
+        "chosen": tp.peak_threshold_choice,
+        "criterion": f"event F-beta of (2.18, 2.19), beta^2 = {tp.event_beta**2:.3g}",
+        "beta": tp.event_beta,
+        "validation_trials": len(validation),
+        "event": _point_dict(event),
+        "point": _point_dict(point),
+        "sweep_thresholds": len(sweep),
+    }
+
+
+def _point_dict(pt: ThresholdPoint) -> dict:
+    return {**asdict(pt), "false_alarms_per_hour": pt.false_alarms_per_hour}
 
 
 # ------------------------------------------------------------------------------ settings
@@ -579,7 +788,25 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--peak-window", type=int, default=None, help="points to find a peak in")
     ap.add_argument("--residual-taps", type=int, default=None, help="expected-MA residual taps")
     ap.add_argument("--hold", type=float, default=None, help="alarm hold-off after a warning [s]")
-    ap.add_argument("--peak-beta", type=float, default=1.0, help="F-beta of the peak threshold")
+    ap.add_argument(
+        "--peak-beta",
+        type=float,
+        default=1.0,
+        help="point-wise F-beta of the peak threshold (--peak-threshold point)",
+    )
+    ap.add_argument(
+        "--peak-threshold",
+        choices=PEAK_THRESHOLD_CHOICES,
+        default="event",
+        help="peak threshold by the online chain's event F-beta on the validation "
+        "trials (event) or by point-wise F-beta (point)",
+    )
+    ap.add_argument(
+        "--event-beta",
+        type=float,
+        default=EVENT_BETA,
+        help="beta of the event F-beta (default: sqrt(0.5))",
+    )
     ap.add_argument("--ua-window", type=float, default=None,
                     help="train on the first S s of each error only [s]")  # fmt: skip
     ap.add_argument("--note", action="append", default=[], help="a line for the card")
@@ -592,8 +819,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         args.hold,
     )  # fmt: skip
     tp = TrainParams(
-        seed=args.seed, epochs=args.epochs, peak_beta=args.peak_beta, ua_window_s=args.ua_window
-    )
+        seed=args.seed, epochs=args.epochs, peak_beta=args.peak_beta, ua_window_s=args.ua_window,
+        peak_threshold_choice=args.peak_threshold, event_beta=args.event_beta,
+    )  # fmt: skip
     table = point_table(trials, fp, args.rows_per_point)
     n_train = args.train_trials or max(1, round(0.7 * len(trials)))
     split_seed, _ = np.random.SeedSequence(args.seed).spawn(2)
@@ -624,6 +852,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "train_params": asdict(tp),
         "stage_points": trained.counts,
         "thresholds": {k: v["threshold"] for k, v in trained.states.items() if k != "expected"},
+        "peak_threshold_selection": trained.selection,
         "notes": list(trained.notes) + list(args.note),
         "metrics_train": metrics_train,
         "metrics_test": metrics_test,
@@ -676,6 +905,7 @@ def card_markdown(card: dict) -> str:
         "- chain: " + ", ".join(f"{k} {v}" for k, v in card["chain_params"].items()),
         "- thresholds: " + ", ".join(f"{k} {v:.3f}" for k, v in card["thresholds"].items()),
     ]
+    lines += _selection_lines(card.get("peak_threshold_selection") or {})
     lines += [f"- note: {n}" for n in card["notes"]]
     lines += ["", "| metric | train | test |", "|---|---|---|"]
     for key in ("points", "errors", "detected", "false_alarms", "detection_rate", "precision",
@@ -684,6 +914,24 @@ def card_markdown(card: dict) -> str:
         a, b = card["metrics_train"][key], card["metrics_test"][key]
         lines.append(f"| {key} | {_fmt(a)} | {_fmt(b)} |")
     return "\n".join(lines) + "\n"
+
+
+def _selection_lines(sel: dict) -> list[str]:
+    """The card's lines on the peak threshold: both choices on the validation trials."""
+    if not sel:
+        return []
+    out = [
+        f"- peak threshold: the {sel['chosen']} choice; on the {sel['validation_trials']} "
+        f"validation trials (held out from fitting), the online chain with its hold-off:"
+    ]
+    for key, label in (("event", f"event ({sel['criterion']})"), ("point", "point-wise F-beta")):
+        v = sel[key]
+        out.append(
+            f"  - {label}: threshold {v['threshold']:.6g}, {v['detected']}/{v['errors']} errors, "
+            f"{v['false_alarms']} false alarms ({v['false_alarms_per_hour']:.2f} per hour of "
+            f"{v['normal_hours']:.2f} h), event F-beta {v['f_beta']:.4f}"
+        )
+    return out
 
 
 def _fmt(v: float | int) -> str:
