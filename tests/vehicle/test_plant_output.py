@@ -66,3 +66,78 @@ def test_int_inputs_give_the_float_inputs_result():
     assert np.array_equal(runs[0][2], runs[1][2])
     if hasattr(k.advance, "signatures"):
         assert len(k.advance.signatures) == 1
+
+
+def _reference_output(car, inp):
+    """PlantOutput's fields read one by one from the state and the last sub-step's outputs,
+    as the field docs define them (the straightforward reading the step must equal)."""
+    import math
+
+    from ua_sumo.vehicle.params import RPM_TO_RADPS
+
+    x, a = car._x, car._aux
+    vx, vy = float(x[k.X_VX]), float(x[k.X_VY])
+    tb = [float(a[k.A_TB0 + i]) for i in range(4)]
+    return {
+        "accel_pedal": inp.accel_pedal, "throttle": float(x[k.X_THR]),
+        "brake_pedal": inp.brake_pedal, "steering_wheel_rad": inp.steering_wheel_rad,
+        "engine_rpm": float(x[k.X_WE]) / RPM_TO_RADPS, "speed_mps": math.hypot(vx, vy),
+        "yaw_rate_radps": float(x[k.X_R]), "long_accel_mps2": float(x[k.X_AX]),
+        "vx_mps": vx, "vy_mps": vy, "vz_mps": vx * math.sin(math.atan(inp.grade)),
+        "gear": int(x[k.X_GEAR]), "engine_torque_nm": float(a[k.A_TE]),
+        "wheel_torque_nm": a[k.A_TW0 : k.A_TW0 + 4], "tyre_fx_n": a[k.A_FX0 : k.A_FX0 + 4],
+        "tyre_fy_n": a[k.A_FY0 : k.A_FY0 + 4], "tyre_fz_n": a[k.A_FZ0 : k.A_FZ0 + 4],
+        "brake_torque_nm": abs(tb[0]) + abs(tb[1]) + abs(tb[2]) + abs(tb[3]),
+    }  # fmt: skip
+
+
+def _hard_scripts():
+    """(start speed, grade, inputs per step): a launch with a shift, an ABS stop, stop and go,
+    holding and rolling back on a grade, torque and wheel-speed UA, a weak brake with assist,
+    steering."""
+    launch = [PlantInput(1.0, 0.0, 0.0, 0.0)] * 300
+    abs_stop = [PlantInput(0.0, 1.0, 0.05, 0.0)] * 200
+    stop_go = [PlantInput(0.6, 0.0, 0.0, 0.01) if (i // 50) % 2 else PlantInput(0.0, 0.5, 0.0,
+               0.01) for i in range(300)]  # fmt: skip
+    grade = [PlantInput(0.0, 0.4 if i < 100 else 0.0, 0.0, 0.12) for i in range(250)]
+    faults = [PlantInput(0.3, 0.0, 0.2, 0.03, 60.0 if i < 100 else 0.0,
+                         0.1 if i >= 100 else 0.0) for i in range(200)]  # fmt: skip
+    weak = [PlantInput(0.0, 0.5, -0.1, -0.02, brake_effectiveness=0.5, assist_brake=0.2,
+                       throttle_limit=0.0)] * 150  # fmt: skip
+    return [(0.0, 0.0, launch), (25.0, 0.0, abs_stop), (0.0, 0.01, stop_go), (0.0, 0.12, grade),
+            (15.0, 0.03, faults), (20.0, -0.02, weak)]  # fmt: skip
+
+
+def test_output_is_the_state_read_as_each_field_defines_it():
+    # Bit for bit and type for type (Python floats, an int gear), on every step of the hard
+    # scripts; the per-wheel arrays are copies, not views of the plant's state.
+    car = Vehicle()
+    seen = set()
+    for v0, grade, inputs in _hard_scripts():
+        car.reset(v0, grade)
+        for inp in inputs:
+            out = car.step(inp, STEP_S)
+            for name, want in _reference_output(car, inp).items():
+                got = getattr(out, name)
+                if isinstance(want, np.ndarray):
+                    assert np.array_equal(got, want) and not np.shares_memory(got, car._work)
+                else:
+                    assert got == want and type(got) is type(want), (name, got, want)
+            seen.add((out.gear, out.brake_torque_nm > 0.0, out.speed_mps < 0.1))
+    assert {g for g, _, _ in seen} >= {1, 2, 3} and (1, True, True) in seen
+
+
+def test_a_new_step_length_takes_its_own_sub_steps():
+    # The sub-step count is kept per step length: a change of dt_s counts anew, and a length
+    # that is no whole number of sub-steps is refused after a good one too.
+    halves, whole = Vehicle(), Vehicle()
+    for car in (halves, whole):
+        car.reset(10.0, 0.0)
+    inp = PlantInput(0.4, 0.0, 0.1, 0.0)
+    whole.step(inp, STEP_S)
+    halves.step(inp, STEP_S / 2)
+    assert not np.array_equal(halves._x, whole._x)
+    halves.step(inp, STEP_S / 2)
+    assert np.array_equal(halves._x, whole._x)
+    with np.testing.assert_raises(ValueError):
+        halves.step(inp, 0.0105)

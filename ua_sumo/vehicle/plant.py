@@ -20,6 +20,7 @@ import numpy as np
 
 from ua_sumo.constants import AIR_DENSITY_KGPM3, GRAVITY_MPS2, STEP_S
 from ua_sumo.signals import PlantInput, PlantOutput
+from ua_sumo.slots import slot_builder
 from ua_sumo.vehicle import _kernel as k
 from ua_sumo.vehicle.params import RPM_TO_RADPS, VehicleParams, midsize_sedan
 
@@ -132,11 +133,12 @@ def _pack(vp: VehicleParams) -> np.ndarray:
     return np.array([float(values[name]) for name in k.PARAM_NAMES])
 
 
-_WHEEL_BLOCK = slice(k.A_FX0, k.A_TW0 + 4)
-"""The aux block of the per-wheel outputs (tyre forces, aligning moments, wheel torques)."""
-_FX, _FY, _FZ, _TW = (
-    slice(i - k.A_FX0, i - k.A_FX0 + 4) for i in (k.A_FX0, k.A_FY0, k.A_FZ0, k.A_TW0)
-)
+_OUT_AT = np.array([k.X_THR, k.X_WE, k.X_R, k.X_AX, k.X_VX, k.X_VY, k.X_GEAR,
+                    *(k.N_STATE + i for i in (k.A_TE, *range(k.A_TB0, k.A_TB0 + 4)))])  # fmt: skip
+"""Where ``_output`` reads its scalars in the state+outputs array (``Vehicle._work``)."""
+_WHEEL_AT = np.array([k.A_FX0, k.A_FY0, k.A_FZ0, k.A_TW0])[:, None] + np.arange(4)
+"""The aux blocks of the per-wheel outputs (tyre forces Fx, Fy, Fz and the wheel torques)."""
+_build_output = slot_builder(PlantOutput)
 
 
 def _check_input(inp: PlantInput) -> None:
@@ -194,6 +196,7 @@ class Vehicle:
         self._aux = self._work[k.N_STATE :]
         self._grade = 0.0
         self._last = PlantInput(0.0, 0.0, 0.0, 0.0)
+        self._dt_s, self._n_sub = math.nan, 0  # the last step length and its sub-steps
         self.reset(0.0, 0.0)
 
     # ------------------------------------------------------------------ Plant interface
@@ -273,16 +276,18 @@ class Vehicle:
     def step(self, inp: PlantInput, dt_s: float) -> PlantOutput:
         """Advance by ``dt_s`` (a whole number of sub-steps) under ``inp``."""
         _check_input(inp)
-        h = self.params.substep_s
-        n_sub = round(dt_s / h)
-        if n_sub < 1 or abs(n_sub * h - dt_s) > 1e-9:
-            raise ValueError(f"dt_s={dt_s} is not a whole number of sub-steps of {h} s")
+        if dt_s != self._dt_s:  # the sub-step count, checked once per step length
+            h = self.params.substep_s
+            n_sub = round(dt_s / h)
+            if n_sub < 1 or abs(n_sub * h - dt_s) > 1e-9:
+                raise ValueError(f"dt_s={dt_s} is not a whole number of sub-steps of {h} s")
+            self._dt_s, self._n_sub = dt_s, n_sub
         # Floats always (an int would make numba compile another signature in the episode).
-        k.advance(self._work, self._model, n_sub, h, float(inp.accel_pedal),
-                  float(inp.brake_pedal), float(inp.steering_wheel_rad), float(inp.grade),
-                  float(inp.engine_torque_offset_nm), float(inp.drive_wheel_speed_offset_mps),
-                  float(inp.brake_effectiveness), float(inp.assist_brake),
-                  float(inp.throttle_limit))  # fmt: skip
+        k.advance(self._work, self._model, self._n_sub, self.params.substep_s,
+                  float(inp.accel_pedal), float(inp.brake_pedal), float(inp.steering_wheel_rad),
+                  float(inp.grade), float(inp.engine_torque_offset_nm),
+                  float(inp.drive_wheel_speed_offset_mps), float(inp.brake_effectiveness),
+                  float(inp.assist_brake), float(inp.throttle_limit))  # fmt: skip
         self._grade = inp.grade
         self._last = inp
         return self._output(inp)
@@ -341,34 +346,17 @@ class Vehicle:
         return self._aux[k.A_MZ0 : k.A_MZ0 + 4].copy()
 
     def _output(self, inp: PlantInput) -> PlantOutput:
-        # Python floats read once from the state and aux arrays (indexing numpy scalars one by
-        # one costs more than the rest of the output); same values.
-        x, aux = self._x.tolist(), self._aux
-        a = aux.tolist()
-        vx, vy = x[k.X_VX], x[k.X_VY]
-        gamma = math.atan(inp.grade)
-        b = k.A_TB0
-        # The four per-wheel arrays as views of one copy of the aux block that holds them.
-        block = aux[_WHEEL_BLOCK].copy()
-        return PlantOutput(
-            accel_pedal=inp.accel_pedal,
-            throttle=x[k.X_THR],
-            brake_pedal=inp.brake_pedal,
-            steering_wheel_rad=inp.steering_wheel_rad,
-            engine_rpm=x[k.X_WE] / RPM_TO_RADPS,
-            speed_mps=math.hypot(vx, vy),
-            yaw_rate_radps=x[k.X_R],
-            long_accel_mps2=x[k.X_AX],
-            vx_mps=vx,
-            vy_mps=vy,
-            vz_mps=vx * math.sin(gamma),
-            gear=int(x[k.X_GEAR]),
-            engine_torque_nm=a[k.A_TE],
-            wheel_torque_nm=block[_TW],
-            tyre_fx_n=block[_FX],
-            tyre_fy_n=block[_FY],
-            tyre_fz_n=block[_FZ],
+        # The scalars read as Python floats in one call (indexing numpy scalars one by one
+        # costs more than the rest), the per-wheel arrays as the rows of one new array, and the
+        # PlantOutput built through its slots (``ua_sumo.slots``): the values of PlantOutput's
+        # fields as it defines them.
+        thr, we, r, ax, vx, vy, gear, te, b0, b1, b2, b3 = self._work[_OUT_AT].tolist()
+        fx, fy, fz, tw = self._aux[_WHEEL_AT]
+        return _build_output(
+            inp.accel_pedal, thr, inp.brake_pedal, inp.steering_wheel_rad, we / RPM_TO_RADPS,
+            math.hypot(vx, vy), r, ax, vx, vy, vx * math.sin(math.atan(inp.grade)), int(gear),
+            te, tw, fx, fy, fz,
             # magnitude: a holding brake resists roll-back with a negative wheel torque (summed
             # in order, as numpy sums four values)
-            brake_torque_nm=abs(a[b]) + abs(a[b + 1]) + abs(a[b + 2]) + abs(a[b + 3]),
-        )
+            abs(b0) + abs(b1) + abs(b2) + abs(b3),
+        )  # fmt: skip
