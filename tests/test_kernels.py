@@ -89,6 +89,16 @@ det = default_sequential_detector()
 det.reset(np.random.default_rng(0))
 for r in readings:
     det.step(r, None, {"engine_cut": False})
+
+# The sensors with other channels oversampled, a 10 Hz GPS, int pedals and no command.
+from ua_sumo.sensors import GpsParams, SensorParams, SensorSuite
+from ua_sumo.signals import DriverCommand
+suite = SensorSuite(SensorParams(oversample_factor=4, oversampled_channels=("engine_rpm",),
+                                 gps=GpsParams(rate_hz=10.0)))
+suite.reset(np.random.default_rng(2))
+out = plant.step(PlantInput(1, 0, 0, 0), 0.02)
+for k in range(60):
+    suite.step(0.02 * k, out, DriverCommand(1, 0) if k % 2 else None)
 """
 
 _EPISODE = """
@@ -137,7 +147,8 @@ def test_without_warm_all_the_components_do_compile():
     new = _new_signatures(_COMPONENTS, warm=False)
     for name in ("_kernel.advance", "_game_kernel.solve", "_game_kernel.competitor_answer",
                  "_game_kernel.competitor_best", "_game_kernel.follower_cell",
-                 "_mlp_kernel.mlp_residual", "_mlp_kernel.mlp_logit"):  # fmt: skip
+                 "_mlp_kernel.mlp_residual", "_mlp_kernel.mlp_logit",
+                 "sensors._kernel.bus_step"):  # fmt: skip
         assert any(k.endswith(name) for k in new), name
 
 

@@ -23,6 +23,7 @@ KERNEL_MODULES = (
     "ua_sumo.vehicle.pedal",
     "ua_sumo.vehicle.tyre",
     "ua_sumo.vehicle._kernel",
+    "ua_sumo.sensors._kernel",
     "ua_sumo.drivers._game_kernel",
     "ua_sumo.drivers.steering",
     "ua_sumo.detect.rational",
@@ -52,6 +53,8 @@ def warm_all() -> None:
     episode loop uses, by making the loop's own calls on small inputs:
 
     * the full vehicle (``make_plant("vehicle")``): construction settles it, then one step;
+    * the sensors' bus kernel (``sensors._kernel``): a step with the driver's pedals and one
+      without;
     * the single-track model's axle stiffness from the tyre (``SingleTrackParams.from_vehicle``)
       and the brake pedal's force characteristic (``pedal_force_n``);
     * the lane-change game: the matrices of a situation with and without a competitor, the
@@ -65,6 +68,8 @@ def warm_all() -> None:
     """
     if not HAVE_NUMBA:  # pragma: no cover - plain Python: nothing is compiled
         return
+    import numpy as np
+
     from ua_sumo.detect._mlp_kernel import warm as warm_mlp
     from ua_sumo.detect.rational import _copy_kernel, kernel_params
     from ua_sumo.drivers.game import (
@@ -80,13 +85,18 @@ def warm_all() -> None:
         steering_kernel_params,
         steering_step_compiled,
     )
-    from ua_sumo.signals import PlantInput
+    from ua_sumo.sensors.suite import SensorSuite
+    from ua_sumo.signals import DriverCommand, PlantInput
     from ua_sumo.vehicle import make_plant
     from ua_sumo.vehicle.pedal import pedal_force_n
     from ua_sumo.vehicle.single_track import SingleTrackParams
 
     plant = make_plant("vehicle")
-    plant.step(PlantInput(0.2, 0.0, 0.0, 0.0), 0.02)
+    out = plant.step(PlantInput(0.2, 0.0, 0.0, 0.0), 0.02)
+    suite = SensorSuite()
+    suite.reset(np.random.default_rng(0))
+    suite.step(0.02, out, DriverCommand(0.2, 0.0))
+    suite.step(0.04, out)
     single_track = SingleTrackParams.from_vehicle(plant.params)
     pedal_force_n(0.5, plant.params.brakes)
 

@@ -11,6 +11,7 @@ from ua_sumo.sensors import CHANNEL_NAMES, GpsParams, SensorParams, SensorSuite,
 from ua_sumo.sensors.channels import CHANNELS
 from ua_sumo.sensors.gps import GPS_NOISE_BATCH, grade_angle_from_gps
 from ua_sumo.sensors.suite import NOISE_BATCH
+from ua_sumo.signals import DriverCommand
 
 PARAMS = SensorParams(
     throttle_noise_std=0.02,
@@ -21,17 +22,24 @@ PARAMS = SensorParams(
 BUS = [n for n in CHANNEL_NAMES if not CHANNELS[CHANNEL_NAMES.index(n)].gps]
 
 
-def reference(outputs, seed):
-    """Per tick: draw (oversample, bus) normals, add them; GPS: three normals per fix."""
+def reference(outputs, seed, commands=None, times=None):
+    """Per tick: draw (oversample, bus) normals, add them; GPS: three normals per fix. The
+    pedal channels read ``commands`` where given; the interpolation starts from the last tick
+    only when time moved forward."""
     p = PARAMS
     bus_rng, gps_rng = np.random.default_rng(seed).spawn(2)
     std = [p.noise_std(n) for n in BUS]
     idx = [BUS.index(n) for n in p.oversampled_channels]
     n_os = p.oversample_factor
-    prev, last_fix, next_fix, rows = None, (math.nan,) * 3, -math.inf, []
+    prev, prev_t, last_fix, next_fix, rows = None, math.nan, (math.nan,) * 3, -math.inf, []
     for k, out in enumerate(outputs):
-        t = k * STEP_S
+        t = k * STEP_S if times is None else times[k]
         truth = [float(getattr(out, n)) for n in CHANNEL_NAMES]
+        if commands is not None:
+            truth[0], truth[2] = commands[k].accel_pedal, commands[k].brake_pedal
+        if not t > prev_t:
+            prev = None
+        prev_t = t
         clean = [v if c.min_value <= v <= c.max_value else math.nan
                  for v, c in zip(truth, CHANNELS, strict=True)]  # fmt: skip
         z = bus_rng.standard_normal((n_os, len(BUS))).tolist()
@@ -78,3 +86,24 @@ def test_batched_noise_gives_the_readings_of_one_draw_per_tick(make_output):
     assert fix.grade_est_rad == grade_angle_from_gps(fix.vx_mps, fix.vy_mps, fix.vz_mps)
     # An all-valid reading shares a read-only flag array: nothing can change it in place.
     assert not got[0].valid.flags.writeable
+
+
+def test_pedals_from_the_command_and_a_step_back_in_time(make_output):
+    # The pedal channels read the driver's command (out of range: invalid), and after time
+    # steps back the oversampled channels start from the current truth: readings equal the
+    # per-tick reference, bit for bit.
+    n = 2 * NOISE_BATCH + 3
+    outputs = [make_output(speed_mps=20.0 + 0.05 * k, accel_pedal=0.9, brake_pedal=0.0,
+                           long_accel_mps2=0.3 * math.cos(0.2 * k)) for k in range(n)]  # fmt: skip
+    commands = [DriverCommand(1.2 if k == 30 else 0.01 * k, 0.2) for k in range(n)]
+    times = [k * STEP_S - (0.5 if k >= 70 else 0.0) for k in range(n)]
+    suite = SensorSuite(PARAMS)
+    suite.reset(np.random.default_rng(3))
+    got = [suite.step(t, out, cmd) for t, out, cmd in zip(times, outputs, commands, strict=True)]
+    want = reference(outputs, 3, commands, times)
+    for r, (values, valid, over, _) in zip(got, want, strict=True):
+        assert np.array_equal(r.values, np.array(values), equal_nan=True)
+        assert r.valid.tolist() == valid
+        assert np.array_equal(r.oversampled, np.array(over), equal_nan=True)
+    assert got[29].accel_pedal == 0.29 and got[29].brake_pedal == 0.2
+    assert not got[30].is_valid("accel_pedal") and math.isnan(got[30].accel_pedal)

@@ -18,6 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ua_sumo.slots import slot_builder
+
 _TIME_EPS_S = 1e-9
 GPS_NOISE_BATCH = 50
 """Fixes' noise drawn from the generator at once (``GpsReceiver.step``)."""
@@ -102,27 +104,30 @@ class GpsReceiver:
             raise RuntimeError("GpsReceiver needs reset(rng) before step")
         if time_s < self._next_fix_s - _TIME_EPS_S:
             if self._held is None:
-                self._held = GpsFix(*self._last, False)
+                self._held = _build_fix(*self._last, False)
             return self._held
         p = self.params
-        truth = earth_velocity(vx_mps, vy_mps, vz_mps)
+        ex, ey, ez = earth_velocity(vx_mps, vy_mps, vz_mps)
         # Three normals per fix, drawn GPS_NOISE_BATCH fixes at a time: the generator's
         # normals are one sequence however they are requested, so these are the draws of one
         # call per fix.
-        if self._noise_at >= len(self._noise):
+        at = self._noise_at
+        if at >= len(self._noise):
             self._noise = self._rng.standard_normal((GPS_NOISE_BATCH, 3)).tolist()
-            self._noise_at = 0
-        n = self._noise[self._noise_at]
-        self._noise_at += 1
+            at = 0
+        n0, n1, n2 = self._noise[at]
+        self._noise_at = at + 1
         h = p.horizontal_noise_std_mps
-        self._last = (truth[0] + h * n[0], truth[1] + h * n[1],
-                      truth[2] + p.vertical_noise_std_mps * n[2])  # fmt: skip
+        last = self._last = (ex + h * n0, ey + h * n1, ez + p.vertical_noise_std_mps * n2)
         self._held = None
         # Fixes on a fixed grid from the first one, so holding does not drift.
-        if math.isinf(self._next_fix_s):
+        if self._next_fix_s == -math.inf:
             self._next_fix_s = time_s
         self._next_fix_s += p.period_s
-        return GpsFix(*self._last, True)
+        return _build_fix(last[0], last[1], last[2], True)
+
+
+_build_fix = slot_builder(GpsFix)
 
 
 @dataclass(frozen=True, slots=True)

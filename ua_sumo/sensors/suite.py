@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ua_sumo.sensors import _kernel as _k
 from ua_sumo.sensors.channels import CHANNEL_INDEX, CHANNEL_NAMES, CHANNELS
 from ua_sumo.sensors.gps import (
     GpsParams,
@@ -35,6 +36,7 @@ from ua_sumo.sensors.gps import (
     GradeEstimatorParams,
 )
 from ua_sumo.signals import DriverCommand, PlantOutput
+from ua_sumo.slots import slot_builder
 
 
 @dataclass(frozen=True, slots=True)
@@ -117,8 +119,10 @@ NOISE_BATCH = 50
 """Ticks of bus noise drawn from the generator at once. A generator's normals are one
 sequence however they are requested, so the readings are those of one draw per tick; one
 numpy call per 50 ticks instead of one per tick (tests/sensors: identical readings)."""
-_ACCEL, _BRAKE = CHANNEL_INDEX["accel_pedal"], CHANNEL_INDEX["brake_pedal"]
 _N_CHANNELS = len(CHANNEL_NAMES)
+_LAYOUT = (CHANNEL_INDEX["accel_pedal"], CHANNEL_INDEX["brake_pedal"], _N_BUS, _N_CHANNELS)
+if _LAYOUT != (0, 2, _k.N_BUS, _k.N_CHANNELS):  # the layout the bus kernel is compiled for
+    raise AssertionError("the channels differ from the layout of sensors._kernel")
 TRACE_KEYS: tuple[str, ...] = (
     *(key for name in CHANNEL_NAMES for key in (f"meas_{name}", f"meas_{name}_valid")),
     "meas_grade_est_rad",
@@ -208,13 +212,19 @@ class SensorSuite:
         )
         self._os_std = self._std[self._os_index]
         n_os = self.params.oversample_factor
-        self._frac = (np.arange(n_os) + 1.0) / n_os
-        self._os_list = self._os_index.tolist()
+        self._n_os_ch = len(self._os_index)
+        self._os_shape = (self._n_os_ch, n_os)
+        # The bus kernel's constants, state and outputs (``_kernel``), and a view of its
+        # outputs: the clean truth of the 11 channels, then the 8 bus measurements.
+        self._work = np.zeros(_k.work_size(self._n_os_ch, n_os))
+        self._work[_k.W_LO : _k.W_LO + _N_CHANNELS] = _LO
+        self._work[_k.W_HI : _k.W_HI + _N_CHANNELS] = _HI
+        self._work[_k.W_FRAC : _k.W_FRAC + n_os] = (np.arange(n_os) + 1.0) / n_os
+        self._work[_k.W_FRAC + n_os :] = self._os_index
+        self._outputs = self._work[_k.W_CLEAN : _k.W_MEAS + _N_BUS]
         self._rng: np.random.Generator | None = None
-        self._prev_truth: list[float] | None = None
         self._prev_time_s = math.nan
-        self._last_terms: list[list[float]] = []
-        self._os_terms = np.empty((0, len(self._os_list), n_os))
+        self._noise = np.empty((0, _N_BUS + self._n_os_ch * n_os))
         self._batch_at = 0
 
     def reset(self, rng: np.random.Generator) -> None:
@@ -223,70 +233,61 @@ class SensorSuite:
         self._rng = bus_rng
         self.gps.reset(gps_rng)
         self.grade.reset()
-        self._prev_truth = None
         self._prev_time_s = math.nan
-        self._last_terms = []
+        self._noise = self._noise[:0]
         self._batch_at = 0
 
-    def _noise_terms(self) -> tuple[list[float], np.ndarray]:
-        """This tick's noise terms sd z: of the 50 Hz values (the last oversample), and of the
-        oversampled channels (rows: channels, columns: samples). The draw has the fixed shape
-        (oversample_factor, bus channels) per tick, taken ``NOISE_BATCH`` ticks at a time, so
-        the stream does not depend on validity; numpy's products are those of Python floats."""
-        if self._batch_at >= len(self._last_terms):
+    def _noise_row(self) -> int:
+        """This tick's row of the noise terms sd z: the 50 Hz values' (the last oversample)
+        of the bus channels, then the oversampled channels' (channel by channel, oldest sample
+        first). The draw has the fixed shape (oversample_factor, bus channels) per tick, taken
+        ``NOISE_BATCH`` ticks at a time, so the stream does not depend on validity; numpy's
+        products are those of Python floats."""
+        if self._batch_at >= len(self._noise):
             n_os = self.params.oversample_factor
             z = self._rng.standard_normal((NOISE_BATCH, n_os, _N_BUS))
-            self._last_terms = (z[:, -1, :] * self._std).tolist()
-            self._os_terms = (z[:, :, self._os_index] * self._os_std).transpose(0, 2, 1).copy()
+            last = z[:, -1, :] * self._std
+            over = (z[:, :, self._os_index] * self._os_std).transpose(0, 2, 1)
+            over = over.reshape(NOISE_BATCH, over[0].size)
+            self._noise = np.concatenate([last, over], axis=1)
             self._batch_at = 0
         j = self._batch_at
         self._batch_at = j + 1
-        return self._last_terms[j], self._os_terms[j]
+        return j
 
     def step(
         self, time_s: float, plant: PlantOutput, command: DriverCommand | None = None
     ) -> SensorReading:
-        """Measure ``plant`` at ``time_s``; pedal channels from ``command`` when given."""
+        """Measure ``plant`` at ``time_s``; pedal channels from ``command`` when given.
+
+        Out of range or NaN (which fails both comparisons) is invalid and reported as NaN. The
+        bus channels' arithmetic runs in one compiled call (``_kernel.bus_step``); floats only,
+        so that numba compiles one signature."""
         if self._rng is None:
             raise RuntimeError("SensorSuite needs reset(rng) before step")
         if not math.isfinite(time_s):
             raise ValueError(f"time_s must be finite, got {time_s}")
-        truth = list(map(float, _TRUTH(plant)))
-        if command is not None:
-            truth[_ACCEL] = command.accel_pedal
-            truth[_BRAKE] = command.brake_pedal
-        # Out of range or NaN (which fails both comparisons): invalid, reported as NaN.
-        clean = [
-            v if lo <= v <= hi else math.nan for v, lo, hi in zip(truth, _LO, _HI, strict=True)
-        ]
-
-        last_terms, os_terms = self._noise_terms()
-        bus_truth = clean[:_N_BUS]
-        measured = [t + e for t, e in zip(bus_truth, last_terms, strict=True)]
-        oversampled = self._oversample(time_s, bus_truth, os_terms)
-        self._prev_truth, self._prev_time_s = bus_truth, time_s
-
-        fix = self.gps.step(time_s, clean[-3], clean[-2], clean[-1])
+        truth = tuple(map(float, _TRUTH(plant)))
+        j = self._noise_row()
+        if command is None:
+            accel = brake = 0.0
+        else:
+            accel, brake = float(command.accel_pedal), float(command.brake_pedal)
+        oversampled = np.empty(self._os_shape)
+        _k.bus_step(truth, accel, brake, command is not None, time_s > self._prev_time_s, j,
+                    self._noise, self._work, oversampled)  # fmt: skip
+        self._prev_time_s = time_s
+        out = self._outputs.tolist()
+        fix = self.gps.step(time_s, out[8], out[9], out[10])
         grade_rad, grade_ok = self.grade.step(time_s, fix)
-        values = [*measured, fix.vx_mps, fix.vy_mps, fix.vz_mps]
+        values = out[_N_CHANNELS:]
+        values += (fix.vx_mps, fix.vy_mps, fix.vz_mps)
         # A finite sum has no NaN or infinity in it (these values are far from overflow).
         if math.isfinite(sum(values)):
             valid = _ALL_VALID
         else:
             valid = np.array([math.isfinite(v) for v in values])
-        return SensorReading(time_s, *values, valid, grade_rad, grade_ok, fix.fresh, oversampled)
+        return _build_reading(time_s, *values, valid, grade_rad, grade_ok, fix.fresh, oversampled)
 
-    def _oversample(self, time_s: float, truth: list[float], terms: np.ndarray) -> np.ndarray:
-        """Rows: the oversampled channels; columns: oldest sample first (class docstring):
-        start + frac (now - start) + sd z, element by element as numpy adds them."""
-        idx = self._os_list
-        now = [truth[i] for i in idx]
-        prev = self._prev_truth
-        if prev is None or not time_s > self._prev_time_s:
-            start = now  # first step: nothing to interpolate from
-        else:
-            # After an invalid step, start from the current truth rather than from NaN.
-            before = [prev[i] for i in idx]
-            start = [p if math.isfinite(p) else n for p, n in zip(before, now, strict=True)]
-        a = np.array(start)[:, None]
-        return a + self._frac * (np.array(now)[:, None] - a) + terms
+
+_build_reading = slot_builder(SensorReading)

@@ -1,0 +1,82 @@
+"""The bus sensors' per-tick arithmetic as one compiled kernel (``SensorSuite.step``).
+
+One call per tick replaces some twenty small numpy and list operations: the range check of the
+11 true values (NaN where out of range), the 50 Hz measurements (clean truth plus this tick's
+noise term) and the oversampled samples, start + frac (now - start) + noise, start being the
+last tick's clean truth (the current one on the first tick, after a time step back, or where
+the last one was invalid). Each value is the same IEEE expression, in the same order, as the
+Python and numpy operations it replaces, so the readings are identical bit for bit
+(``tests/sensors/test_sensor_batched_noise.py`` checks them against a per-tick reference).
+
+The kernel keeps its constants, its state and its outputs in one array (``work``), laid out by
+the offsets below; the noise terms of a batch of ticks come in a second (``noise``: per row the
+bus channels' last-sample terms, then the oversampled channels' terms, channel by channel).
+"""
+
+from __future__ import annotations
+
+import math
+
+from ua_sumo.vehicle._jit import njit
+
+N_CHANNELS = 11
+"""The channels of section 2.3.4 (``channels.CHANNEL_NAMES``)."""
+N_BUS = 8
+"""The leading channels, sampled from the car's bus (the rest come from the GPS)."""
+W_LO = 0
+"""Lowest reportable value of each channel."""
+W_HI = W_LO + N_CHANNELS
+"""Highest reportable value of each channel."""
+W_PREV = W_HI + N_CHANNELS
+"""The last tick's clean bus truth (state)."""
+W_CLEAN = W_PREV + N_BUS
+"""Output: this tick's clean truth, NaN where out of range (11)."""
+W_MEAS = W_CLEAN + N_CHANNELS
+"""Output: this tick's 50 Hz bus measurements (8), right after the clean truth."""
+W_FRAC = W_MEAS + N_BUS
+"""The oversampling fractions (k + 1) / N, k = 0..N-1; then the oversampled channels' bus
+indices (as floats)."""
+
+
+def work_size(n_oversampled: int, oversample_factor: int) -> int:
+    """Length of the kernel's ``work`` array."""
+    return W_FRAC + oversample_factor + n_oversampled
+
+
+@njit
+def bus_step(truth, accel, brake, use_command, has_prev, j, noise, work, out):
+    """One tick (module docstring). ``truth``: the 11 true values; with ``use_command`` the
+    pedal channels (0 and 2) read ``accel`` and ``brake`` instead; ``has_prev``: the last
+    tick's truth is the start of the interpolation; ``j``: this tick's row of ``noise``.
+    Writes the oversampled samples into ``out`` (rows: channels, oldest first; a new array
+    from the caller, as numba's boxing of a returned array costs more than the kernel) and
+    the clean truth and the measurements into ``work``."""
+    for i in range(N_CHANNELS):
+        v = truth[i]
+        if use_command:
+            if i == 0:
+                v = accel
+            elif i == 2:
+                v = brake
+        work[W_CLEAN + i] = v if work[W_LO + i] <= v <= work[W_HI + i] else math.nan
+    for i in range(N_BUS):
+        work[W_MEAS + i] = work[W_CLEAN + i] + noise[j, i]
+    n_os_ch, n_os = out.shape
+    osi = W_FRAC + n_os
+    for c in range(n_os_ch):
+        i = int(work[osi + c])
+        now = work[W_CLEAN + i]
+        start = now
+        if has_prev:
+            before = work[W_PREV + i]
+            if math.isfinite(before):
+                start = before
+        span = now - start
+        base = N_BUS + c * n_os
+        for m in range(n_os):
+            out[c, m] = start + work[W_FRAC + m] * span + noise[j, base + m]
+    for i in range(N_BUS):
+        work[W_PREV + i] = work[W_CLEAN + i]
+
+
+__all__ = ["N_BUS", "N_CHANNELS", "W_CLEAN", "W_MEAS", "bus_step", "work_size"]
