@@ -299,3 +299,39 @@ def test_one_label_object_per_event_and_the_input_of_replace(mechanism):
         shared = all(lab is event_labels[0] for lab in event_labels)
         assert shared == (mechanism is not FaultKind.UA_TORQUE)
     assert labels[0][0] is not labels[1][0]
+
+
+def test_composite_reuses_its_merge_only_while_the_members_labels_stay():
+    # The same member labels give the last merged label back (one object); any change merges
+    # anew. Labels equal those of a merge at every tick, and the weak brake's input is what
+    # dataclasses.replace gives.
+    from dataclasses import replace
+
+    def make():
+        ua = ScheduledUaFault(FaultSchedule.from_windows([(0.5, 0.5, 0.2), (1.5, 0.5, 0.3)]))
+        torque = ScheduledUaFault(
+            FaultSchedule.from_windows([(1.2, 0.2, 0.1)]), UaParams(FaultKind.UA_TORQUE)
+        )
+        fault = CompositeFault([ua, torque, BrakeFault(0.5)])
+        fault.reset(np.random.default_rng(0))
+        return fault
+
+    cached, fresh = make(), make()
+    prev = PlantOutput(0.3, 0.3, 0.0, 0.0, 2500.0, 20.0, 0.0, 0.0, 20.0, 0.0, 0.0, 3, 100.0)
+    labels = []
+    for k in range(120):
+        t, cmd = k * STEP_S, DriverCommand(0.2, 0.1, 0.0)
+        inp, lab = cached.step(t, cmd, prev, 0.01)
+        fresh._merged = None  # merge anew at every tick
+        want_inp, want = fresh.step(t, cmd, prev, 0.01)
+        assert lab == want and inp == want_inp
+        labels.append(lab)
+    base = PlantInput(0.2, 0.1, 0.0, 0.01)
+    assert BrakeFault(0.5).step(0.0, DriverCommand(0.2, 0.1), None, 0.01)[0] == replace(
+        base, brake_effectiveness=0.5
+    )
+    quiet, first = labels[:25], labels[25:50]
+    assert all(lab is quiet[0] for lab in quiet) and all(lab is first[0] for lab in first)
+    assert quiet[0] is not first[0] and first[0].ua_active and not quiet[0].ua_active
+    torque = [lab for lab in labels if lab.ua_engine_torque_offset_nm > 0.0]
+    assert len(torque) == 10 and len({id(lab) for lab in torque}) == 10

@@ -11,12 +11,19 @@ from __future__ import annotations
 import math
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
-from dataclasses import replace
+from dataclasses import fields, replace
 
 import numpy as np
 
 from ua_sumo.faults.labels import NO_FAULT_LABEL, CombinedPhase, FaultKind, FaultLabel
 from ua_sumo.signals import DriverCommand, PlantInput, PlantOutput
+from ua_sumo.slots import slot_builder
+
+build_input = slot_builder(PlantInput)
+"""``PlantInput`` with all nine fields positional, built through its slots (``ua_sumo.slots``):
+the faults build one or two a tick."""
+_INPUT_DEFAULTS = tuple(f.default for f in fields(PlantInput)[4:])
+"""The defaults of ``PlantInput``'s fields after the grade (no fault acting)."""
 
 
 def check_step_inputs(time_s: float, command: DriverCommand, grade: float) -> None:
@@ -73,9 +80,8 @@ class Fault(ABC):
     ) -> tuple[PlantInput, FaultLabel]:
         """The ``PlantInput`` for this step and its ground-truth label."""
         check_step_inputs(time_s, command, grade)
-        inp = PlantInput(
-            command.accel_pedal, command.brake_pedal, command.steering_wheel_rad, grade
-        )
+        inp = build_input(command.accel_pedal, command.brake_pedal, command.steering_wheel_rad,
+                          grade, *_INPUT_DEFAULTS)  # fmt: skip
         return self.apply(time_s, inp, command, plant_prev)
 
 
@@ -104,18 +110,27 @@ class CompositeFault(Fault):
             raise ValueError("CompositeFault needs at least one fault")
         self.faults = tuple(faults)
         self._event_ids: dict[tuple[int, int], int] = {}
+        self._merged: tuple[list[FaultLabel], FaultLabel] | None = None
 
     def reset(self, rng: np.random.Generator) -> None:
         for fault, child in zip(self.faults, rng.spawn(len(self.faults)), strict=True):
             fault.reset(child)
         self._event_ids = {}
+        self._merged = None
 
     def apply(self, time_s, inp, command, plant_prev):
         labels = []
         for fault in self.faults:
             inp, label = fault.apply(time_s, inp, command, plant_prev)
             labels.append(label)
-        return inp, self._merge(labels)
+        # The members hand on the same label objects tick after tick while nothing changes
+        # (labels are frozen): the merge of the same objects is the last merge.
+        last = self._merged
+        if last is not None and all(a is b for a, b in zip(labels, last[0], strict=True)):
+            return inp, last[1]
+        merged = self._merge(labels)
+        self._merged = (labels, merged)
+        return inp, merged
 
     def _merge(self, labels: list[FaultLabel]) -> FaultLabel:
         active = [(i, lab) for i, lab in enumerate(labels) if lab.ua_active]
