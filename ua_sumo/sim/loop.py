@@ -31,6 +31,7 @@ from ua_sumo.sensors.suite import SensorReading, SensorSuite
 from ua_sumo.signals import DriverCommand, EgoPose, PlantInput, PlantOutput, WorldSnapshot
 from ua_sumo.sim.pose import advance_pose
 from ua_sumo.sim.world import Collision, EgoBody, World
+from ua_sumo.slots import slot_builder
 from ua_sumo.trace import Column
 
 
@@ -91,6 +92,10 @@ class EgoStep:
     detections: Mapping[str, Detection]
     mitigation_values: Mapping[str, float | bool]
     collisions: tuple[Collision, ...]
+
+
+_build_step = slot_builder(EgoStep)
+"""``EgoStep`` built through its slots (``ua_sumo.slots``), once per ego and tick."""
 
 
 @dataclass(slots=True)
@@ -250,7 +255,7 @@ def run_loop(
                     detections[d.name] = d.step(reading, snap, context)
             if profile:
                 tp = _lap(spent, "detectors", tp)
-            step = EgoStep(
+            step = _build_step(
                 k, now, snap, cmd, faulted, inp, label, s.output, s.pose, reading,
                 detections, mvalues, hits,
             )  # fmt: skip
