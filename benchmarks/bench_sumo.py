@@ -23,15 +23,25 @@ medians over rounds. The complete cases also give microseconds per tick by loop 
 the loop: starting SUMO, building the components and the trace frames after the last tick.
 
     python benchmarks/bench_sumo.py [--duration 30] [--densities 4,8,24] [--rounds 3] [--clock cpu]
+
+``--against TREE`` (an earlier checkout, e.g. a ``git worktree`` of the starting commit) runs
+every chosen case with that tree's code and with this one's, each in a fresh process, the two
+trees in alternating order round by round, and reports each tree's ratio to its own bare SUMO,
+the paired after/before ratio of the pipeline's cost per tick, and the phases side by side.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import statistics
+import subprocess
+import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
 from multiprocessing import get_context
+from pathlib import Path
 
 CASES = {
     "bare SUMO (traffic only)": None,
@@ -139,6 +149,74 @@ def run_case(
         return len(trace.trace), trace.wall_s, {}, len(plan)
 
 
+_ONE_CASE = """
+import json, sys
+sys.path.insert(0, sys.argv[1])
+import bench_sumo
+case = bench_sumo.CASES[sys.argv[2]]
+n, spent, phases, n_veh = bench_sumo.run_case(
+    case, sys.argv[3], float(sys.argv[4]), float(sys.argv[5]), sys.argv[6], sys.argv[7]
+)
+print(json.dumps([n, spent, phases, n_veh]))
+"""
+
+
+def _run_in_tree(tree: Path, name: str, args: argparse.Namespace, density: float) -> tuple:
+    """One case in a fresh process with ``tree``'s package and ``tree``'s copy of this script."""
+    env = {**os.environ, "PYTHONPATH": str(tree)}
+    argv = [sys.executable, "-c", _ONE_CASE, str(tree / "benchmarks"), name, args.road,
+            str(args.duration), str(density), args.detectors, args.clock]  # fmt: skip
+    done = subprocess.run(argv, cwd=tree, env=env, capture_output=True, text=True)
+    if done.returncode != 0:
+        raise RuntimeError(f"{tree}: case {name!r} failed:\n{done.stderr[-2000:]}")
+    return tuple(json.loads(done.stdout.strip().splitlines()[-1]))
+
+
+def against(tree: Path, names: list[str], args: argparse.Namespace, density: float) -> None:
+    """Paired rounds of this tree ("after") and ``tree`` ("before"), alternating their order."""
+    here = Path(__file__).resolve().parents[1]
+    bare = names[0]
+    piped = [n for n in names if CASES[n] not in (None, "churn")]
+    runs = {"before": [], "after": []}
+    for r in range(args.rounds):
+        order = (("before", tree), ("after", here))
+        for label, root in order if r % 2 == 0 else order[::-1]:
+            got = {n: _run_in_tree(root, n, args, density) for n in [bare, *piped]}
+            runs[label].append(got)
+            cells = ", ".join(
+                f"{n.split(', ')[-1] if ', ' in n else n}: {got[n][1] / got[n][0] * 1e6:.0f} us "
+                f"({got[n][1] / got[n][0] / (got[bare][1] / got[bare][0]):.2f}x)"
+                for n in piped
+            )
+            print(f"round {r + 1} {label}: bare {got[bare][1] / got[bare][0] * 1e6:.0f} us; "
+                  f"{cells}", flush=True)  # fmt: skip
+    print(f"\nroad {args.road}, {args.duration:g} s, {density:g} veh/km/lane, {args.clock} time, "
+          f"{args.rounds} rounds alternating; before = {tree}")  # fmt: skip
+
+    def per_tick(got: dict, n: str) -> float:
+        return got[n][1] / got[n][0]
+
+    for n in piped:
+        print(f"\n{n}")
+        for label in ("before", "after"):
+            ratios = [per_tick(g, n) / per_tick(g, bare) for g in runs[label]]
+            ticks = [per_tick(g, n) * 1e6 for g in runs[label]]
+            print(f"  {label:6s} vs its bare SUMO: median {statistics.median(ratios):.2f}x "
+                  f"(rounds {', '.join(f'{x:.2f}' for x in ratios)}); "
+                  f"{statistics.median(ticks):.0f} us per tick")  # fmt: skip
+        paired = [per_tick(a, n) / per_tick(b, n)
+                  for a, b in zip(runs["after"], runs["before"], strict=True)]  # fmt: skip
+        print(f"  after / before, same round: median {statistics.median(paired):.2f} "
+              f"({min(paired):.2f}-{max(paired):.2f})")  # fmt: skip
+        keys = list(dict.fromkeys(k for g in runs["after"] + runs["before"] for k in g[n][2]))
+        print(f"  {'phase, us per tick (median)':28s} {'before':>8s} {'after':>8s}")
+        for k in keys:
+            med = [statistics.median(g[n][2][k] / g[n][0] * 1e6 for g in runs[lab]
+                                     if k in g[n][2]) if any(k in g[n][2] for g in runs[lab])
+                   else float("nan") for lab in ("before", "after")]  # fmt: skip
+            print(f"  {k:28s} {med[0]:8.1f} {med[1]:8.1f}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=30.0, help="simulated seconds per case")
@@ -157,9 +235,19 @@ def main() -> None:
         default=3,
         help="rounds of all cases, interleaved; medians are reported",
     )
+    ap.add_argument("--against", type=Path, default=None,
+                    help="an earlier checkout: paired alternating rounds")  # fmt: skip
     args = ap.parse_args()
     densities = [float(d) for d in args.densities.split(",")]
     names = [n for n in CASES if CASES[n] in (None, "churn") or args.cases in n]
+    if args.against is not None:
+        tree = args.against.resolve()
+        if not (tree / "benchmarks" / "bench_sumo.py").is_file():
+            raise SystemExit(f"--against {tree}: no benchmarks/bench_sumo.py there")
+        names = [n for n in names if CASES[n] != "churn"]
+        for d in densities:
+            against(tree, names, args, d)
+        return
     # Interleaved rounds: the machine's speed drifts, so each round's ratios compare cases run
     # back to back, and the median over rounds damps the drift.
     per_step = {(d, name): [] for d in densities for name in names}
