@@ -77,3 +77,24 @@ def test_reset_is_needed_and_time_must_be_finite(make_output):
     s.reset(np.random.default_rng(0))
     with pytest.raises(ValueError, match="time_s"):
         s.step(float("nan"), make_output())
+
+
+def test_trace_values_are_each_channel_and_its_flag_then_the_grade(suite, make_output):
+    # All valid (the shared flags) and with an invalid channel: every column of as_row is the
+    # reading's own value, the flags are bools, and a reading's list is its own to change.
+    from ua_sumo.sensors import CHANNEL_NAMES
+
+    for k, out in enumerate((make_output(), make_output(throttle=float("nan")))):
+        r = suite.step(0.02 * k, out)
+        values = r.trace_values()
+        want = []
+        for i, name in enumerate(CHANNEL_NAMES):
+            want += [getattr(r, name), bool(r.valid[i])]
+        want += [r.grade_est_rad, r.grade_valid, r.gps_fresh]
+        assert len(values) == len(want)
+        for got, exp in zip(values, want, strict=True):
+            assert got == exp or (math.isnan(got) and math.isnan(exp))
+            assert type(got) is type(exp)
+        values[1] = "changed"
+        assert r.trace_values()[1] is bool(r.valid[0])
+    assert r.as_row()["meas_throttle_valid"] is False and r.as_row()["meas_speed_mps_valid"]

@@ -130,6 +130,9 @@ TRACE_KEYS: tuple[str, ...] = (
     "meas_gps_fresh",
 )
 """The trace columns of a reading (``SensorReading.as_row``, ``trace_values``)."""
+_TRACE_ALL_VALID: list[float | bool] = [False] * len(TRACE_KEYS)
+_TRACE_ALL_VALID[1 : 2 * _N_CHANNELS : 2] = [True] * _N_CHANNELS
+"""``trace_values``' template: every channel's flag valid (the values are filled in)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -190,9 +193,10 @@ class SensorReading:
 
     def trace_values(self) -> list[float | bool]:
         """The values of the trace columns ``TRACE_KEYS``, in that order."""
-        out: list[float | bool] = [False] * len(TRACE_KEYS)
+        out: list[float | bool] = _TRACE_ALL_VALID.copy()
         out[0 : 2 * _N_CHANNELS : 2] = _TRUTH(self)
-        out[1 : 2 * _N_CHANNELS : 2] = self.valid.tolist()
+        if self.valid is not _ALL_VALID:  # the shared all-valid flags are in the template
+            out[1 : 2 * _N_CHANNELS : 2] = self.valid.tolist()
         out[-3] = self.grade_est_rad
         out[-2] = self.grade_valid
         out[-1] = self.gps_fresh
