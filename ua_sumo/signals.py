@@ -11,13 +11,48 @@ Everything here is plain frozen data with SI units (pedals and throttle are frac
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import MISSING, dataclass, field, fields
 
 import numpy as np
+
+
+def _quick_init(cls):
+    """Give a frozen slotted dataclass an ``__init__`` that stores its fields through the slot
+    descriptors (same signature, defaults and default factories as the generated one).
+
+    The generated ``__init__`` of a frozen dataclass stores each field with
+    ``object.__setattr__``, which costs about as much as a small function call per field: a
+    16-field ``WorldSnapshot`` cost 10-16 us to build here, with the descriptors about a third.
+    The class stays a frozen dataclass: assignment raises ``FrozenInstanceError``,
+    ``dataclasses.replace``, equality and ``repr`` are unchanged.
+    """
+    params, body = [], []
+    env: dict[str, object] = {"_MISSING": MISSING}
+    for f in fields(cls):
+        env[f"_set_{f.name}"] = cls.__dict__[f.name].__set__
+        if f.default is not MISSING:
+            env[f"_dflt_{f.name}"] = f.default
+            params.append(f"{f.name}=_dflt_{f.name}")
+        elif f.default_factory is not MISSING:
+            env[f"_fact_{f.name}"] = f.default_factory
+            params.append(f"{f.name}=_MISSING")
+            body.append(f"    if {f.name} is _MISSING:\n        {f.name} = _fact_{f.name}()\n")
+        else:
+            params.append(f.name)
+        body.append(f"    _set_{f.name}(self, {f.name})\n")
+    src = f"def __init__(self, {', '.join(params)}):\n{''.join(body)}"
+    exec(src, env)  # noqa: S102 (built from the field names only, as dataclasses does)
+    init = env["__init__"]
+    init.__qualname__ = f"{cls.__qualname__}.__init__"
+    init.__doc__ = cls.__init__.__doc__
+    cls.__init__ = init
+    return cls
+
 
 # --------------------------------------------------------------------------- world
 
 
+@_quick_init
 @dataclass(frozen=True, slots=True)
 class Neighbour:
     """A background vehicle next to the ego, as SUMO reports it."""
@@ -33,6 +68,7 @@ class Neighbour:
     length_m: float
 
 
+@_quick_init
 @dataclass(frozen=True, slots=True)
 class EgoPose:
     """The ego on the road in road (Frenet) coordinates: what is written into SUMO."""
@@ -49,6 +85,7 @@ class EgoPose:
     """Speed of the body along its heading [m/s]."""
 
 
+@_quick_init
 @dataclass(frozen=True, slots=True)
 class WorldSnapshot:
     """What the ego's driver and detectors know about the world at the start of a step."""
@@ -81,6 +118,7 @@ class WorldSnapshot:
 # --------------------------------------------------------------------------- commands
 
 
+@_quick_init
 @dataclass(frozen=True, slots=True)
 class DriverCommand:
     """What the driver does with the controls."""
@@ -93,6 +131,7 @@ class DriverCommand:
     """Steering-wheel angle, counter-clockwise (left) positive [rad]."""
 
 
+@_quick_init
 @dataclass(frozen=True, slots=True)
 class PlantInput:
     """What reaches the vehicle after faults and mitigation have acted on the driver's command."""
@@ -124,6 +163,7 @@ class PlantInput:
 # --------------------------------------------------------------------------- plant
 
 
+@_quick_init
 @dataclass(frozen=True, slots=True)
 class PlantOutput:
     """True state of the ego after a step: the 11 sensor channels of section 2.3.4 and more.

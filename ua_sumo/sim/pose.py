@@ -19,6 +19,8 @@ import math
 
 from ua_sumo.signals import EgoPose
 
+_INNER, _PASSING, _BOTH = (0,), (1,), (0, 1)
+
 
 def advance_pose(
     pose: EgoPose,
@@ -73,9 +75,9 @@ def lanes_covered(
     """Lanes (0 inner, 1 passing) that the ego's body overlaps, from its lateral extent."""
     half = 0.5 * (abs(length_m * math.sin(heading_rad)) + abs(width_m * math.cos(heading_rad)))
     lo, hi = lateral_m - half, lateral_m + half
-    # Lane 0 spans [-w, 0], lane 1 spans [0, w] (centre line between them).
-    return tuple(
-        lane
-        for lane, (a, b) in enumerate(((-lane_width_m, 0.0), (0.0, lane_width_m)))
-        if hi > a and lo < b
-    )
+    # Lane 0 spans [-w, 0], lane 1 spans [0, w] (centre line between them). Straight-line
+    # tests: the pose write asks this every tick.
+    inner = hi > -lane_width_m and lo < 0.0
+    if hi > 0.0 and lo < lane_width_m:
+        return _BOTH if inner else _PASSING
+    return _INNER if inner else ()

@@ -56,6 +56,21 @@ from ua_sumo.sim.traffic import (
 from ua_sumo.sim.world import Collision, EgoBody, VehicleBox
 
 _STRADDLE_OFFSET_M = 0.02
+# Neighbour-search modes of libsumo's ``vehicle.getNeighbors`` (what getLeftFollowers,
+# getLeftLeaders, getRightFollowers and getRightLeaders pass it without blockingOnly).
+_LEFT_FOLLOWERS, _RIGHT_FOLLOWERS, _LEFT_LEADERS, _RIGHT_LEADERS = 0, 1, 2, 3
+# TraCI variable ids (libsumo.constants) of the ego's variable subscription.
+_VAR_SPEED, _VAR_ROAD_ID, _VAR_LANE_INDEX, _VAR_LANEPOSITION = 0x40, 0x50, 0x52, 0x56
+_VAR_LEADER, _VAR_FOLLOWER = 0x68, 0x78
+_VAR_POSITION, _VAR_ANGLE = 0x42, 0x43
+_EGO_VARIABLES = (
+    _VAR_SPEED,
+    _VAR_LANE_INDEX,
+    _VAR_ROAD_ID,
+    _VAR_LANEPOSITION,
+    _VAR_LEADER,
+    _VAR_FOLLOWER,
+)
 _CLASSES = {"car": CAR, "truck": TRUCK}
 _active_world: SumoWorld | None = None
 
@@ -148,6 +163,40 @@ class _Ego:
     pose: EgoPose
     accel_mps2: float = 0.0
     route_edges: list[str] = field(default_factory=list)
+    subscribed: bool = False
+    """Whether SUMO keeps the ego's variable subscription (``SumoWorld._ego_values``)."""
+
+
+class _Calls:
+    """The libsumo functions the 50 Hz loop calls, bound once.
+
+    libsumo's Python API wraps each C++ function in a static method (getLeftFollowers in two
+    more frames that end in getNeighbors); inside the loop every extra Python frame costs
+    about a microsecond, so the hot calls go to the compiled module's functions directly.
+    They are the same functions, so the values are the same bit for bit (tested).
+    """
+
+    __slots__ = (
+        "speed", "accel", "lane_index", "road_id", "lane_pos", "lateral_lane_pos", "leader",
+        "follower", "neighbors", "lane_vehicles", "subscription", "context", "collisions",
+        "move_to_xy", "set_speed", "set_speed_factor", "set_route",
+    )  # fmt: skip
+
+    def __init__(self, lib) -> None:
+        c = lib._libsumo  # libsumo 1.28 (pinned) keeps its compiled module here
+        self.speed, self.accel = c.vehicle_getSpeed, c.vehicle_getAcceleration
+        self.lane_index, self.road_id = c.vehicle_getLaneIndex, c.vehicle_getRoadID
+        self.lane_pos = c.vehicle_getLanePosition
+        self.lateral_lane_pos = c.vehicle_getLateralLanePosition
+        # Unlike the public getLeader, it returns ("", -1) for "no leader" instead of None.
+        self.leader, self.follower = c.vehicle_getLeader, c.vehicle_getFollower
+        self.neighbors = c.vehicle_getNeighbors
+        self.subscription = c.vehicle_getSubscriptionResults
+        self.context = c.vehicle_getContextSubscriptionResults
+        self.lane_vehicles = c.lane_getLastStepVehicleIDs
+        self.collisions = c.simulation_getCollisions
+        self.move_to_xy, self.set_speed = c.vehicle_moveToXY, c.vehicle_setSpeed
+        self.set_speed_factor, self.set_route = c.vehicle_setSpeedFactor, c.vehicle_setRoute
 
 
 class SumoWorld:
@@ -190,6 +239,11 @@ class SumoWorld:
         self._incoming_lanes: dict[tuple[str, int], tuple] = {}
         self._started = False
         self.time_s = 0.0
+        self._time_ms = 0
+        self._step_ms = round(self.params.step_s * 1000)
+        # Whether SUMO was sent nothing since its last step, so that the ego subscriptions
+        # hold what the getters would answer now (see _ego_values).
+        self._fresh = False
 
     # ------------------------------------------------------------------ lifecycle
 
@@ -265,8 +319,15 @@ class SumoWorld:
         _active_world = self
         self._started = True
         self._lib = libsumo
+        self._c = _Calls(libsumo)
+        self._step_fn = libsumo._libsumo.simulation_step
         libsumo.simulationStep()  # insert the background vehicles
         self.time_s = libsumo.simulation.getTime()
+        # SUMO counts time in whole ms and reports ms / 1000 (STEPS2TIME): so does step().
+        self._time_ms = round(self.time_s * 1000)
+        if self._time_ms / 1000.0 != self.time_s:
+            raise RuntimeError(f"SUMO's time {self.time_s!r} s is not a whole number of ms")
+        self._fresh = True
         inserted = set(libsumo.vehicle.getIDList())
         at_start = [v.vehicle_id for v in self.crossing if v.depart_s <= 0.0]
         missing = [v.vehicle_id for v in plan if v.vehicle_id not in inserted]
@@ -378,6 +439,7 @@ class SumoWorld:
         if vehicle_id in lib.vehicle.getIDList() or vehicle_id in self.egos:
             raise ValueError(f"vehicle {vehicle_id!r} already exists")
         self._types.pop(vehicle_id, None)  # an id may come back with another type
+        self._fresh = False
         edge, pos = self.road.edge_pos_3d(s_m)
         route_id = f"route_{vehicle_id}"
         edges = self.road.edge_ids
@@ -415,12 +477,14 @@ class SumoWorld:
             raise KeyError(f"unknown background vehicle id {vehicle_id!r}")
         if not math.isfinite(speed_mps):
             raise ValueError(f"commanded speed for {vehicle_id!r} is not finite")
+        self._fresh = False
         lib.vehicle.setSpeed(vehicle_id, max(0.0, speed_mps))
 
     def release(self, vehicle_id: str) -> None:
         """Give a commanded background vehicle back to SUMO's car-following model."""
         lib = self._lib
         if vehicle_id in lib.vehicle.getIDList():
+            self._fresh = False
             lib.vehicle.setSpeed(vehicle_id, -1.0)
 
     def speed_of(self, vehicle_id: str) -> float:
@@ -521,6 +585,7 @@ class SumoWorld:
         lib.vehicle.setSpeedMode(ego_id, 0)
         lib.vehicle.setLaneChangeMode(ego_id, 0)
         self.egos[ego_id] = ego
+        self._fresh = False
         self._write_pose(ego_id, ego)
         tc = lib.constants
         lib.vehicle.subscribeContext(
@@ -583,6 +648,7 @@ class SumoWorld:
             )
         ego.pose = pose
         ego.accel_mps2 = accel_mps2
+        self._fresh = False
         self._write_pose(ego_id, ego)
 
     def reported_lateral_m(self, ego_id: str) -> float:
@@ -601,7 +667,7 @@ class SumoWorld:
         return p.lateral_m
 
     def _write_pose(self, ego_id: str, ego: _Ego) -> None:
-        lib = self._lib
+        c = self._c
         p, b = ego.pose, ego.body
         lateral = self._reported_lateral(ego)
         x, y, _, road_heading, _, _ = self.road.frame_at(p.s_m, lateral)
@@ -611,10 +677,10 @@ class SumoWorld:
         front_edge = self.road.edge_at(p.s_m + 0.5 * b.length_m)[0]
         if front_edge != ego.route_edges[0]:
             ego.route_edges = self._route_from(front_edge)
-            lib.vehicle.setRoute(ego_id, ego.route_edges)
+            c.set_route(ego_id, ego.route_edges)
         angle_deg = (90.0 - math.degrees(heading)) % 360.0
-        lib.vehicle.moveToXY(ego_id, "", -1, xf, yf, angle_deg, keepRoute=1)
-        lib.vehicle.setSpeed(ego_id, max(p.speed_mps, 0.0))
+        c.move_to_xy(ego_id, "", -1, xf, yf, angle_deg, 1)
+        c.set_speed(ego_id, max(p.speed_mps, 0.0))
 
     def _ego(self, ego_id: str) -> _Ego:
         try:
@@ -626,28 +692,53 @@ class SumoWorld:
 
     def step(self) -> None:
         """Advance SUMO by one step; drift the background desired speeds when due."""
-        lib = self._lib
-        lib.simulationStep()
-        self.time_s = lib.simulation.getTime()
+        self._step_fn(0.0)
+        # SUMO's own clock (simulation.getTime) is whole ms over 1000: the same float.
+        self._time_ms += self._step_ms
+        self.time_s = self._time_ms / 1000.0
+        self._fresh = True
         if self.time_s + 1e-9 >= self._next_speed_update_s and self._bg_ids:
             self._bg_factor = drift_speed_factors(
                 self._bg_factor, self._bg_base, self.traffic, self.traffic.speed_update_s, self.rng
             )
-            for vid, f in zip(self._bg_ids, self._bg_factor, strict=True):
-                lib.vehicle.setSpeedFactor(vid, float(f))
+            # No query of the snapshot reads the speed factors (SUMO's search ranges use the
+            # largest factor that departed), so the subscriptions stay what getters answer.
+            set_factor = self._c.set_speed_factor
+            for vid, f in zip(self._bg_ids, self._bg_factor.tolist(), strict=True):
+                set_factor(vid, f)
             self._next_speed_update_s += self.traffic.speed_update_s
 
     # ------------------------------------------------------------------ reading
 
+    def _ego_values(self, ego_id: str) -> tuple:
+        """(speed, lane index, edge, lane position, leader, follower) of the ego as SUMO has
+        them now: its variable subscription's, when nothing was sent to SUMO since the last
+        step, else asked one by one (the same functions, so the same values)."""
+        c, look = self._c, self.params.look_ahead_m
+        if self._fresh:
+            if self.egos[ego_id].subscribed:
+                r = c.subscription(ego_id)
+                if r:
+                    return (
+                        r[_VAR_SPEED], r[_VAR_LANE_INDEX], r[_VAR_ROAD_ID],
+                        r[_VAR_LANEPOSITION], r[_VAR_LEADER], r[_VAR_FOLLOWER],
+                    )  # fmt: skip
+            else:
+                # Subscribed once SUMO has inserted the ego (after a step): asking a pending
+                # vehicle moved by moveToXY for its edge crashes libsumo 1.28.
+                self._lib.vehicle.subscribe(
+                    ego_id, _EGO_VARIABLES, parameters={_VAR_LEADER: look, _VAR_FOLLOWER: look}
+                )
+                self.egos[ego_id].subscribed = True
+        return (
+            c.speed(ego_id), c.lane_index(ego_id), c.road_id(ego_id), c.lane_pos(ego_id),
+            c.leader(ego_id, look), c.follower(ego_id, look),
+        )  # fmt: skip
+
     def _neighbour(self, vid: str, gap: float) -> Neighbour:
-        v = self._lib.vehicle
+        c = self._c
         return Neighbour(
-            vehicle_id=vid,
-            gap_m=gap,
-            speed_mps=v.getSpeed(vid),
-            accel_mps2=v.getAcceleration(vid),
-            lane_index=v.getLaneIndex(vid),
-            length_m=self._type_of(vid)[0],
+            vid, gap, c.speed(vid), c.accel(vid), c.lane_index(vid), self._type_of(vid)[0]
         )
 
     def _type_of(self, vid: str) -> tuple[float, float, float]:
@@ -658,35 +749,39 @@ class SumoWorld:
             known = self._types[vid] = (v.getLength(vid), v.getMinGap(vid), v.getWidth(vid))
         return known
 
-    def _leader_follower(self, ego_id: str, sumo_lane: int, lane: int):
-        """Leader and follower of the ego in ``lane``, given the lane SUMO has it in."""
-        v = self._lib.vehicle
+    def _leader_follower(self, ego_id: str, values: tuple, lane: int, lanes: tuple):
+        """Leader and follower of the ego in ``lane``, given ``_ego_values``; ``lanes`` keeps
+        the lanes' vehicles read in this snapshot."""
+        c = self._c
         rng = self.params.look_ahead_m
-        ego_gap = self._type_of(ego_id)[1]
+        sumo_lane = values[1]
         if lane == sumo_lane:
-            lead = v.getLeader(ego_id, rng)
-            fol = v.getFollower(ego_id, rng)
-            lead = [lead] if lead and lead[0] else []
-            fol = [fol] if fol and fol[0] else []
+            lead, fol = values[4], values[5]
+            lead = (lead,) if lead[0] else ()
+            fol = (fol,) if fol[0] else ()
         elif lane > sumo_lane:
-            lead, fol = v.getLeftLeaders(ego_id), v.getLeftFollowers(ego_id)
+            lead = c.neighbors(ego_id, _LEFT_LEADERS)
+            fol = c.neighbors(ego_id, _LEFT_FOLLOWERS)
         else:
-            lead, fol = v.getRightLeaders(ego_id), v.getRightFollowers(ego_id)
-        if not any(vid for vid, _ in fol):
-            fol = self._far_follower(ego_id, lane, rng)
+            lead = c.neighbors(ego_id, _RIGHT_LEADERS)
+            fol = c.neighbors(ego_id, _RIGHT_FOLLOWERS)
+        fol = [t for t in fol if t[0]]
+        if not fol:
+            fol = self._far_follower(ego_id, values, lane, rng, lanes)
         leader = follower = None
         if lead:
-            vid, gap = min(lead, key=lambda t: t[1])
-            if gap < rng:
-                leader = self._neighbour(vid, gap + ego_gap)  # SUMO subtracts the ego's minGap
-        fol = [(vid, gap) for vid, gap in fol if vid]
+            vid, gap = _nearest(lead)
+            if gap < rng:  # SUMO subtracts the ego's minGap
+                leader = self._neighbour(vid, gap + self._type_of(ego_id)[1])
         if fol:
-            vid, gap = min(fol, key=lambda t: t[1])
+            vid, gap = _nearest(fol)
             if gap < rng:
                 follower = self._neighbour(vid, gap + self._type_of(vid)[1])
         return leader, follower
 
-    def _far_follower(self, ego_id: str, lane: int, range_m: float) -> list[tuple[str, float]]:
+    def _far_follower(
+        self, ego_id: str, values: tuple, lane: int, range_m: float, lanes: tuple
+    ) -> list[tuple[str, float]]:
         """The nearest vehicle behind the ego in ``lane``, on the lanes before the ego's edge,
         within about ``range_m`` of its back, as (id, gap less the follower's minGap), or [].
 
@@ -701,55 +796,66 @@ class SumoWorld:
         follower's minGap), so a follower found here is what SUMO finds with a longer search
         (the default episodes' traces are identical to those with the ego's old factor of 3).
         """
-        lib = self._lib
-        v = lib.vehicle
-        edge = v.getRoadID(ego_id)
-        k = self._edge_index.get(edge)
+        k = self._edge_index.get(values[2])
         if k is None:  # the ego's front is inside a junction for this step
             return []
-        back = v.getLanePosition(ego_id) - self._type_of(ego_id)[0]
+        back = values[3] - self._type_of(ego_id)[0]
         edges, n = self.road.edge_ids, len(self.road.edge_ids)
         half_lane = 0.5 * self.road.lane_width_m
+        side = 1.0 if lane == 1 else -1.0  # the lane is left (1) or right (0)
         accum = 0.0  # lane lengths from the start of the ego's lane back to the lane looked at
         best: tuple[float, str] | None
         for i in range(1, n):
             if (not self.road.closed and k - i < 0) or accum + back > range_m:
                 break
-            junction, lane_id, length_m = self._incoming(edges[(k - i + 1) % n], lane)
+            junction, lane_id, length_m, other = self._incoming(edges[(k - i + 1) % n], lane)
             if junction is not None:  # a vehicle crossing the junction lane comes first
                 accum += junction[1]
-                best = self._frontmost(junction[0], ego_id)
+                best = self._frontmost(junction[0], ego_id, lanes)
                 if best is not None:
                     return [(best[1], accum - best[0] + back - self._type_of(best[1])[1])]
             accum += length_m
-            best = self._frontmost(lane_id, ego_id)
+            best = self._frontmost(lane_id, ego_id, lanes)
             # SUMO counts a lane changer of the other lane (two lanes) whose body reaches in.
-            other = f"{lane_id[: lane_id.rindex('_')]}_{1 - lane}"
-            for vid in lib.lane.getLastStepVehicleIDs(other):
-                if vid != ego_id:
-                    side = 1.0 if lane == 1 else -1.0  # the lane is left (1) or right (0)
-                    reach = side * v.getLateralLanePosition(vid) + 0.5 * self._type_of(vid)[2]
-                    pos = v.getLanePosition(vid)
-                    if reach > half_lane and (best is None or pos > best[0]):
+            # (Its lateral position is asked only of those further along than the best yet.)
+            for vid, pos in self._on_lane(other, lanes):
+                if vid != ego_id and (best is None or pos > best[0]):
+                    reach = side * self._lateral(vid, lanes) + 0.5 * self._type_of(vid)[2]
+                    if reach > half_lane:
                         best = (pos, vid)
             if best is not None:  # the nearest follower is on the nearest lane that holds one
                 pos, vid = best
                 return [(vid, accum - pos + back - self._type_of(vid)[1])]
         return []
 
-    def _frontmost(self, lane_id: str, ego_id: str) -> tuple[float, str] | None:
+    def _on_lane(self, lane_id: str, lanes: tuple) -> list[tuple[str, float]]:
+        """(id, lane position) of the vehicles SUMO has on ``lane_id``, in SUMO's order, read
+        once per snapshot (``lanes[0]``)."""
+        known = lanes[0].get(lane_id)
+        if known is None:
+            pos = self._c.lane_pos
+            known = lanes[0][lane_id] = [(vid, pos(vid)) for vid in self._c.lane_vehicles(lane_id)]
+        return known
+
+    def _lateral(self, vid: str, lanes: tuple) -> float:
+        """SUMO's lateral lane position of ``vid``, read once per snapshot (``lanes[1]``)."""
+        known = lanes[1].get(vid)
+        if known is None:
+            known = lanes[1][vid] = self._c.lateral_lane_pos(vid)
+        return known
+
+    def _frontmost(self, lane_id: str, ego_id: str, lanes: tuple) -> tuple[float, str] | None:
         """(lane position, id) of the vehicle furthest along ``lane_id`` other than the ego."""
-        v, best = self._lib.vehicle, None
-        for vid in self._lib.lane.getLastStepVehicleIDs(lane_id):
-            if vid != ego_id:
-                pos = v.getLanePosition(vid)
-                if best is None or pos > best[0]:
-                    best = (pos, vid)
+        best = None
+        for vid, pos in self._on_lane(lane_id, lanes):
+            if vid != ego_id and (best is None or pos > best[0]):
+                best = (pos, vid)
         return best
 
-    def _incoming(self, edge: str, lane: int) -> tuple[tuple[str, float] | None, str, float]:
+    def _incoming(self, edge: str, lane: int) -> tuple:
         """Of the lane ``lane`` of ``edge``: the id and length of the junction lane that leads
-        into it (None without one), the id of the lane before it on the road and its length."""
+        into it (None without one), the id of the lane before it on the road, its length,
+        and the id of the lane beside that one."""
         key = (edge, lane)
         known = self._incoming_lanes.get(key)
         if known is None:
@@ -760,40 +866,30 @@ class SumoWorld:
             for link in lib.lane.getLinks(prev):
                 if link[0] == f"{edge}_{lane}" and link[4]:
                     junction = (link[4], lib.lane.getLength(link[4]))
-            known = self._incoming_lanes[key] = (junction, prev, lib.lane.getLength(prev))
+            other = f"{prev[: prev.rindex('_')]}_{1 - lane}"
+            known = (junction, prev, lib.lane.getLength(prev), other)
+            self._incoming_lanes[key] = known
         return known
 
     def snapshot(self, ego_id: str) -> WorldSnapshot:
         """What the ego's driver can know at the start of the step."""
-        v = self._lib.vehicle
         ego = self._ego(ego_id)
         p = ego.pose
-        lane = self.road.lane_of(p.lateral_m)
+        road = self.road
+        lane = road.lane_of(p.lateral_m)
         other = 1 - lane
-        sumo_lane = v.getLaneIndex(ego_id)
-        leader, follower = self._leader_follower(ego_id, sumo_lane, lane)
-        adj_leader, adj_follower = self._leader_follower(ego_id, sumo_lane, other)
+        values = self._ego_values(ego_id)
+        lanes: tuple[dict, dict] = ({}, {})
+        leader, follower = self._leader_follower(ego_id, values, lane, lanes)
+        adj_leader, adj_follower = self._leader_follower(ego_id, values, other, lanes)
         # Grade and curvature do not depend on the lateral offset; asking at the ego's own
         # point finds the frame the last tick computed (road.frame_at keeps one).
-        _, _, _, _, grade, curvature = self.road.frame_at(p.s_m, p.lateral_m)
+        _, _, _, _, grade, curvature = road.frame_at(p.s_m, p.lateral_m)
         return WorldSnapshot(
-            time_s=self.time_s,
-            ego_id=ego_id,
-            pose=p,
-            accel_mps2=ego.accel_mps2,
-            lane_index=lane,
-            grade=grade,
-            curvature_1pm=curvature,
-            speed_limit_mps=self.road.speed_limit_mps,
-            lane_width_m=self.road.lane_width_m,
-            leader=leader,
-            follower=follower,
-            adjacent_lane_index=other,
-            adjacent_leader=adj_leader,
-            adjacent_follower=adj_follower,
-            sumo_speed_mps=v.getSpeed(ego_id),
-            sumo_lane_index=sumo_lane,
-        )
+            self.time_s, ego_id, p, ego.accel_mps2, lane, grade, curvature,
+            road.speed_limit_mps, road.lane_width_m, leader, follower, other, adj_leader,
+            adj_follower, values[0], values[1],
+        )  # fmt: skip
 
     def begin(self) -> None:
         """SUMO inserts the added egos with one step."""
@@ -823,29 +919,35 @@ class SumoWorld:
 
     def collisions(self, ego_id: str) -> list[Collision]:
         """Contacts of the ego this step: SUMO's list and our true-footprint check."""
-        lib = self._lib
+        calls = self._c
         found = []
-        for c in lib.simulation.getCollisions():
+        for c in calls.collisions():
             if ego_id in (c.collider, c.victim):
                 other = c.victim if c.collider == ego_id else c.collider
                 found.append(Collision(self.time_s, ego_id, other, "sumo"))
         ego = self._ego(ego_id)
+        near = calls.context(ego_id)  # the vehicles within reach of the ego, itself included
+        if len(near) < 2 and (not near or ego_id in near):
+            return found
         p, b = ego.pose, ego.body
         x, y, _, road_heading, _, _ = self.road.frame_at(p.s_m, p.lateral_m)
         heading = road_heading + p.heading_rad
         mine = None
         reach = 0.5 * math.hypot(b.length_m, b.width_m)
-        tc = lib.constants
-        # The context subscription lists the vehicles within reach of the ego.
-        for vid, var in lib.vehicle.getContextSubscriptionResults(ego_id).items():
+        for vid, var in near.items():
             if vid == ego_id:
                 continue
-            xf, yf = var[tc.VAR_POSITION]
-            h = math.radians(90.0 - var[tc.VAR_ANGLE])
+            xf, yf = var[_VAR_POSITION]
             length, _, width = self._type_of(vid)
+            apart = reach + 0.5 * math.hypot(length, width) + 1e-6
+            # Its centre lies within half its length of its front: a front further than that
+            # plus a millimetre from the circle test below fails it, without the trigonometry.
+            if math.hypot(xf - x, yf - y) > apart + 0.5 * length + 1e-3:
+                continue
+            h = math.radians(90.0 - var[_VAR_ANGLE])
             xc, yc = xf - 0.5 * length * math.cos(h), yf - 0.5 * length * math.sin(h)
             # Boxes whose circumscribed circles are apart cannot touch: skip the exact test.
-            if math.hypot(xc - x, yc - y) > reach + 0.5 * math.hypot(length, width) + 1e-6:
+            if math.hypot(xc - x, yc - y) > apart:
                 continue
             if mine is None:
                 mine = rectangle_corners(x, y, heading, b.length_m, b.width_m)
@@ -853,3 +955,12 @@ class SumoWorld:
             if boxes_overlap(mine, theirs):
                 found.append(Collision(self.time_s, ego_id, vid, "footprint"))
         return found
+
+
+def _nearest(found) -> tuple[str, float]:
+    """The (id, gap) of least gap, the first of equals (as ``min`` with a key)."""
+    best = found[0]
+    for t in found:
+        if t[1] < best[1]:
+            best = t
+    return best
