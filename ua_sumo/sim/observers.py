@@ -39,10 +39,6 @@ _NO_SENSORS = tuple(False if k.endswith(("_valid", "_fresh")) else math.nan for 
 """The sensor columns of a tick without sensors: NaN, and False for the flags."""
 
 
-def _gap(n) -> float:
-    return math.nan if n is None else n.gap_m
-
-
 class TraceRecorder:
     """One trace per ego: a row per tick with the columns of ``ua_sumo.trace.COLUMNS``, then
     the columns the ego's mitigation and detectors declare (``<detector>_warning``,
@@ -74,6 +70,7 @@ class TraceRecorder:
             x, y, z, _, _, _ = road.frame_at(pose.s_m, pose.lateral_m)
             hits = e.collisions
             lead, fol, nan = snap.leader, snap.follower, math.nan
+            adj_lead, adj_fol = snap.adjacent_leader, snap.adjacent_follower
             label = e.label
             if label is not self._label:
                 # Without a fault every tick carries the same label object.
@@ -113,8 +110,8 @@ class TraceRecorder:
                 nan if lead is None else lead.speed_mps,
                 nan if fol is None else fol.gap_m,
                 nan if fol is None else fol.speed_mps,
-                _gap(snap.adjacent_leader),
-                _gap(snap.adjacent_follower),
+                nan if adj_lead is None else adj_lead.gap_m,
+                nan if adj_fol is None else adj_fol.gap_m,
                 snap.sumo_speed_mps,
                 snap.sumo_lane_index,
                 bool(hits),
