@@ -182,6 +182,10 @@ def weave(request):
                     "contacts_ref": _footprint_contacts(world, "ego"),
                     "sumo_adjacent_followers": _sumo_followers(world, snap),
                     "density": request.param,
+                    "subscribed": (
+                        set(world._nb_subs),
+                        set(world._lib.vehicle.getAllSubscriptionResults()),
+                    ),
                 }
             )  # fmt: skip
             world.set_ego_pose("ego", _pose(k, world.step_s), 0.0)
@@ -225,6 +229,19 @@ def test_snapshot_equals_the_plain_getters_oracle(weave):
     """Grade and curvature come from the road's own interpolation, the rest from SUMO."""
     for k, r in enumerate(weave):
         assert r["snap"] == r["reference"], k
+
+
+def test_neighbour_subscriptions_end_when_they_are_no_longer_neighbours(weave):
+    """SUMO keeps exactly the ego's and the recent neighbours' subscriptions: each of them
+    costs SUMO's step, so they must not pile up as the ego passes car after car."""
+    seen = set()
+    for r in weave:
+        ours, sumos = r["subscribed"]
+        assert sumos == ours | {"ego"}
+        assert len(ours) <= 12
+        seen |= ours
+    if weave[0]["density"] >= 24.0:  # the ego passes cars: some were neighbours, no longer are
+        assert len(seen - weave[-1]["subscribed"][0]) >= 3
 
 
 def test_counted_time_is_sumos_clock(weave):

@@ -62,7 +62,10 @@ _LEFT_FOLLOWERS, _RIGHT_FOLLOWERS, _LEFT_LEADERS, _RIGHT_LEADERS = 0, 1, 2, 3
 # TraCI variable ids (libsumo.constants) of the ego's variable subscription.
 _VAR_SPEED, _VAR_ROAD_ID, _VAR_LANE_INDEX, _VAR_LANEPOSITION = 0x40, 0x50, 0x52, 0x56
 _VAR_LEADER, _VAR_FOLLOWER = 0x68, 0x78
-_VAR_POSITION, _VAR_ANGLE = 0x42, 0x43
+_VAR_POSITION, _VAR_ANGLE, _VAR_ACCELERATION = 0x42, 0x43, 0x72
+_NEIGHBOUR_VARIABLES = (_VAR_SPEED, _VAR_ACCELERATION, _VAR_LANE_INDEX)
+_NEIGHBOUR_KEEP_MS = 2000
+"""A neighbour's subscription ends once it has not been a neighbour for this long [ms]."""
 _EGO_VARIABLES = (
     _VAR_SPEED,
     _VAR_LANE_INDEX,
@@ -179,7 +182,7 @@ class _Calls:
     __slots__ = (
         "speed", "accel", "lane_index", "road_id", "lane_pos", "lateral_lane_pos", "leader",
         "follower", "neighbors", "lane_vehicles", "subscription", "context", "collisions",
-        "move_to_xy", "set_speed", "set_speed_factor", "set_route",
+        "move_to_xy", "set_speed", "set_speed_factor", "set_route", "subscribe", "unsubscribe",
     )  # fmt: skip
 
     def __init__(self, lib) -> None:
@@ -197,6 +200,7 @@ class _Calls:
         self.collisions = c.simulation_getCollisions
         self.move_to_xy, self.set_speed = c.vehicle_moveToXY, c.vehicle_setSpeed
         self.set_speed_factor, self.set_route = c.vehicle_setSpeedFactor, c.vehicle_setRoute
+        self.subscribe, self.unsubscribe = lib.vehicle.subscribe, c.vehicle_unsubscribe
 
 
 class SumoWorld:
@@ -244,6 +248,8 @@ class SumoWorld:
         # Whether SUMO was sent nothing since its last step, so that the ego subscriptions
         # hold what the getters would answer now (see _ego_values).
         self._fresh = False
+        # Vehicles subscribed as neighbours: id -> SUMO time it was last one [ms].
+        self._nb_subs: dict[str, int] = {}
 
     # ------------------------------------------------------------------ lifecycle
 
@@ -439,6 +445,7 @@ class SumoWorld:
         if vehicle_id in lib.vehicle.getIDList() or vehicle_id in self.egos:
             raise ValueError(f"vehicle {vehicle_id!r} already exists")
         self._types.pop(vehicle_id, None)  # an id may come back with another type
+        self._nb_subs.pop(vehicle_id, None)
         self._fresh = False
         edge, pos = self.road.edge_pos_3d(s_m)
         route_id = f"route_{vehicle_id}"
@@ -692,6 +699,8 @@ class SumoWorld:
 
     def step(self) -> None:
         """Advance SUMO by one step; drift the background desired speeds when due."""
+        if self._nb_subs and self._time_ms % 1000 == 0:
+            self._drop_old_neighbours()
         self._step_fn(0.0)
         # SUMO's own clock (simulation.getTime) is whole ms over 1000: the same float.
         self._time_ms += self._step_ms
@@ -736,10 +745,35 @@ class SumoWorld:
         )  # fmt: skip
 
     def _neighbour(self, vid: str, gap: float) -> Neighbour:
-        c = self._c
+        """A neighbour's speed, acceleration and lane: from its variable subscription when it
+        was a neighbour before (and SUMO was sent nothing since its step), else asked one by
+        one and subscribed; a leader stays one for many steps."""
+        c, subs = self._c, self._nb_subs
+        if vid in subs:
+            subs[vid] = self._time_ms
+            if self._fresh:
+                r = c.subscription(vid)
+                if r:
+                    return Neighbour(
+                        vid, gap, r[_VAR_SPEED], r[_VAR_ACCELERATION], r[_VAR_LANE_INDEX],
+                        self._type_of(vid)[0],
+                    )  # fmt: skip
+        elif vid not in self.egos:  # an ego's own subscription holds other variables
+            c.subscribe(vid, _NEIGHBOUR_VARIABLES)
+            subs[vid] = self._time_ms
         return Neighbour(
             vid, gap, c.speed(vid), c.accel(vid), c.lane_index(vid), self._type_of(vid)[0]
         )
+
+    def _drop_old_neighbours(self) -> None:
+        """End the subscriptions of vehicles that have not been neighbours for a while."""
+        old = [v for v, t in self._nb_subs.items() if self._time_ms - t > _NEIGHBOUR_KEEP_MS]
+        for vid in old:
+            del self._nb_subs[vid]
+            try:
+                self._c.unsubscribe(vid)
+            except self._lib.TraCIException:  # it has left: SUMO ended its subscription
+                pass
 
     def _type_of(self, vid: str) -> tuple[float, float, float]:
         """Length, minGap and width of a vehicle [m]: fixed by its type, asked of SUMO once."""
