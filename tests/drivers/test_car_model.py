@@ -177,3 +177,51 @@ def test_the_memoised_lookup_is_bit_identical_to_the_whole_table_read(model):
             for p in pedals:
                 assert model.accel_mps2(p, v, g) == _trilinear_reference(model, p, v, g)
     assert len(model._memo) <= 64
+
+
+def _pedal_for_accel_reference(model, accel: float, speed: float, grade: float) -> float:
+    """``pedal_for_accel`` as it was before ``CarModel.at``: each table pedal read whole."""
+    prev_p, prev_a = 0.0, _trilinear_reference(model, 0.0, speed, grade)
+    if accel <= prev_a:
+        return 0.0
+    for pedal in model.pedals[1:]:
+        a = _trilinear_reference(model, pedal, speed, grade)
+        if a >= accel:
+            span = a - prev_a
+            f = 1.0 if span <= 0.0 else (accel - prev_a) / span
+            return prev_p + f * (pedal - prev_p)
+        prev_p, prev_a = pedal, a
+    return 1.0
+
+
+def test_the_car_at_one_speed_and_grade_equals_the_whole_table_read(model):
+    """``CarModel.at`` (one slice per speed and grade, its coasting, full pedal and pedal
+    search kept) gives the same floats as reading the table whole: at a launch (0 m/s, below
+    the table), a stop, table speeds and grades, the top clamp, extrapolated grades, and
+    after the slice cache has been cleared. Two grades at one speed are two slices: a slice
+    keyed by speed alone would give the first grade's values for the second, and fail."""
+    rng = np.random.default_rng(5)
+    points = [
+        (float(v), float(g))
+        for v, g in zip(rng.uniform(-1, 40, 80), rng.uniform(-0.12, 0.12, 80), strict=True)
+    ]
+    points += [(0.0, 0.0), (-0.3, 0.05), (0.5, -0.08), (12.5, 0.08), (36.0, 0.0), (45.0, -0.1)]
+    points += [(20.0, 0.0), (20.0, 0.07), (20.0, -0.07)]  # one speed, three grades
+    for _ in range(2):
+        for v, g in points:
+            at = model.at(v, g)
+            assert at.coast == _trilinear_reference(model, 0.0, v, g)
+            assert at.full == _trilinear_reference(model, 1.0, v, g)
+            assert model.coast_accel_mps2(v, g) == at.coast
+            for pedal in (0.0, 0.05, 0.13, 0.5, 0.99, 1.0, 1.2):
+                assert at.accel(pedal) == _trilinear_reference(model, pedal, v, g)
+            for want in np.linspace(at.coast - 1.0, at.full + 1.0, 9):
+                ref = _pedal_for_accel_reference(model, float(want), v, g)
+                assert model.pedal_for_accel(float(want), v, g) == ref
+            for share in (-0.1, 0.0, 0.3, 0.7, 1.0):
+                s = min(max(share, 0.0), 1.0)
+                ref = 0.0 if s <= 0.0 else _pedal_for_accel_reference(
+                    model, at.coast + s * (at.full - at.coast), v, g)  # fmt: skip
+                assert model.pedal_for_share(share, v, g) == ref
+    assert model.at(20.0, 0.07).coast != model.at(20.0, 0.0).coast
+    assert len(model._memo) <= 64

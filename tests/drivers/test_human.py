@@ -370,3 +370,64 @@ def test_panic_presses_the_brake_harder_than_the_calm_foot_can():
 
     assert pressed(p) == pytest.approx(panic, abs=0.01)
     assert pressed(replace(p, panic_force_factor=1.0)) == pytest.approx(calm, abs=0.01)
+
+
+def _stop_and_go(t: float) -> float:
+    """A leader's speed: standing, a launch, a cruise, a hard stop, standing, and again."""
+    for t0, t1, v0, v1 in ((0, 2, 0, 0), (2, 8, 0, 14), (8, 14, 14, 14), (14, 16, 14, 0),
+                           (16, 19, 0, 0), (19, 25, 0, 12), (25, 33, 12, 12), (33, 36, 12, 3),
+                           (36, 45, 3, 9)):  # fmt: skip
+        if t < t1:
+            return v0 + (v1 - v0) * (t - t0) / (t1 - t0)
+    return 9.0
+
+
+def test_the_car_model_is_read_at_each_steps_own_speed_and_grade():
+    """The driver locates its car model once per step (``CarModel.at``) and reads coasting
+    and its pedal's pull from it. On the full vehicle, from a launch behind a stopped leader
+    through stop-and-go, a hard stop, and grades that change from tick to tick, the bound it
+    expects (``expected_accel_mps2``, eq. of the peak hold) equals the one computed here from
+    a separate copy of the model at that step's speed and grade, and the surplus is felt
+    minus expected, so the state's fields are in their places. A model slice kept from the
+    step before fails this at once (test_car_model pins the slices' keying by speed and
+    grade)."""
+    plant = Vehicle()
+    car = car_model("vehicle")
+    fresh = type(car)(car.pedals, car.speeds_mps, car.grades, car.accel_table_mps2.copy(),
+                      car.brake_pedals, car.brake_speeds_mps, car.brake_decel_table_mps2.copy(),
+                      car.max_brake_decel_mps2)  # fmt: skip
+    params = HumanParams()
+    ua = params.ua
+    driver = HumanDriver(params, np.random.default_rng(4), car=car)
+
+    def grade_at(k: int) -> float:
+        return 0.0 if k < 600 else 0.07 * math.sin(k * 0.37) if k < 1400 else -0.05
+
+    out = plant.reset(0.0, 0.0)
+    x, lead_x = 0.0, 12.0
+    driver.reset(snapshot(0.0, x, 0.0, 0.0, (lead_x, 0.0)), out)
+    grade_mattered = stopped = braked = 0
+    for k in range(1, int(45.0 / DT)):
+        t, g = k * DT, grade_at(k)
+        lead_v = _stop_and_go(t)
+        lead_x += lead_v * DT
+        snap = snapshot(t, x, out.speed_mps, out.long_accel_mps2, (lead_x, lead_v), grade=g)
+        before = driver.state
+        cmd = driver.step(snap, out)
+        s = driver.state
+        v = max(out.speed_mps, 0.0)
+        coast = fresh.coast_accel_mps2(v, g)
+        now = fresh.accel_mps2(before.pedals.accel_pedal, v, g) - coast
+        dt = t - before.time_s
+        peak = max(now, now + (before.pedal_peak_mps2 - now) * math.exp(-dt / ua.peak_hold_s))
+        assert s.expected_accel_mps2 == ua.expected_accel_mps2(coast, peak), k
+        assert s.surplus_mps2 == out.long_accel_mps2 - s.expected_accel_mps2, k
+        assert s.time_s == t and s.reaction.value == "normal"
+        grade_mattered += coast != fresh.coast_accel_mps2(v, 0.0)
+        stopped += out.speed_mps < 0.1
+        braked += cmd.brake_pedal > 0.05
+        inp = PlantInput(cmd.accel_pedal, cmd.brake_pedal, 0.0, g)
+        v_old = out.speed_mps
+        out = plant.step(inp, DT)
+        x += 0.5 * (v_old + out.speed_mps) * DT
+    assert grade_mattered > 500 and stopped > 100 and braked > 200

@@ -36,6 +36,11 @@ class Mode(enum.Enum):
     FOLLOWING = "following"
 
 
+# The members as module constants: an Enum member read from its class costs about ten plain
+# attribute reads in Python 3.11, and ``acc_step`` (50 Hz) tests the mode several times.
+_FREE, _FOLLOWING = Mode.FREE, Mode.FOLLOWING
+
+
 @dataclass(frozen=True, slots=True)
 class AccParams:
     """Parameters of the ACC-like model."""
@@ -108,9 +113,9 @@ def upper_desired_speed_mps(
     return min(max(follow, 0.0), free_speed_mps)
 
 
-@dataclass(frozen=True, slots=True)
-class AccState:
-    """Explicit state of the ACC-like model."""
+class AccState(NamedTuple):
+    """Explicit state of the ACC-like model (an immutable named tuple: one is built every
+    50 Hz step, in a third of a frozen dataclass's time)."""
 
     mode: Mode = Mode.FREE
     integral_m: float = 0.0
@@ -159,15 +164,15 @@ def acc_step(
         gap_m = leader_speed_mps = None
     mode = state.mode
     if gap_m is None:
-        if mode is Mode.FOLLOWING:
-            mode = Mode.FREE  # infinite headway
+        if mode is _FOLLOWING:
+            mode = _FREE  # infinite headway
     else:
         headway = time_headway_s(gap_m, speed_mps)
-        if mode is Mode.FREE:
-            mode = Mode.FOLLOWING if headway < p.t0_s else Mode.FREE
+        if mode is _FREE:
+            mode = _FOLLOWING if headway < p.t0_s else _FREE
         else:
-            mode = Mode.FREE if headway > p.t0_s + p.t_eps_s else Mode.FOLLOWING
-    if mode is Mode.FREE or gap_m is None or leader_speed_mps is None:
+            mode = _FREE if headway > p.t0_s + p.t_eps_s else _FOLLOWING
+    if mode is _FREE or gap_m is None or leader_speed_mps is None:
         desired = free_speed_mps
     else:
         th = p.t0_s if headway_s is None else headway_s

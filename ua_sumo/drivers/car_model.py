@@ -111,7 +111,7 @@ class CarModel:
     """What it was measured on."""
     _cells: list = field(default_factory=list, repr=False, compare=False)
     _memo: dict = field(default_factory=dict, repr=False, compare=False)
-    """``accel_mps2``'s values and cells of the last few speeds and grades asked."""
+    """The ``CarAt`` of the last few speeds and grades asked."""
 
     def __post_init__(self) -> None:
         shape = (len(self.pedals), len(self.speeds_mps), len(self.grades))
@@ -126,43 +126,28 @@ class CarModel:
             self.brake_pedal_for(0.97 * self.max_brake_decel_mps2, self.brake_speeds_mps[-1])
         )
 
+    def at(self, speed_mps: float, grade: float) -> CarAt:
+        """The model at one speed and grade: what a driver asks of it several times per step
+        (coasting, its pedal, full pedal, the pedal map's search) for the same car state. The
+        last few are kept (up to 64; the loop asks at one or two per step)."""
+        speed_mps = max(speed_mps, 0.0)
+        memo = self._memo
+        key = (speed_mps, grade)
+        found = memo.get(key)
+        if found is None:
+            if len(memo) >= 64:
+                memo.clear()
+            found = memo[key] = CarAt(self, speed_mps, grade)
+        return found
+
     def accel_mps2(self, pedal: float, speed_mps: float, grade: float) -> float:
         """Steady acceleration with the accelerator at ``pedal`` at ``speed_mps`` on ``grade``
         (trilinear; speeds clamp to the table, grades extrapolate linearly) [m/s^2]."""
-        pedal, speed_mps = min(max(pedal, 0.0), 1.0), max(speed_mps, 0.0)
-        # A driver asks at one speed and grade several times per step (coasting, its pedal,
-        # full pedal, the pedal map's search): the values and the speed and grade cells are
-        # kept (a few entries), and the sum below is the trilinear one, term by term.
-        memo = self._memo
-        key = (pedal, speed_mps, grade)
-        total = memo.get(key)
-        if total is not None:
-            return total
-        cells = memo.get((speed_mps, grade))
-        if cells is None:
-            if len(memo) >= 64:
-                memo.clear()
-            iv, fv = _locate(self.speeds_mps, speed_mps, clamp=True)
-            ig, fg = _locate(self.grades, grade, clamp=False)
-            speeds = tuple((iv + dv, wv) for dv, wv in ((0, 1.0 - fv), (1, fv)) if wv != 0.0)
-            cells = memo[(speed_mps, grade)] = (speeds, ig, fg)
-        speeds, ig, fg = cells
-        ip, fp = _locate(self.pedals, pedal, clamp=True)
-        t = self._cells[0]
-        total = 0.0
-        for dp, wp in ((0, 1.0 - fp), (1, fp)):
-            if wp == 0.0:
-                continue
-            row = t[ip + dp]
-            for i, wv in speeds:
-                cell = row[i]
-                total += wp * wv * (cell[ig] + fg * (cell[ig + 1] - cell[ig]))
-        memo[key] = total
-        return total
+        return self.at(speed_mps, grade).accel(pedal)
 
     def coast_accel_mps2(self, speed_mps: float, grade: float) -> float:
         """Acceleration with both pedals released (creep and engine braking included)."""
-        return self.accel_mps2(0.0, speed_mps, grade)
+        return self.at(speed_mps, grade).coast
 
     def brake_pedal_for(self, decel_mps2: float, speed_mps: float) -> float:
         """Brake pedal that adds ``decel_mps2`` (a magnitude) to coasting at ``speed_mps``
@@ -188,32 +173,89 @@ class CarModel:
         ``speed_mps`` on ``grade`` [0, 1]: how a driver who knows its car's pedal map presses
         for a wanted share of its pull (the full vehicle gives half its first-gear pull at a
         tenth of the travel)."""
-        share = min(max(share, 0.0), 1.0)
-        if share <= 0.0:
-            return 0.0
-        coast = self.accel_mps2(0.0, speed_mps, grade)
-        full = self.accel_mps2(1.0, speed_mps, grade)
-        return self.pedal_for_accel(coast + share * (full - coast), speed_mps, grade)
+        return self.at(speed_mps, grade).pedal_for_share(share)
 
     def pedal_for_accel(self, accel_mps2: float, speed_mps: float, grade: float) -> float:
         """The smallest accelerator whose steady acceleration reaches ``accel_mps2`` (0 when
         coasting does, 1 when no pedal does) [0, 1]."""
-        prev_p, prev_a = 0.0, self.accel_mps2(0.0, speed_mps, grade)
+        return self.at(speed_mps, grade).pedal_for_accel(accel_mps2)
+
+    @property
+    def full_brake_pedal(self) -> float:
+        """Smallest brake position that reaches 97 % of the largest deceleration (ABS) [0, 1]."""
+        return self._cells[2]
+
+
+class CarAt:
+    """``CarModel`` at one speed and grade (``CarModel.at``): the table's speed and grade
+    cells are located once, and coasting, full pedal and the table pedals' values are kept.
+    Every value is ``CarModel.accel_mps2``'s trilinear sum term by term, in the same order,
+    so it is the same float."""
+
+    __slots__ = ("_pedals", "_table", "_speeds", "_ig", "_fg", "coast", "full", "_grid")
+
+    coast: float
+    """Acceleration with both pedals released [m/s^2]."""
+    full: float
+    """Acceleration with the accelerator on the floor [m/s^2]."""
+
+    def __init__(self, model: CarModel, speed_mps: float, grade: float) -> None:
+        iv, fv = _locate(model.speeds_mps, speed_mps, clamp=True)
+        # The speed cells with a weight (a zero weight adds no term).
+        if fv == 0.0:
+            self._speeds: tuple[tuple[int, float], ...] = ((iv, 1.0),)
+        elif fv == 1.0:
+            self._speeds = ((iv + 1, 1.0),)
+        else:
+            self._speeds = ((iv, 1.0 - fv), (iv + 1, fv))
+        self._ig, self._fg = _locate(model.grades, grade, clamp=False)
+        self._pedals = model.pedals
+        self._table = model._cells[0]
+        self._grid: list[float] | None = None
+        # Pedal 0 and pedal 1 are the first and last rows at pedal weight 1.0.
+        self.coast = self._row_sum(0, 1.0, 0.0)
+        self.full = self._row_sum(len(self._table) - 1, 1.0, 0.0)
+
+    def _row_sum(self, k: int, wp: float, total: float) -> float:
+        """``total`` plus pedal row ``k``'s terms at pedal weight ``wp``."""
+        row, ig, fg = self._table[k], self._ig, self._fg
+        for i, wv in self._speeds:
+            cell = row[i]
+            total += wp * wv * (cell[ig] + fg * (cell[ig + 1] - cell[ig]))
+        return total
+
+    def accel(self, pedal: float) -> float:
+        """Steady acceleration with the accelerator at ``pedal`` [m/s^2]."""
+        ip, fp = _locate(self._pedals, min(max(pedal, 0.0), 1.0), clamp=True)
+        total = 0.0
+        if fp != 1.0:
+            total = self._row_sum(ip, 1.0 - fp, total)
+        if fp != 0.0:
+            total = self._row_sum(ip + 1, fp, total)
+        return total
+
+    def pedal_for_share(self, share: float) -> float:
+        """``CarModel.pedal_for_share`` here [0, 1]."""
+        share = min(max(share, 0.0), 1.0)
+        if share <= 0.0:
+            return 0.0
+        return self.pedal_for_accel(self.coast + share * (self.full - self.coast))
+
+    def pedal_for_accel(self, accel_mps2: float) -> float:
+        """``CarModel.pedal_for_accel`` here [0, 1]."""
+        grid = self._grid
+        if grid is None:
+            grid = self._grid = [self.accel(p) for p in self._pedals]
+        prev_p, prev_a = 0.0, grid[0]
         if accel_mps2 <= prev_a:
             return 0.0
-        for pedal in self.pedals[1:]:
-            a = self.accel_mps2(pedal, speed_mps, grade)
+        for pedal, a in zip(self._pedals[1:], grid[1:], strict=True):
             if a >= accel_mps2:
                 span = a - prev_a
                 f = 1.0 if span <= 0.0 else (accel_mps2 - prev_a) / span
                 return prev_p + f * (pedal - prev_p)
             prev_p, prev_a = pedal, a
         return 1.0
-
-    @property
-    def full_brake_pedal(self) -> float:
-        """Smallest brake position that reaches 97 % of the largest deceleration (ABS) [0, 1]."""
-        return self._cells[2]
 
 
 def _locate(grid: tuple[float, ...], x: float, clamp: bool) -> tuple[int, float]:

@@ -78,8 +78,11 @@ def free_road_speed_mps(speed_mps: float, desired_speed_mps: float, p: GippsPara
     Above the desired speed the factor ``(1 - v/V)`` turns negative and the branch slows the car
     down towards ``V``; the square root is kept real by clamping ``v/V`` at zero.
     """
-    _require_finite(speed_mps=speed_mps, desired_speed_mps=desired_speed_mps)
-    _require_positive("desired_speed_mps", desired_speed_mps)
+    # One test per call at 50 Hz: a sum of finite values is finite (the checks below name the
+    # culprit, or pass when only the sum overflowed).
+    if not (math.isfinite(speed_mps + desired_speed_mps) and desired_speed_mps > 0.0):
+        _require_finite(speed_mps=speed_mps, desired_speed_mps=desired_speed_mps)
+        _require_positive("desired_speed_mps", desired_speed_mps)
     ratio = max(speed_mps, 0.0) / desired_speed_mps
     tau = p.reaction_time_s
     return speed_mps + 2.5 * p.max_accel_mps2 * tau * (1.0 - ratio) * math.sqrt(0.025 + ratio)
@@ -94,7 +97,8 @@ def braking_speed_mps(
     When the spacing is already unsafe (negative radicand) the answer is 0: brake as hard as
     allowed.
     """
-    _require_finite(speed_mps=speed_mps, gap_m=gap_m, leader_speed_mps=leader_speed_mps)
+    if not math.isfinite(speed_mps + gap_m + leader_speed_mps):  # one test (see above)
+        _require_finite(speed_mps=speed_mps, gap_m=gap_m, leader_speed_mps=leader_speed_mps)
     big_b, tau = p.max_decel_mps2, p.reaction_time_s
     spacing = gap_m - p.standstill_margin_m
     lead = max(leader_speed_mps, 0.0)

@@ -47,14 +47,14 @@ from __future__ import annotations
 
 import enum
 import math
-from dataclasses import dataclass, field, replace
-from typing import Protocol
+from dataclasses import dataclass, field
+from typing import NamedTuple, Protocol
 
 import numpy as np
 
 from ua_sumo.constants import STEP_S
 from ua_sumo.drivers.acc import AccParams, AccState, Mode, acc_step
-from ua_sumo.drivers.car_model import CarModel, car_model
+from ua_sumo.drivers.car_model import CarAt, CarModel, car_model
 from ua_sumo.drivers.desired_speed import (
     DesiredSpeedParams,
     DesiredSpeedState,
@@ -277,9 +277,10 @@ class LateralDriverLike(Protocol):
     ) -> LateralDecisionLike: ...
 
 
-@dataclass(frozen=True, slots=True)
-class HumanState:
-    """Everything the human carries from one step to the next."""
+class HumanState(NamedTuple):
+    """Everything the human carries from one step to the next (an immutable named tuple: two
+    are built every 50 Hz step, and a frozen dataclass of 16 fields costs about six times as
+    much to build)."""
 
     time_s: float
     reference_m: float
@@ -308,7 +309,12 @@ class HumanState:
     """Felt minus expected acceleration (for logs) [m/s^2]."""
 
 
-_MODE_NAMES = {Mode.FREE: "free", Mode.FOLLOWING: "following"}
+# The members as module constants: an Enum member read from its class costs about ten plain
+# attribute reads in Python 3.11, and a step tests the reaction and the mode several times.
+_NORMAL, _NOTICED, _SHOCK, _BRAKING = (
+    Reaction.NORMAL, Reaction.NOTICED, Reaction.SHOCK, Reaction.BRAKING
+)  # fmt: skip
+_FOLLOWING, _FOOT_BRAKE = Mode.FOLLOWING, Foot.BRAKE
 
 
 class HumanDriver:
@@ -359,7 +365,7 @@ class HumanDriver:
         if self._held_at_stop(pose.s_m, pose.speed_mps, _leader(snapshot, None)):
             # Starting stopped behind a stopped leader: the foot is already on the brake.
             hold = self._hold_pedal(pose.speed_mps)
-            pedals = replace(pedals, foot=Foot.BRAKE, brake_cmd=hold, brake_pedal=hold)
+            pedals = pedals._replace(foot=_FOOT_BRAKE, brake_cmd=hold, brake_pedal=hold)
         self.state = HumanState(
             time_s=snapshot.time_s,
             reference_m=pose.s_m,
@@ -381,11 +387,14 @@ class HumanDriver:
         dt = snapshot.time_s - s.time_s
         dt = STEP_S if dt <= 0.0 else dt
         x, v = snapshot.pose.s_m, snapshot.pose.speed_mps
-        if not (math.isfinite(x) and math.isfinite(v) and math.isfinite(plant.long_accel_mps2)):
-            raise ValueError(f"snapshot/plant not finite: s={x}, v={v}, a={plant.long_accel_mps2}")
-        if not math.isfinite(snapshot.grade):
-            raise ValueError(f"snapshot grade not finite: {snapshot.grade}")
-        desired = self.desired_speed_mps(snapshot)
+        grade = snapshot.grade
+        # One test per step: a sum of finite values is finite (_check_inputs names the
+        # culprit, or finds none when only the sum overflowed).
+        if not math.isfinite(x + v + plant.long_accel_mps2 + grade):
+            _check_inputs(x, v, plant.long_accel_mps2, grade)
+        desired = p.desired_speed_factor * snapshot.speed_limit_mps  # desired_speed_mps
+        # The car model at this speed and grade, located once for the whole step.
+        at = self.car.at(v, grade)
 
         decision = None
         if self.lateral is not None:
@@ -395,29 +404,28 @@ class HumanDriver:
         self.last_decision = decision
         leader = _leader(snapshot, decision, p.ego_width_m)
 
-        reference = self._advance_reference(s, dt, x, v, desired, leader, decision, snapshot.grade)
-        s = self._perceive(s, dt, snapshot, plant, reference)
-        jitter = float(self.rng.normal(0.0, p.pedal_noise_std))
-        pedals = self._pedals(s, dt, x, v, leader, jitter, snapshot.grade)
-        following = s.acc.mode is Mode.FOLLOWING
+        reference = self._advance_reference(s, dt, x, v, desired, leader, decision, grade, at)
+        s = self._perceive(s, dt, snapshot, plant, reference, at)
+        # rng.normal(0.0, std) is 0.0 + std * standard_normal() in numpy's C code: the same
+        # draw and the same float, without normal's argument broadcasting (1.5x the cost).
+        jitter = 0.0 + p.pedal_noise_std * self.rng.standard_normal()
+        pedals = self._pedals(s, dt, x, v, leader, jitter, grade)
+        following = s.acc.mode is _FOLLOWING
         disagrees = decision is not None and decision.model_disagrees
         est = update_desired_speed(
             s.desired, self.desired_speed_params, snapshot.time_s, v, following, disagrees
         )
-        # One constructor call instead of dataclasses.replace (which looks the fields up anew
-        # at every call: several times the cost at 50 Hz); same values.
+        # One positional constructor call (a keyword call or _replace costs twice as much at
+        # 50 Hz); same values.
         s = HumanState(
-            time_s=snapshot.time_s, reference_m=s.reference_m,
-            reference_speed_mps=s.reference_speed_mps, acc=s.acc, pedals=pedals, desired=est,
-            reaction=s.reaction, phase_time_s=s.phase_time_s, pedal_peak_mps2=s.pedal_peak_mps2,
-            expected_accel_mps2=s.expected_accel_mps2, surplus_time_s=s.surplus_time_s,
-            calm_time_s=s.calm_time_s, brake_level=s.brake_level, brake_held_s=s.brake_held_s,
-            surplus_mps2=s.surplus_mps2,
+            snapshot.time_s, s.reference_m, s.reference_speed_mps, s.acc, pedals, est,
+            s.reaction, s.phase_time_s, s.pedal_peak_mps2, s.expected_accel_mps2,
+            s.surplus_time_s, s.calm_time_s, s.brake_level, s.brake_held_s, s.surplus_mps2,
         )  # fmt: skip
         self.state = s
         steer = decision.steering_wheel_rad if decision is not None else self._keep_lane(snapshot)
         # The foot presses the brake no harder than the driver can; harder in a UA panic.
-        reach = self._panic_brake if s.reaction is Reaction.BRAKING else self._max_brake
+        reach = self._panic_brake if s.reaction is _BRAKING else self._max_brake
         brake = min(pedals.brake_pedal, reach)
         return DriverCommand(pedals.accel_pedal, brake, steer)
 
@@ -427,7 +435,7 @@ class HumanDriver:
         if s is None:
             raise RuntimeError("HumanDriver.reset must be called first")
         d = self.last_decision
-        mode = _MODE_NAMES[s.acc.mode]
+        mode = "following" if s.acc.mode is _FOLLOWING else "free"  # no Enum hash (slow)
         if d is not None and d.accel_request_mps2 is not None:
             mode = "negotiating"
         elif d is not None and d.changing:
@@ -438,7 +446,7 @@ class HumanDriver:
         if active and getattr(lateral, "has_competitor", False):
             q_hat = lateral.competitor_q_hat  # type: ignore[union-attr]
         return {
-            "driver_reaction": s.reaction.value,
+            "driver_reaction": s.reaction._value_,  # .value is a slow descriptor
             "driver_mode": mode,
             "driver_desired_speed_mps": s.desired.estimate_mps,
             "driver_target_lane": -1 if d is None else d.target_lane,
@@ -458,9 +466,11 @@ class HumanDriver:
         leader: Neighbour | None,
         decision: LateralDecisionLike | None,
         grade: float = 0.0,
+        at: CarAt | None = None,
     ) -> tuple[float, float, AccState]:
         """The intended trajectory one step on: its position [m], speed [m/s] and the ACC-like
-        model's state."""
+        model's state. ``at``: the car model at ``v`` and ``grade`` (``CarModel.at``), when the
+        caller has it."""
         p = self.params
         vr = s.reference_speed_mps
         gap = lead_v = None
@@ -476,7 +486,7 @@ class HumanDriver:
         if accel > 0.0:
             # The plan asks no more of the car than the share of its pull the driver uses,
             # on this grade (up a climb, where the car gives little, the plan speeds up gently).
-            accel = min(accel, max(self._pull_accel_mps2(v, grade), 0.0))
+            accel = min(accel, max(self._pull_accel_mps2(v, grade, at), 0.0))
         new_v = max(vr + accel * dt, 0.0)
         ref = s.reference_m + 0.5 * (vr + new_v) * dt
         ref = min(max(ref, x - p.max_reference_offset_m), x + p.max_reference_offset_m)
@@ -485,12 +495,12 @@ class HumanDriver:
             ref, new_v = min(ref, x), 0.0
         return ref, new_v, acc_state
 
-    def _pull_accel_mps2(self, v: float, grade: float) -> float:
+    def _pull_accel_mps2(self, v: float, grade: float, at: CarAt | None = None) -> float:
         """Acceleration of ``max_pull_share`` of the car's pull at ``v`` on ``grade`` (the
-        car model's coasting plus that share of what full pedal adds) [m/s^2]."""
-        car = self.car
-        coast = car.coast_accel_mps2(v, grade)
-        return coast + self.params.max_pull_share * (car.accel_mps2(1.0, v, grade) - coast)
+        car model's coasting plus that share of what full pedal adds; ``at``, the model at
+        ``v`` and ``grade``, when the caller has it) [m/s^2]."""
+        at = at or self.car.at(v, grade)
+        return at.coast + self.params.max_pull_share * (at.full - at.coast)
 
     def _hold_pedal(self, v: float) -> float:
         """Brake held at a stop: half of it at ``standstill_speed_mps``, all of it at rest
@@ -519,9 +529,9 @@ class HumanDriver:
         grade: float = 0.0,
     ) -> PedalState:
         p = self.params
-        if s.reaction is Reaction.SHOCK:
+        if s.reaction is _SHOCK:
             return move_foot(s.pedals, p.pedals, dt, 0.0, 0.0)
-        if s.reaction is Reaction.BRAKING:
+        if s.reaction is _BRAKING:
             return move_foot(s.pedals, p.pedals, dt, 0.0, s.brake_level)
         error = s.reference_m - x
         if not revision_due(s.pedals, p.pedals, dt):
@@ -573,7 +583,7 @@ class HumanDriver:
             # Where the share, not the launch cap, stops the foot (up a climb): u is a share of
             # the pull, and the driver's intent stops where its foot does, so a long lag does
             # not wind it up beyond the share and delay the lift-off.
-            out = replace(out, throttle_cmd=share)
+            out = out._replace(throttle_cmd=share)
         return out
 
     def _anticipation(self, v: float, leader: Neighbour, grade: float) -> PedalDemand:
@@ -641,70 +651,70 @@ class HumanDriver:
         snapshot: WorldSnapshot,
         plant: PlantOutput,
         reference: tuple[float, float, AccState],
+        at: CarAt | None = None,
     ) -> HumanState:
         """The reaction to UA one step on, in the state with the intended trajectory
-        ``reference`` (``_advance_reference``) put in."""
+        ``reference`` (``_advance_reference``) put in; ``at``: the car model at the snapshot's
+        speed and grade, when the caller has it."""
         ua = self.params.ua
         v = max(snapshot.pose.speed_mps, 0.0)
         # Upper bound of what the driver's own pedals can give, from its car's model: coasting
         # on the slope it sees plus the pull of the accelerator pressed over the last moments
         # (peak hold). Braking only lowers the acceleration, so an unexplained surplus is never
         # hidden by the brake model.
-        car = self.car
-        coast = car.coast_accel_mps2(v, snapshot.grade)
-        now = car.accel_mps2(s.pedals.accel_pedal, v, snapshot.grade) - coast
+        at = at or self.car.at(v, snapshot.grade)
+        coast = at.coast
+        now = at.accel(s.pedals.accel_pedal) - coast
         # Pressing is expected at once; lifting off only after the car's lag (a kick-down or
         # the converter in a low gear keeps pulling for about a second).
         peak = max(now, now + (s.pedal_peak_mps2 - now) * math.exp(-dt / ua.peak_hold_s))
         expected = ua.expected_accel_mps2(coast, peak)
         surplus = plant.long_accel_mps2 - expected
         above = surplus > ua.notice_threshold_mps2
-        at_level = s.reaction is Reaction.BRAKING and s.pedals.brake_pedal >= 0.9 * s.brake_level
+        at_level = s.reaction is _BRAKING and s.pedals.brake_pedal >= 0.9 * s.brake_level
         ref_m, ref_v, acc = reference
+        # Positional, in HumanState's field order (see step).
         s = HumanState(
-            time_s=s.time_s, reference_m=ref_m, reference_speed_mps=ref_v, acc=acc,
-            pedals=s.pedals, desired=s.desired, reaction=s.reaction,
-            phase_time_s=s.phase_time_s + dt,
-            pedal_peak_mps2=peak,
-            expected_accel_mps2=expected,
-            surplus_time_s=s.surplus_time_s + dt if above else 0.0,
-            calm_time_s=0.0 if surplus > 0.5 * ua.notice_threshold_mps2 else s.calm_time_s + dt,
-            brake_level=s.brake_level,
-            brake_held_s=s.brake_held_s + dt if at_level else 0.0,
-            surplus_mps2=surplus,
+            s.time_s, ref_m, ref_v, acc, s.pedals, s.desired, s.reaction, s.phase_time_s + dt,
+            peak,  # pedal_peak_mps2
+            expected,  # expected_accel_mps2
+            s.surplus_time_s + dt if above else 0.0,  # surplus_time_s
+            0.0 if surplus > 0.5 * ua.notice_threshold_mps2 else s.calm_time_s + dt,  # calm
+            s.brake_level,
+            s.brake_held_s + dt if at_level else 0.0,  # brake_held_s
+            surplus,  # surplus_mps2
         )  # fmt: skip
-        if s.reaction is Reaction.NORMAL:
+        if s.reaction is _NORMAL:
             if s.surplus_time_s >= ua.notice_persistence_s:
-                return replace(s, reaction=Reaction.NOTICED, phase_time_s=0.0)
+                return s._replace(reaction=_NOTICED, phase_time_s=0.0)
             return s
-        if s.reaction is Reaction.NOTICED:
+        if s.reaction is _NOTICED:
             if s.phase_time_s >= ua.reaction_delay_s:
-                return replace(s, reaction=Reaction.SHOCK, phase_time_s=0.0)
+                return s._replace(reaction=_SHOCK, phase_time_s=0.0)
             return s
-        if s.reaction is Reaction.SHOCK:
+        if s.reaction is _SHOCK:
             if s.phase_time_s >= ua.shock_s:
                 level = ua.hard_brake if ua.brake_hard else ua.soft_brake
-                return replace(
-                    s, reaction=Reaction.BRAKING, phase_time_s=0.0, brake_level=level, calm_time_s=0
+                return s._replace(
+                    reaction=_BRAKING, phase_time_s=0.0, brake_level=level, calm_time_s=0
                 )
             return s
         # Braking: the check runs only once the brake has been held at its level long enough
         # for the car to answer; a working brake then slows it well below ``slowing_mps2``.
         if s.brake_held_s >= ua.ineffective_after_s and plant.long_accel_mps2 > ua.slowing_mps2:
-            s = replace(s, brake_level=1.0)
+            s = s._replace(brake_level=1.0)
         braked_s = s.phase_time_s - self.params.pedals.pedal_switch_s
         if (s.calm_time_s >= ua.release_after_s and braked_s > ua.release_after_s) or (
             snapshot.pose.speed_mps < 0.5
         ):
             x, v = snapshot.pose.s_m, snapshot.pose.speed_mps
-            return replace(
-                s,
-                reaction=Reaction.NORMAL,
+            return s._replace(
+                reaction=_NORMAL,
                 phase_time_s=0.0,
                 reference_m=x,
                 reference_speed_mps=v,
                 acc=AccState(),
-                pedals=replace(s.pedals, throttle_cmd=0.0, throttle_held=0.0),
+                pedals=s.pedals._replace(throttle_cmd=0.0, throttle_held=0.0),
                 surplus_time_s=0.0,
                 brake_held_s=0.0,
             )
@@ -725,23 +735,30 @@ def _leader(
 ) -> Neighbour | None:
     """The car to follow: the own-lane leader, and the other lane's leader while changing or
     while the body is within 0.3 m of the lane line (the boundary is at lateral 0)."""
-    candidates = [snapshot.leader]
+    own, adjacent = snapshot.leader, snapshot.adjacent_leader
+    # A car of the other lane alongside (gap <= 0) is no car to follow.
+    if adjacent is None or not adjacent.gap_m > 0.0:
+        return own
     changing = (
         decision is not None and decision.changing and decision.target_lane != snapshot.lane_index
     )
-    adjacent = snapshot.adjacent_leader
-    # A car of the other lane alongside (gap <= 0) is no car to follow.
-    if (changing or abs(snapshot.pose.lateral_m) < 0.5 * width_m + 0.3) and (
-        adjacent is not None and adjacent.gap_m > 0.0
-    ):
-        candidates.append(adjacent)
-    present = [c for c in candidates if c is not None]
-    return min(present, key=lambda n: n.gap_m) if present else None
+    if not (changing or abs(snapshot.pose.lateral_m) < 0.5 * width_m + 0.3):
+        return own
+    # The nearer of the two; on a tie the own-lane leader (min's first).
+    return adjacent if own is None or adjacent.gap_m < own.gap_m else own
+
+
+def _check_inputs(x: float, v: float, accel: float, grade: float) -> None:
+    """Name the first input of ``HumanDriver.step`` that is not finite."""
+    if not (math.isfinite(x) and math.isfinite(v) and math.isfinite(accel)):
+        raise ValueError(f"snapshot/plant not finite: s={x}, v={v}, a={accel}")
+    if not math.isfinite(grade):
+        raise ValueError(f"snapshot grade not finite: {grade}")
 
 
 def following_mode(driver: HumanDriver) -> bool:
     """Whether the driver's ACC-like model is in car-following mode (for the estimator)."""
-    return driver.state is not None and driver.state.acc.mode is Mode.FOLLOWING
+    return driver.state is not None and driver.state.acc.mode is _FOLLOWING
 
 
 def pedal_changes_per_minute(

@@ -27,7 +27,7 @@ import enum
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Protocol
+from typing import NamedTuple, Protocol
 
 from ua_sumo.constants import MPH_TO_MPS
 
@@ -39,6 +39,11 @@ class Foot(enum.Enum):
     TO_BRAKE = "to_brake"
     BRAKE = "brake"
     TO_ACCEL = "to_accel"
+
+
+# The members as module constants: an Enum member read from its class costs about ten plain
+# attribute reads in Python 3.11, and ``_moved`` tests the foot up to eight times a step.
+_ACCEL, _TO_BRAKE, _BRAKE, _TO_ACCEL = Foot.ACCEL, Foot.TO_BRAKE, Foot.BRAKE, Foot.TO_ACCEL
 
 
 @dataclass(frozen=True, slots=True)
@@ -160,9 +165,9 @@ def brake_position(theta: float) -> float:
     return -math.expm1(-theta)
 
 
-@dataclass(frozen=True, slots=True)
-class PedalDemand:
-    """What rule c asks of the foot this revision."""
+class PedalDemand(NamedTuple):
+    """What rule c asks of the foot this revision (an immutable named tuple: a revision builds
+    several, and a frozen dataclass costs several times as much to build)."""
 
     theta: float = 0.0
     """Brake demand of eq. 2.11 [1/s]; 0 means no braking."""
@@ -171,6 +176,10 @@ class PedalDemand:
     brake_pedal: float = 0.0
     """A brake position asked for directly (e.g. a comfortable deceleration the driver turned
     into a pedal by what it knows of its car) [0, 1]; the larger of it and eq. 2.10 wins."""
+
+
+NO_DEMAND = PedalDemand()
+"""Nothing asked of the foot (``pedal_step``'s default demand)."""
 
 
 def following_demand(
@@ -247,9 +256,9 @@ def combine(*demands: PedalDemand) -> PedalDemand:
     )
 
 
-@dataclass(frozen=True, slots=True)
-class PedalState:
-    """Explicit state of the pedal driver."""
+class PedalState(NamedTuple):
+    """Explicit state of the pedal driver (an immutable named tuple: one is built every 50 Hz
+    step, and a frozen dataclass of ten fields costs several times as much to build)."""
 
     foot: Foot = Foot.ACCEL
     switch_left_s: float = 0.0
@@ -317,22 +326,22 @@ def _moved(
     the given revision fields (the loop runs this every tick: one constructor call instead of
     ``dataclasses.replace``, which costs several times more)."""
     foot, left = s.foot, max(s.switch_left_s - dt_s, 0.0)
-    if foot is Foot.ACCEL and brake_target > 0.0:
-        foot, left = Foot.TO_BRAKE, p.pedal_switch_s
-    elif foot is Foot.BRAKE and brake_target <= 0.0 and throttle_target > p.throttle_to_leave_brake:
-        foot, left = Foot.TO_ACCEL, p.pedal_switch_s
-    elif foot is Foot.TO_BRAKE and left <= 0.0:
-        foot = Foot.BRAKE
-    elif foot is Foot.TO_ACCEL and left <= 0.0:
-        foot = Foot.ACCEL
+    if foot is _ACCEL and brake_target > 0.0:
+        foot, left = _TO_BRAKE, p.pedal_switch_s
+    elif foot is _BRAKE and brake_target <= 0.0 and throttle_target > p.throttle_to_leave_brake:
+        foot, left = _TO_ACCEL, p.pedal_switch_s
+    elif foot is _TO_BRAKE and left <= 0.0:
+        foot = _BRAKE
+    elif foot is _TO_ACCEL and left <= 0.0:
+        foot = _ACCEL
     alpha = -math.expm1(-dt_s / p.pedal_lag_s)
-    accel_goal = throttle_target if foot is Foot.ACCEL else 0.0
-    brake_goal = brake_target if foot is Foot.BRAKE else 0.0
+    accel_goal = throttle_target if foot is _ACCEL else 0.0
+    brake_goal = brake_target if foot is _BRAKE else 0.0
     accel = s.accel_pedal + (accel_goal - s.accel_pedal) * alpha
     brake = s.brake_pedal + (brake_goal - s.brake_pedal) * alpha
-    if foot is Foot.BRAKE:
+    if foot is _BRAKE:
         accel = 0.0
-    if foot is Foot.ACCEL:
+    if foot is _ACCEL:
         brake = 0.0
     return PedalState(
         foot, left, throttle_cmd, throttle_held, brake_cmd, accel, brake, prev_error_m,
@@ -354,7 +363,7 @@ def pedal_step(
     dt_s: float,
     error_m: float,
     error_rate_mps: float,
-    demand: PedalDemand = PedalDemand(),
+    demand: PedalDemand = NO_DEMAND,
     throttle_jitter: float = 0.0,
     pedal_map: Callable[[float], float] | None = None,
 ) -> PedalState:
