@@ -11,43 +11,11 @@ Everything here is plain frozen data with SI units (pedals and throttle are frac
 
 from __future__ import annotations
 
-from dataclasses import MISSING, dataclass, field, fields
+from dataclasses import dataclass, field
 
 import numpy as np
 
-
-def _quick_init(cls):
-    """Give a frozen slotted dataclass an ``__init__`` that stores its fields through the slot
-    descriptors (same signature, defaults and default factories as the generated one).
-
-    The generated ``__init__`` of a frozen dataclass stores each field with
-    ``object.__setattr__``, which costs about as much as a small function call per field: a
-    16-field ``WorldSnapshot`` cost 10-16 us to build here, with the descriptors about a third.
-    The class stays a frozen dataclass: assignment raises ``FrozenInstanceError``,
-    ``dataclasses.replace``, equality and ``repr`` are unchanged.
-    """
-    params, body = [], []
-    env: dict[str, object] = {"_MISSING": MISSING}
-    for f in fields(cls):
-        env[f"_set_{f.name}"] = cls.__dict__[f.name].__set__
-        if f.default is not MISSING:
-            env[f"_dflt_{f.name}"] = f.default
-            params.append(f"{f.name}=_dflt_{f.name}")
-        elif f.default_factory is not MISSING:
-            env[f"_fact_{f.name}"] = f.default_factory
-            params.append(f"{f.name}=_MISSING")
-            body.append(f"    if {f.name} is _MISSING:\n        {f.name} = _fact_{f.name}()\n")
-        else:
-            params.append(f.name)
-        body.append(f"    _set_{f.name}(self, {f.name})\n")
-    src = f"def __init__(self, {', '.join(params)}):\n{''.join(body)}"
-    exec(src, env)  # noqa: S102 (built from the field names only, as dataclasses does)
-    init = env["__init__"]
-    init.__qualname__ = f"{cls.__qualname__}.__init__"
-    init.__doc__ = cls.__init__.__doc__
-    cls.__init__ = init
-    return cls
-
+from ua_sumo.slots import quick_init as _quick_init
 
 # --------------------------------------------------------------------------- world
 

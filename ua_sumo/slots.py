@@ -1,52 +1,59 @@
-"""A cheaper constructor for the frozen, slotted dataclasses built at every 50 Hz tick.
+"""A cheaper ``__init__`` for the frozen, slotted dataclasses built at every 50 Hz tick.
 
-A frozen dataclass's ``__init__`` sets each field through ``object.__setattr__`` (the class
-forbids plain assignment), which looks the attribute up anew for every field: about 0.4 us a
-field here, 7-9 us for the 18 fields of ``PlantOutput``, built once per ego and tick.
-:func:`slot_builder` gives a function that takes every field positionally and stores each one
-through its slot's own descriptor, about a quarter of that cost. The object is an ordinary
-instance of the class (equality, hashing, repr, pickling and immutability unchanged).
+The generated ``__init__`` of a frozen dataclass stores each field with ``object.__setattr__``
+(the class forbids plain assignment), which costs about as much as a small function call per
+field: a 16-field ``WorldSnapshot`` cost 10-16 us to build here, a 17-field ``SensorReading``
+about 5 us. :func:`quick_init` gives the class an ``__init__`` with the same signature, defaults
+and default factories that stores each field through its slot's own descriptor, a third to a
+half of that cost. The class stays a frozen dataclass: assignment raises
+``FrozenInstanceError``; ``dataclasses.replace``, equality, hashing, ``repr`` and pickling are
+unchanged.
 
 It serves only classes whose ``__init__`` does nothing but store the fields: frozen and slotted
-dataclasses without ``__post_init__`` and without ``InitVar`` or ``init=False`` fields. Every
-field must be passed (defaults are not filled in), and no value is checked or converted, just
-as the dataclass itself does not.
+dataclasses without ``__post_init__`` and without ``InitVar`` or ``init=False`` fields.
 """
 
 from __future__ import annotations
 
-import dataclasses
-from collections.abc import Callable
+from dataclasses import MISSING, fields
 from typing import Any, TypeVar
 
 T = TypeVar("T")
 
 
-def slot_builder(cls: type[T]) -> Callable[..., T]:
-    """``build(*values)`` equal to ``cls(*values)`` with every field given in order, but cheaper
-    (module docstring). Raises TypeError for a class it cannot serve."""
-    params = getattr(cls, "__dataclass_params__", None)
-    if params is None or not params.frozen or "__slots__" not in cls.__dict__:
+def quick_init(cls: type[T]) -> type[T]:
+    """Give ``cls`` the cheaper ``__init__`` (module docstring); a class decorator placed
+    above ``@dataclass(frozen=True, slots=True)``. Raises TypeError for a class it cannot
+    serve."""
+    params_of = getattr(cls, "__dataclass_params__", None)
+    if params_of is None or not params_of.frozen or "__slots__" not in cls.__dict__:
         raise TypeError(f"{cls.__name__} is not a frozen, slotted dataclass")
     if hasattr(cls, "__post_init__"):
-        raise TypeError(f"{cls.__name__} has __post_init__, which the builder would skip")
-    fields = dataclasses.fields(cls)
-    if any(not f.init for f in fields) or len(fields) != len(cls.__slots__):
+        raise TypeError(f"{cls.__name__} has __post_init__, which quick_init would skip")
+    all_fields = fields(cls)
+    if any(not f.init for f in all_fields) or len(all_fields) != len(cls.__slots__):
         raise TypeError(f"{cls.__name__} has fields outside __init__ or slots of its own")
-    names = [f.name for f in fields]
-    # The descriptors' setters as locals of a generated function (as dataclasses generates
-    # __init__), so that a call costs no lookups at all.
-    scope: dict[str, Any] = {"_new": object.__new__, "_cls": cls}
-    for i, name in enumerate(names):
-        scope[f"_set{i}"] = cls.__dict__[name].__set__
-    args = ", ".join(f"v{i}" for i in range(len(names)))
-    body = "".join(f"    _set{i}(o, v{i})\n" for i in range(len(names)))
-    src = f"def build({args}):\n    o = _new(_cls)\n{body}    return o\n"
-    exec(src, scope)  # noqa: S102 (source built above from field positions only)
-    build = scope["build"]
-    build.__qualname__ = build.__name__ = f"build_{cls.__name__}"
-    build.__doc__ = f"{cls.__name__}({', '.join(names)}), all positional."
-    return build
+    params, body = [], []
+    env: dict[str, Any] = {"_MISSING": MISSING}
+    for f in all_fields:
+        env[f"_set_{f.name}"] = cls.__dict__[f.name].__set__
+        if f.default is not MISSING:
+            env[f"_dflt_{f.name}"] = f.default
+            params.append(f"{f.name}=_dflt_{f.name}")
+        elif f.default_factory is not MISSING:
+            env[f"_fact_{f.name}"] = f.default_factory
+            params.append(f"{f.name}=_MISSING")
+            body.append(f"    if {f.name} is _MISSING:\n        {f.name} = _fact_{f.name}()\n")
+        else:
+            params.append(f.name)
+        body.append(f"    _set_{f.name}(self, {f.name})\n")
+    src = f"def __init__(self, {', '.join(params)}):\n{''.join(body)}"
+    exec(src, env)  # noqa: S102 (built from the field names only, as dataclasses does)
+    init = env["__init__"]
+    init.__qualname__ = f"{cls.__qualname__}.__init__"
+    init.__doc__ = cls.__init__.__doc__
+    cls.__init__ = init
+    return cls
 
 
-__all__ = ["slot_builder"]
+__all__ = ["quick_init"]

@@ -11,19 +11,12 @@ from __future__ import annotations
 import math
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
-from dataclasses import fields, replace
+from dataclasses import replace
 
 import numpy as np
 
 from ua_sumo.faults.labels import NO_FAULT_LABEL, CombinedPhase, FaultKind, FaultLabel
 from ua_sumo.signals import DriverCommand, PlantInput, PlantOutput
-from ua_sumo.slots import slot_builder
-
-build_input = slot_builder(PlantInput)
-"""``PlantInput`` with all nine fields positional, built through its slots (``ua_sumo.slots``):
-the faults build one or two a tick."""
-_INPUT_DEFAULTS = tuple(f.default for f in fields(PlantInput)[4:])
-"""The defaults of ``PlantInput``'s fields after the grade (no fault acting)."""
 
 
 def check_step_inputs(time_s: float, command: DriverCommand, grade: float) -> None:
@@ -80,8 +73,9 @@ class Fault(ABC):
     ) -> tuple[PlantInput, FaultLabel]:
         """The ``PlantInput`` for this step and its ground-truth label."""
         check_step_inputs(time_s, command, grade)
-        inp = build_input(command.accel_pedal, command.brake_pedal, command.steering_wheel_rad,
-                          grade, *_INPUT_DEFAULTS)  # fmt: skip
+        inp = PlantInput(
+            command.accel_pedal, command.brake_pedal, command.steering_wheel_rad, grade
+        )
         return self.apply(time_s, inp, command, plant_prev)
 
 

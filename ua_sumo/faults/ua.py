@@ -23,7 +23,7 @@ from typing import Protocol
 
 import numpy as np
 
-from ua_sumo.faults.base import Fault, build_input, ua_label
+from ua_sumo.faults.base import Fault, ua_label
 from ua_sumo.faults.labels import NO_FAULT_LABEL, FaultKind, FaultLabel
 from ua_sumo.faults.schedule import (
     BlockScheduleParams,
@@ -123,11 +123,11 @@ def apply_ua_error(
     a torque error's varies with the engine speed)."""
     label_kind = kind or params.mechanism
     i = inp
-    # PlantInput built field by field through its slots (dataclasses.replace looks the fields
-    # up at every call, several times the cost at 50 Hz); the same values.
+    # PlantInput built field by field (dataclasses.replace looks the fields up at every call,
+    # several times the cost at 50 Hz); the same values.
     if params.mechanism is FaultKind.UA_PEDAL:
         gp_real = min(inp.accel_pedal + magnitude, params.gp_max)
-        out = build_input(gp_real, i.brake_pedal, i.steering_wheel_rad, i.grade,
+        out = PlantInput(gp_real, i.brake_pedal, i.steering_wheel_rad, i.grade,
                          i.engine_torque_offset_nm, i.drive_wheel_speed_offset_mps,
                          i.brake_effectiveness, i.assist_brake, i.throttle_limit)  # fmt: skip
         return out, label or ua_label(label_kind, event_id, ua_gp_error=magnitude)
@@ -137,14 +137,14 @@ def apply_ua_error(
         t_error = torque_map.torque_nm(min(gp_d + magnitude, params.gp_max), rpm)
         t_error -= torque_map.torque_nm(gp_d, rpm)
         t_error = max(t_error, 0.0)
-        out = build_input(i.accel_pedal, i.brake_pedal, i.steering_wheel_rad, i.grade,
+        out = PlantInput(i.accel_pedal, i.brake_pedal, i.steering_wheel_rad, i.grade,
                          i.engine_torque_offset_nm + t_error, i.drive_wheel_speed_offset_mps,
                          i.brake_effectiveness, i.assist_brake, i.throttle_limit)  # fmt: skip
         return out, ua_label(
             label_kind, event_id, ua_gp_error=magnitude, ua_engine_torque_offset_nm=t_error
         )
     offset = inp.drive_wheel_speed_offset_mps + magnitude
-    out = build_input(i.accel_pedal, i.brake_pedal, i.steering_wheel_rad, i.grade,
+    out = PlantInput(i.accel_pedal, i.brake_pedal, i.steering_wheel_rad, i.grade,
                      i.engine_torque_offset_nm, offset, i.brake_effectiveness, i.assist_brake,
                      i.throttle_limit)  # fmt: skip
     return out, label or ua_label(label_kind, event_id, ua_drive_wheel_speed_offset_mps=magnitude)
@@ -233,7 +233,7 @@ class BrakeFault(Fault):
         if self.schedule is not None and self.schedule.event_at(time_s) is None:
             return inp, NO_FAULT_LABEL
         i = inp
-        out = build_input(i.accel_pedal, i.brake_pedal, i.steering_wheel_rad, i.grade,
+        out = PlantInput(i.accel_pedal, i.brake_pedal, i.steering_wheel_rad, i.grade,
                           i.engine_torque_offset_nm, i.drive_wheel_speed_offset_mps,
                           i.brake_effectiveness * self.effectiveness, i.assist_brake,
                           i.throttle_limit)  # fmt: skip

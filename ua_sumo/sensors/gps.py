@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ua_sumo.slots import slot_builder
+from ua_sumo.slots import quick_init
 
 _TIME_EPS_S = 1e-9
 GPS_NOISE_BATCH = 50
@@ -52,6 +52,7 @@ class GpsParams:
         return 1.0 / self.rate_hz
 
 
+@quick_init  # built at every fix
 @dataclass(frozen=True, slots=True)
 class GpsFix:
     """The receiver's output at one step."""
@@ -104,7 +105,7 @@ class GpsReceiver:
             raise RuntimeError("GpsReceiver needs reset(rng) before step")
         if time_s < self._next_fix_s - _TIME_EPS_S:
             if self._held is None:
-                self._held = _build_fix(*self._last, False)
+                self._held = GpsFix(*self._last, False)
             return self._held
         p = self.params
         ex, ey, ez = earth_velocity(vx_mps, vy_mps, vz_mps)
@@ -124,10 +125,7 @@ class GpsReceiver:
         if self._next_fix_s == -math.inf:
             self._next_fix_s = time_s
         self._next_fix_s += p.period_s
-        return _build_fix(last[0], last[1], last[2], True)
-
-
-_build_fix = slot_builder(GpsFix)
+        return GpsFix(last[0], last[1], last[2], True)
 
 
 @dataclass(frozen=True, slots=True)

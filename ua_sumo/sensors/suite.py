@@ -36,7 +36,7 @@ from ua_sumo.sensors.gps import (
     GradeEstimatorParams,
 )
 from ua_sumo.signals import DriverCommand, PlantOutput
-from ua_sumo.slots import slot_builder
+from ua_sumo.slots import quick_init
 
 
 @dataclass(frozen=True, slots=True)
@@ -135,6 +135,7 @@ _TRACE_ALL_VALID[1 : 2 * _N_CHANNELS : 2] = [True] * _N_CHANNELS
 """``trace_values``' template: every channel's flag valid (the values are filled in)."""
 
 
+@quick_init  # built once per ego and tick
 @dataclass(frozen=True, slots=True)
 class SensorReading:
     """What the sensors report at one 50 Hz step. NaN marks an invalid value."""
@@ -291,7 +292,4 @@ class SensorSuite:
             valid = _ALL_VALID
         else:
             valid = np.array([math.isfinite(v) for v in values])
-        return _build_reading(time_s, *values, valid, grade_rad, grade_ok, fix.fresh, oversampled)
-
-
-_build_reading = slot_builder(SensorReading)
+        return SensorReading(time_s, *values, valid, grade_rad, grade_ok, fix.fresh, oversampled)

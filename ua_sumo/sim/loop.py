@@ -31,7 +31,7 @@ from ua_sumo.sensors.suite import SensorReading, SensorSuite
 from ua_sumo.signals import DriverCommand, EgoPose, PlantInput, PlantOutput, WorldSnapshot
 from ua_sumo.sim.pose import advance_pose
 from ua_sumo.sim.world import Collision, EgoBody, World
-from ua_sumo.slots import slot_builder
+from ua_sumo.slots import quick_init
 from ua_sumo.trace import Column
 
 
@@ -70,6 +70,7 @@ class TraceSource:
     values: Callable[[], Mapping[str, object]]
 
 
+@quick_init  # built once per ego and tick
 @dataclass(frozen=True, slots=True)
 class EgoStep:
     """What one ego did in one tick: the observers' input."""
@@ -92,10 +93,6 @@ class EgoStep:
     detections: Mapping[str, Detection]
     mitigation_values: Mapping[str, float | bool]
     collisions: tuple[Collision, ...]
-
-
-_build_step = slot_builder(EgoStep)
-"""``EgoStep`` built through its slots (``ua_sumo.slots``), once per ego and tick."""
 
 
 @dataclass(slots=True)
@@ -255,7 +252,7 @@ def run_loop(
                     detections[d.name] = d.step(reading, snap, context)
             if profile:
                 tp = _lap(spent, "detectors", tp)
-            step = _build_step(
+            step = EgoStep(
                 k, now, snap, cmd, faulted, inp, label, s.output, s.pose, reading,
                 detections, mvalues, hits,
             )  # fmt: skip

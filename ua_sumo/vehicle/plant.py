@@ -20,7 +20,6 @@ import numpy as np
 
 from ua_sumo.constants import AIR_DENSITY_KGPM3, GRAVITY_MPS2, STEP_S
 from ua_sumo.signals import PlantInput, PlantOutput
-from ua_sumo.slots import slot_builder
 from ua_sumo.vehicle import _kernel as k
 from ua_sumo.vehicle.params import RPM_TO_RADPS, VehicleParams, midsize_sedan
 
@@ -138,7 +137,6 @@ _OUT_AT = np.array([k.X_THR, k.X_WE, k.X_R, k.X_AX, k.X_VX, k.X_VY, k.X_GEAR,
 """Where ``_output`` reads its scalars in the state+outputs array (``Vehicle._work``)."""
 _WHEEL_AT = np.array([k.A_FX0, k.A_FY0, k.A_FZ0, k.A_TW0])[:, None] + np.arange(4)
 """The aux blocks of the per-wheel outputs (tyre forces Fx, Fy, Fz and the wheel torques)."""
-_build_output = slot_builder(PlantOutput)
 
 
 def _check_input(inp: PlantInput) -> None:
@@ -347,12 +345,11 @@ class Vehicle:
 
     def _output(self, inp: PlantInput) -> PlantOutput:
         # The scalars read as Python floats in one call (indexing numpy scalars one by one
-        # costs more than the rest), the per-wheel arrays as the rows of one new array, and the
-        # PlantOutput built through its slots (``ua_sumo.slots``): the values of PlantOutput's
-        # fields as it defines them.
+        # costs more than the rest) and the per-wheel arrays as the rows of one new array: the
+        # values of PlantOutput's fields as it defines them.
         thr, we, r, ax, vx, vy, gear, te, b0, b1, b2, b3 = self._work[_OUT_AT].tolist()
         fx, fy, fz, tw = self._aux[_WHEEL_AT]
-        return _build_output(
+        return PlantOutput(
             inp.accel_pedal, thr, inp.brake_pedal, inp.steering_wheel_rad, we / RPM_TO_RADPS,
             math.hypot(vx, vy), r, ax, vx, vy, vx * math.sin(math.atan(inp.grade)), int(gear),
             te, tw, fx, fy, fz,
