@@ -28,8 +28,11 @@ with an exact Poisson interval) and PNG figures. Beyond the dissertation, two se
 errors are missed (by the conditions at the error's first point), and where the false alarms
 come from (false alarms per hour of the normal driving in each condition at the alarm point:
 pedal activity, a gear shift near, speed, grade, the residual, time to the nearest error, the
-driver's pedal style); and, when the chain has its stages 4-5 (``sequential``), every fold
-scored with and without them by the same trained model (a paired before / after). Points are
+driver's pedal style); when the chain has its stages 4-5 (``sequential``), every fold
+scored with and without them by the same trained model (a paired before / after); and the peak
+threshold of ``--peak-threshold`` (default: the online chain's event F-beta on the validation
+trials, ``train``) against the other choice, the validation counts each choice saw and the
+same networks scored on the test trials with both (paired). Points are
 every ``--rows-per-point`` rows (default 5: 0.1 s at 50 Hz); features and chain from
 ``train.params_for_interval``.
 """
