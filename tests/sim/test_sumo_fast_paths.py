@@ -328,3 +328,36 @@ def test_variable_ids_are_libsumos():
     )
     assert (sumo_world._VAR_LEADER, sumo_world._VAR_FOLLOWER) == (tc.VAR_LEADER, tc.VAR_FOLLOWER)
     assert (sumo_world._VAR_POSITION, sumo_world._VAR_ANGLE) == (tc.VAR_POSITION, tc.VAR_ANGLE)
+
+
+@pytest.mark.parametrize("front_on_edge_m", [20.0, 140.0, 185.0])
+@pytest.mark.parametrize(("gap_m", "seen"), [(240.0, True), (247.0, True), (262.0, False)])
+def test_the_short_rolling_route_still_shows_a_leader_within_the_look_ahead(
+    front_on_edge_m, gap_m, seen
+):
+    """The ego's route reaches just past the leader search's 250 m, from wherever its front is
+    on its edge: a leader 240-247 m ahead, two edges on, is found; one 262 m ahead is not."""
+    road = load_road(ROAD)
+    empty = TrafficParams(density_veh_per_km_lane=0.0)
+    world = SumoWorld(road, net_path(ROAD), empty, seed=2, rng=np.random.default_rng(2))
+    with world:
+        world.start(ego_s_m=0.0, duration_s=60.0)
+        front = road.edges[5].start_s_m + front_on_edge_m
+        pose = EgoPose(front - 2.4, road.lane_lateral_m(0), 0.0, 20.0)
+        world.add_ego("ego", pose)
+        world.begin()
+        # Its back gap_m ahead of the ego's front along the road (cars are 4.7 m long).
+        world.add_vehicle("lead", front + gap_m + 4.7, 0, 0.0, lane_changes=False)
+        for _ in range(3):
+            world.set_ego_pose("ego", pose, 0.0)
+            world.step()
+        ego = world.egos["ego"]
+        assert len(ego.route_edges) <= 3
+        route_m = sum(road.edges[world._edge_index[e]].length_m for e in ego.route_edges)
+        assert route_m - front_on_edge_m >= world.params.look_ahead_m
+        leader = world.snapshot("ego").leader
+        if not seen:
+            assert leader is None
+            return
+        assert leader is not None and leader.vehicle_id == "lead"
+        assert leader.gap_m == pytest.approx(road.length_3d_m(front, front + gap_m), abs=0.8)

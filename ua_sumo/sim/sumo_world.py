@@ -25,6 +25,13 @@ non-zero density is refused) and the junction's crossing traffic comes as planne
 driver's gap acceptance; SUMO runs with ``--collision.check-junctions`` so that a contact inside
 the junction is listed, and ``collisions`` adds our own true-footprint check.
 
+Reading, at 50 Hz: what a snapshot asks of the ego (speed, lane, edge, lane position, leader,
+follower) and of its neighbours (speed, acceleration, lane) comes from libsumo variable
+subscriptions, which SUMO fills at the end of each step with the getters' own functions; they
+are read only while nothing was sent to SUMO since that step (any command makes the snapshot
+ask the getters), so the values are the getters' bit for bit. The hot calls go to libsumo's
+compiled functions directly (``_Calls``).
+
 libsumo holds one simulation per process: a second ``SumoWorld`` in the same process is refused.
 """
 
@@ -56,6 +63,9 @@ from ua_sumo.sim.traffic import (
 from ua_sumo.sim.world import Collision, EgoBody, VehicleBox
 
 _STRADDLE_OFFSET_M = 0.02
+_ROUTE_SLACK_M = 10.0
+"""How far the ego's route reaches beyond the leader searches' range [m]: SUMO's lanes are
+3-D lengths (longer than the road's horizontal ones) less up to 0.3 m cut at each junction."""
 # Neighbour-search modes of libsumo's ``vehicle.getNeighbors`` (what getLeftFollowers,
 # getLeftLeaders, getRightFollowers and getRightLeaders pass it without blockingOnly).
 _LEFT_FOLLOWERS, _RIGHT_FOLLOWERS, _LEFT_LEADERS, _RIGHT_LEADERS = 0, 1, 2, 3
@@ -166,6 +176,8 @@ class _Ego:
     pose: EgoPose
     accel_mps2: float = 0.0
     route_edges: list[str] = field(default_factory=list)
+    extend_at_m: float = math.inf
+    """Offset of the front on the route's first edge past which the route is renewed."""
     subscribed: bool = False
     """Whether SUMO keeps the ego's variable subscription (``SumoWorld._ego_values``)."""
 
@@ -575,7 +587,9 @@ class SumoWorld:
             factor = 1.01 * pose.speed_mps / self.road.speed_limit_mps
             lib.vehicletype.setSpeedFactor(type_id, factor)
         ego = _Ego(body=body, pose=pose)
-        ego.route_edges = self._route_from(self.road.edge_at(pose.s_m + body.length_m / 2)[0])
+        ego.route_edges, ego.extend_at_m = self._route_from(
+            *self.road.edge_at(pose.s_m + body.length_m / 2)
+        )
         route_id = f"route_{ego_id}"
         lib.route.add(route_id, ego.route_edges)
         edge, pos = self.road.edge_pos_3d(pose.s_m + body.length_m / 2)
@@ -602,24 +616,32 @@ class SumoWorld:
             [tc.VAR_POSITION, tc.VAR_ANGLE],  # sizes: _type_of, asked of SUMO once
         )
 
-    def _route_from(self, edge: str) -> list[str]:
-        """The ego's rolling route: ``edge`` (its front's) and the edges after it up to
-        ``look_ahead_m`` beyond its end (at least one), over the junction on an open road.
+    def _route_from(self, edge: str, offset_m: float) -> tuple[list[str], float]:
+        """The ego's rolling route, its front on ``edge`` at ``offset_m`` from the edge's start:
+        ``edge`` and the edges after it up to ``look_ahead_m`` plus ``_ROUTE_SLACK_M`` beyond
+        the front (at least one), over the junction on an open road; and the front's offset
+        on ``edge`` past which the route reaches less far than that.
 
         ``moveToXY(keepRoute=1)`` matches the pose against every lane of the route, so its cost
-        grows with the route: 3 edges on the circuits instead of 12 cut the pose write by 60-100
-        us of CPU per step, with traces identical (the leader searches reach no further than
-        ``look_ahead_m``). ``_write_pose`` starts a new one whenever the front leaves ``edge``.
+        grows with the route (measured here: 44, 69 and 82 us for 1, 2 and 3 edges). SUMO's
+        leader searches along the route look at lanes starting within ``look_ahead_m`` of the
+        front, so the route need reach no further: with 200-m edges it holds two edges for
+        most of each edge and three near its end, instead of three always (12 before that),
+        with traces identical. ``_write_pose`` starts a new one whenever the front leaves
+        ``edge`` or passes that offset.
         """
         edges, n = self.road.edge_ids, len(self.road.edge_ids)
         k = self._edge_index[edge]
-        route, ahead_m = [edge], 0.0
+        need_m = self.params.look_ahead_m + _ROUTE_SLACK_M
+        route, ahead_m = [edge], self.road.edges[k].length_m - offset_m
         for i in range(1, n):
-            if ahead_m >= self.params.look_ahead_m or (not self.road.closed and k + i >= n):
+            if (ahead_m >= need_m and i > 1) or (not self.road.closed and k + i >= n):
                 break
             route.append(edges[(k + i) % n])
             ahead_m += self.road.edges[(k + i) % n].length_m
-        return route
+        if not self.road.closed and k + len(route) >= n:
+            return route, math.inf  # it reaches the road's end
+        return route, offset_m + ahead_m - need_m
 
     @property
     def step_s(self) -> float:
@@ -681,9 +703,9 @@ class SumoWorld:
         heading = road_heading + p.heading_rad
         xf = x + 0.5 * b.length_m * math.cos(heading)
         yf = y + 0.5 * b.length_m * math.sin(heading)
-        front_edge = self.road.edge_at(p.s_m + 0.5 * b.length_m)[0]
-        if front_edge != ego.route_edges[0]:
-            ego.route_edges = self._route_from(front_edge)
+        front_edge, front_m = self.road.edge_at(p.s_m + 0.5 * b.length_m)
+        if front_edge != ego.route_edges[0] or front_m > ego.extend_at_m:
+            ego.route_edges, ego.extend_at_m = self._route_from(front_edge, front_m)
             c.set_route(ego_id, ego.route_edges)
         angle_deg = (90.0 - math.degrees(heading)) % 360.0
         c.move_to_xy(ego_id, "", -1, xf, yf, angle_deg, 1)
