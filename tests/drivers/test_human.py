@@ -431,3 +431,17 @@ def test_the_car_model_is_read_at_each_steps_own_speed_and_grade():
         out = plant.step(inp, DT)
         x += 0.5 * (v_old + out.speed_mps) * DT
     assert grade_mattered > 500 and stopped > 100 and braked > 200
+
+
+def test_the_pedal_noise_drawn_in_blocks_is_the_per_step_draw():
+    """The pedal noise's normals come from the driver's generator a block at a time; across
+    block boundaries (and a reset) they are the draws one call per step gives, and the
+    jitter 0.0 + std * z is rng.normal(0.0, std) to the bit."""
+    driver = HumanDriver(HumanParams(pedal_noise_std=0.03), np.random.default_rng(11))
+    ref = np.random.default_rng(11)
+    got = [driver._standard_normal() for _ in range(300)]
+    driver.reset(snapshot(0.0, 0.0, 10.0, 0.0), PointMassPlant().reset(10.0, 0.0))
+    got += [driver._standard_normal() for _ in range(400)]
+    assert got == [ref.standard_normal() for _ in range(700)]
+    again = np.random.default_rng(11)
+    assert [0.0 + 0.03 * z for z in got] == [again.normal(0.0, 0.03) for _ in range(700)]

@@ -315,6 +315,8 @@ _NORMAL, _NOTICED, _SHOCK, _BRAKING = (
     Reaction.NORMAL, Reaction.NOTICED, Reaction.SHOCK, Reaction.BRAKING
 )  # fmt: skip
 _FOLLOWING, _FOOT_BRAKE = Mode.FOLLOWING, Foot.BRAKE
+_NORMALS_BLOCK = 250
+"""Pedal-noise draws taken from the generator at once (5 s at 50 Hz)."""
 
 
 class HumanDriver:
@@ -339,6 +341,12 @@ class HumanDriver:
         # computed once, not at every step).
         self._max_brake = pedal_for_force(params.max_brake_force_n)
         self._panic_brake = pedal_for_force(params.max_brake_force_n * params.panic_force_factor)
+        # The pedal noise's standard normals, drawn from ``rng`` a block at a time: a
+        # generator's normals are one sequence however many are asked at once, so each step
+        # gets the draw a call per step would give (a call costs several times a list read).
+        # ``rng`` is the driver's own stream; its state runs up to a block ahead of the steps.
+        self._normals: list[float] = []
+        self._normal_next = 0
 
     @property
     def car(self) -> CarModel:
@@ -407,8 +415,8 @@ class HumanDriver:
         reference = self._advance_reference(s, dt, x, v, desired, leader, decision, grade, at)
         s = self._perceive(s, dt, snapshot, plant, reference, at)
         # rng.normal(0.0, std) is 0.0 + std * standard_normal() in numpy's C code: the same
-        # draw and the same float, without normal's argument broadcasting (1.5x the cost).
-        jitter = 0.0 + p.pedal_noise_std * self.rng.standard_normal()
+        # draw and the same float.
+        jitter = 0.0 + p.pedal_noise_std * self._standard_normal()
         pedals = self._pedals(s, dt, x, v, leader, jitter, grade)
         following = s.acc.mode is _FOLLOWING
         disagrees = decision is not None and decision.model_disagrees
@@ -428,6 +436,14 @@ class HumanDriver:
         reach = self._panic_brake if s.reaction is _BRAKING else self._max_brake
         brake = min(pedals.brake_pedal, reach)
         return DriverCommand(pedals.accel_pedal, brake, steer)
+
+    def _standard_normal(self) -> float:
+        """The next standard normal of ``rng`` (from the block drawn in advance)."""
+        k = self._normal_next
+        if k == len(self._normals):
+            self._normals, k = self.rng.standard_normal(_NORMALS_BLOCK).tolist(), 0
+        self._normal_next = k + 1
+        return self._normals[k]
 
     def trace_row(self) -> dict:
         """The driver's state for the episode trace (``ua_sumo.trace`` driver columns)."""
