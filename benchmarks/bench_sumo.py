@@ -28,6 +28,9 @@ the loop: starting SUMO, building the components and the trace frames after the 
 every chosen case with that tree's code and with this one's, each in a fresh process, the two
 trees in alternating order round by round, and reports each tree's ratio to its own bare SUMO,
 the paired after/before ratio of the pipeline's cost per tick, and the phases side by side.
+With ``--no-phases`` the loop runs without its profile laps: under ``--clock cpu`` each of a
+tick's 12 laps reads the thread's CPU time, a system call of 2-5 us here that bare SUMO does not
+pay, so the ratio is then the pipeline's alone.
 """
 
 from __future__ import annotations
@@ -154,6 +157,12 @@ import json, sys
 sys.path.insert(0, sys.argv[1])
 import bench_sumo
 case = bench_sumo.CASES[sys.argv[2]]
+if sys.argv[8] == "0":
+    # No profile laps: under --clock cpu each lap reads the thread's CPU time (a system call of
+    # 2-5 us here, 12 a tick), a cost bare SUMO does not pay.
+    import ua_sumo.sim.episode as episode
+    plain = episode.run_episode
+    episode.run_episode = lambda *a, **k: plain(*a, **{**k, "profile": False})
 n, spent, phases, n_veh = bench_sumo.run_case(
     case, sys.argv[3], float(sys.argv[4]), float(sys.argv[5]), sys.argv[6], sys.argv[7]
 )
@@ -165,7 +174,8 @@ def _run_in_tree(tree: Path, name: str, args: argparse.Namespace, density: float
     """One case in a fresh process with ``tree``'s package and ``tree``'s copy of this script."""
     env = {**os.environ, "PYTHONPATH": str(tree)}
     argv = [sys.executable, "-c", _ONE_CASE, str(tree / "benchmarks"), name, args.road,
-            str(args.duration), str(density), args.detectors, args.clock]  # fmt: skip
+            str(args.duration), str(density), args.detectors, args.clock,
+            "0" if args.no_phases else "1"]  # fmt: skip
     done = subprocess.run(argv, cwd=tree, env=env, capture_output=True, text=True)
     if done.returncode != 0:
         raise RuntimeError(f"{tree}: case {name!r} failed:\n{done.stderr[-2000:]}")
@@ -235,6 +245,9 @@ def main() -> None:
         default=3,
         help="rounds of all cases, interleaved; medians are reported",
     )
+    ap.add_argument("--no-phases", action="store_true",
+                    help="with --against: run the loop without its profile laps (the ratio "
+                         "carries no timing cost of its own; no phases)")  # fmt: skip
     ap.add_argument("--against", type=Path, default=None,
                     help="an earlier checkout: paired alternating rounds")  # fmt: skip
     args = ap.parse_args()
