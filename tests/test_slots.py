@@ -97,6 +97,10 @@ def test_refuses_what_it_cannot_serve():
         x: float
         y: float = dataclasses.field(default=0.0, init=False)
 
-    for cls in (Checked, Mutable, NoSlots, Derived, float):
+    @dataclasses.dataclass(frozen=True, slots=True, kw_only=True)
+    class KeywordsOnly:  # its signature would silently become positional
+        x: float
+
+    for cls in (Checked, Mutable, NoSlots, Derived, KeywordsOnly, float):
         with pytest.raises(TypeError):
             quick_init(cls)

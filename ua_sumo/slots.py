@@ -10,7 +10,8 @@ half of that cost. The class stays a frozen dataclass: assignment raises
 unchanged.
 
 It serves only classes whose ``__init__`` does nothing but store the fields: frozen and slotted
-dataclasses without ``__post_init__`` and without ``InitVar`` or ``init=False`` fields.
+dataclasses without ``__post_init__`` and without ``InitVar``, ``init=False`` or keyword-only
+fields.
 """
 
 from __future__ import annotations
@@ -33,6 +34,8 @@ def quick_init(cls: type[T]) -> type[T]:
     all_fields = fields(cls)
     if any(not f.init for f in all_fields) or len(all_fields) != len(cls.__slots__):
         raise TypeError(f"{cls.__name__} has fields outside __init__ or slots of its own")
+    if any(f.kw_only for f in all_fields):
+        raise TypeError(f"{cls.__name__} has keyword-only fields; quick_init makes all positional")
     params, body = [], []
     env: dict[str, Any] = {"_MISSING": MISSING}
     for f in all_fields:
