@@ -2,6 +2,8 @@
 
     python benchmarks/bench_model_based.py [--rounds 5] [--seconds 60]
     python benchmarks/bench_model_based.py --episode outputs/model_based/episodes/X.parquet
+    python benchmarks/bench_model_based.py --against TREE [--rounds 5] [--seconds 20]
+                                           [--episode X.parquet]
 
 With ``--episode`` (an episode of ``python -m ua_sumo.detect.model_report``, SUMO traffic on a
 circuit) the detector's core (``ModelBasedCore``: the copy and eq. 3.32-3.35, not the sensor)
@@ -19,21 +21,40 @@ car stepped by the compiled kernel) and the same detector with the copy's plain-
 (checked here, tested in tests/detect/test_rational.py). Prints the median over interleaved
 rounds of the process's CPU time per step (``time.process_time``: on a shared machine wall time
 mostly measures waiting) and the ratio; the issue's target is 50 us per step on one core.
+
+``--against TREE`` (an earlier checkout of the project, e.g. ``git worktree add``) compares code:
+each round runs this script once on TREE's package and once on this one's (``PYTHONPATH``, one
+process each, the order alternating). Each process times, after an untimed warm-up round, the
+detector's step inside the loop (the scripted drive's ``run_loop``, each call timed), the same
+steps replayed through a fresh detector and, with ``--episode``, the core replayed over the
+episode's recorded inputs. It prints each case before -> after with the median and range over
+rounds of after / before, and checks that both trees gave the same outputs bit for bit: every
+value of every step's ``Detection`` (the trace columns) and the core's every output.
 """
 
 from __future__ import annotations
 
 import argparse
+import gc
+import hashlib
+import json
 import math
+import os
 import statistics
+import subprocess
+import sys
 import time
 from contextlib import contextmanager
+from pathlib import Path
 
 import numpy as np
 
 
-def record(seconds: float, seed: int = 0) -> list[tuple[object, object]]:
-    """The (reading, snapshot) pairs the model-based detector gets over one scripted drive."""
+def record(
+    seconds: float, seed: int = 0, in_loop: list | None = None
+) -> list[tuple[object, object]]:
+    """The (reading, snapshot) pairs the model-based detector gets over one scripted drive;
+    ``in_loop`` (a list) gets the CPU seconds of each of the detector's steps in the loop."""
     from ua_sumo.detect.model_based import ModelBasedDetector, ModelBasedParams
     from ua_sumo.sensors.suite import SensorSuite
     from ua_sumo.signals import EgoPose
@@ -60,7 +81,12 @@ def record(seconds: float, seed: int = 0) -> list[tuple[object, object]]:
 
         def step(self, reading, snapshot, context):
             inputs.append((reading, snapshot))
-            return inner.step(reading, snapshot, context)
+            if in_loop is None:
+                return inner.step(reading, snapshot, context)
+            t0 = time.process_time()
+            d = inner.step(reading, snapshot, context)
+            in_loop.append(time.process_time() - t0)
+            return d
 
     suite = SensorSuite()
     suite.reset(np.random.default_rng(seed))
@@ -86,8 +112,9 @@ def python_copy_step():
         RationalCopy.step = fast
 
 
-def replay(inputs) -> tuple[float, list[tuple]]:
-    """CPU seconds per step of a fresh detector over ``inputs``, and its outputs."""
+def replay(inputs, everything: bool = False) -> tuple[float, list[tuple]]:
+    """CPU seconds per step of a fresh detector over ``inputs``, and its outputs (with
+    ``everything``, each step's warning, score and all its values)."""
     from ua_sumo.detect.model_based import ModelBasedDetector, ModelBasedParams
 
     det = ModelBasedDetector(ModelBasedParams())
@@ -96,8 +123,102 @@ def replay(inputs) -> tuple[float, list[tuple]]:
     t0 = time.process_time()
     for reading, snapshot in inputs:
         d = det.step(reading, snapshot, {})
-        out.append((d.warning, d.score, d.values["mbdet_dfx_m"], d.values["mbdet_q"]))
+        if everything:
+            out.append((d.warning, d.score, *d.values.items()))
+        else:
+            out.append((d.warning, d.score, d.values["mbdet_dfx_m"], d.values["mbdet_q"]))
     return (time.process_time() - t0) / len(inputs), out
+
+
+def digest(rows) -> str:
+    """SHA-256 of the exact ``repr`` of every value (floats to the last bit, NaN included)."""
+    h = hashlib.sha256()
+    for row in rows:
+        h.update(repr(row).encode())
+    return h.hexdigest()
+
+
+def core_replay(inputs) -> tuple[float, list[tuple]]:
+    """CPU seconds per step of a fresh ``ModelBasedCore`` over recorded ``StepInput``s."""
+    from ua_sumo.detect.model_based import ModelBasedCore, ModelBasedParams
+
+    core = ModelBasedCore(ModelBasedParams())
+    t0 = time.process_time()
+    out = [core.step(x) for x in inputs]
+    return (time.process_time() - t0) / len(inputs), out
+
+
+def _settle() -> None:
+    """Collect, then freeze what lives (recorded inputs, earlier outputs) out of the garbage
+    collector's scans: without it one of a few rounds took 2-3 times as long in either tree."""
+    gc.collect()
+    gc.freeze()
+
+
+def one_process(seconds: float, episode: str, rounds: int) -> dict:
+    """This tree's times (us per step, one per round after a warm-up) and output digests."""
+    times: dict[str, list[float]] = {"detector step in the loop (scripted drive)": [],
+                                     "detector step replayed (scripted drive)": []}  # fmt: skip
+    digests = {}
+    ep_inputs = episode_inputs(episode) if episode else None
+    if ep_inputs is not None:
+        times["core step replayed (episode)"] = []
+    for r in range(rounds + 1):  # round 0: compiled kernels loaded, caches warm
+        in_loop: list[float] = []
+        _settle()
+        inputs = record(seconds, in_loop=in_loop)
+        _settle()
+        dt, out = replay(inputs, everything=True)
+        digests["detector outputs (scripted drive)"] = digest(out)
+        if ep_inputs is not None:
+            _settle()
+            dt_core, out_core = core_replay(ep_inputs)
+            digests["core outputs (episode)"] = digest(out_core)
+        if r == 0:
+            continue
+        times["detector step in the loop (scripted drive)"].append(statistics.fmean(in_loop) * 1e6)
+        times["detector step replayed (scripted drive)"].append(dt * 1e6)
+        if ep_inputs is not None:
+            times["core step replayed (episode)"].append(dt_core * 1e6)
+    import ua_sumo
+
+    return {"package": str(Path(ua_sumo.__file__).parent), "times": times, "digests": digests}
+
+
+def against(tree: Path, seconds: float, episode: str, rounds: int) -> int:
+    """Paired rounds: one process per tree and round, the order alternating (module notes)."""
+    here = Path(__file__).resolve().parents[1]
+    runs: dict[str, list[dict]] = {"before": [], "after": []}
+    for r in range(rounds):
+        order = (("before", tree), ("after", here))
+        for label, root in order if r % 2 == 0 else order[::-1]:
+            cmd = [sys.executable, str(Path(__file__).resolve()), "--json", "--rounds", "1",
+                   "--seconds", str(seconds)]  # fmt: skip
+            if episode:
+                cmd += ["--episode", str(Path(episode).resolve())]
+            env = {**os.environ, "PYTHONPATH": str(root)}
+            out = subprocess.run(cmd, cwd=root, env=env, capture_output=True, text=True)
+            if out.returncode != 0:
+                raise SystemExit(f"{label} ({root}) failed:\n{out.stderr[-3000:]}")
+            runs[label].append(json.loads(out.stdout.strip().splitlines()[-1]))
+    print(f"before: {runs['before'][0]['package']}\nafter:  {runs['after'][0]['package']}")
+    print(f"CPU time per step, median of {rounds} rounds, one process per tree and round, "
+          "alternating; ratio = median over rounds of after / before (range)")  # fmt: skip
+    for name in runs["after"][0]["times"]:
+        b = [run["times"][name][0] for run in runs["before"]]
+        a = [run["times"][name][0] for run in runs["after"]]
+        ratios = [x / y for x, y in zip(a, b, strict=True)]
+        print(
+            f"  {name:44s} {statistics.median(b):7.1f} -> {statistics.median(a):7.1f} us, "
+            f"ratio {statistics.median(ratios):.2f} ({min(ratios):.2f}-{max(ratios):.2f})"
+        )
+    same = True
+    for name in runs["after"][0]["digests"]:
+        values = {run["digests"][name] for run in runs["before"] + runs["after"]}
+        print(f"  {name}: {'identical' if len(values) == 1 else 'DIFFERENT'} in both trees")
+        same = same and len(values) == 1
+    print("  target: 50 us per step on one core")
+    return 0 if same else 1
 
 
 def episode_inputs(path: str) -> list:
@@ -188,7 +309,21 @@ def main() -> int:
     ap.add_argument("--rounds", type=int, default=5)
     ap.add_argument("--seconds", type=float, default=60.0)
     ap.add_argument("--episode", default="", help="break the core down on a recorded episode")
+    ap.add_argument("--against", type=Path, default=None,
+                    help="an earlier checkout: before/after in paired rounds")  # fmt: skip
+    ap.add_argument("--json", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.rounds < 1 or not args.seconds > 0:
+        raise SystemExit("--rounds must be >= 1 and --seconds > 0")
+    if args.episode and not Path(args.episode).is_file():
+        raise SystemExit(f"--episode {args.episode}: no such file")
+    if args.json:
+        print(json.dumps(one_process(args.seconds, args.episode, args.rounds)))
+        return 0
+    if args.against is not None:
+        if not (args.against / "ua_sumo" / "detect" / "model_based.py").is_file():
+            raise SystemExit(f"--against {args.against}: no ua_sumo package there")
+        return against(args.against.resolve(), args.seconds, args.episode, args.rounds)
     if args.episode:
         return breakdown(args.episode, args.rounds)
     inputs = record(args.seconds)

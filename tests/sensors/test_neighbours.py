@@ -6,10 +6,14 @@ import numpy as np
 import pytest
 
 from ua_sumo.sensors.neighbours import (
+    DRAW_BLOCK,
+    N_NORMAL,
+    N_UNIFORM,
     LocaliserParams,
     NeighbourReading,
     NeighbourSensor,
     NeighbourSensorParams,
+    draw_block,
     in_view,
 )
 from ua_sumo.signals import EgoPose, Neighbour, WorldSnapshot
@@ -162,3 +166,50 @@ def test_row_values_follow_the_trace_columns():
         assert row[f"x_{slot}_track"] == 10 * k and row[f"x_{slot}_length_m"] == 10 * k + 4.0
         assert row[f"x_{slot}_range_rate_mps"] == 10 * k + 2.0
         assert row[f"x_{slot}_lane"] == k % 2 and row[f"x_{slot}_valid"] == (k != 1)
+
+
+@pytest.mark.parametrize("seed", [0, 7, [11, 101]])
+def test_block_draws_equal_numpy_step_by_step(seed):
+    # draw_block's rows are the floats of one standard_normal(15) and one random(4) per step,
+    # in that order, on the same bit generator; 2000 steps reach numpy's slow normal paths.
+    steps = 2000
+    normals, uniforms = np.empty((steps, N_NORMAL)), np.empty((steps, N_UNIFORM))
+    fast, ref = np.random.default_rng(seed), np.random.default_rng(seed)
+    draw_block(fast, normals, uniforms)
+    for i in range(steps):
+        assert normals[i].tolist() == ref.standard_normal(N_NORMAL).tolist()
+        assert uniforms[i].tolist() == ref.random(N_UNIFORM).tolist()
+    assert fast.bit_generator.state == ref.bit_generator.state
+
+
+def test_readings_across_draw_blocks_equal_per_step_draws(monkeypatch):
+    # The sensor's readings over more than two blocks (targets appearing and dropping out)
+    # equal those of the per-step numpy draws the blocks replace; a reset starts a new block.
+    def snaps():
+        for k in range(2 * DRAW_BLOCK + 37):
+            t = 0.02 * k
+            lead = car("a", 30.0 + 0.1 * k, 22.0) if k % 97 < 80 else None
+            adj = car("c", 20.0 - 0.05 * k, 31.0, 1)
+            yield snapshot(lead, car("b", 12.0, 27.0), adj, car("d", 8.0, 26.0, 1), t=t)
+
+    def readings():
+        s = NeighbourSensor()
+        out = []
+        for seed in (3, 4):
+            s.reset(np.random.default_rng(seed))
+            out += [s.step(x) for x in snaps()]
+        return out
+
+    fast = readings()
+
+    def per_step(self, rng):
+        return rng.standard_normal(N_NORMAL).tolist(), rng.random(N_UNIFORM).tolist()
+
+    monkeypatch.setattr(NeighbourSensor, "_draws", per_step)
+    ref = readings()
+    assert len(fast) == len(ref) == 2 * (2 * DRAW_BLOCK + 37)
+    same = [tuple(map(repr, a.row_values())) == tuple(map(repr, b.row_values()))
+            for a, b in zip(fast, ref, strict=True)]  # fmt: skip
+    assert all(same)
+    assert sum(r.leader.valid for r in fast) > 400  # targets seen, and some dropped
+    assert sum(not r.leader.valid for r in fast) > 50

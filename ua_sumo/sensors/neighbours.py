@@ -18,6 +18,12 @@ level the model-based detector needs, so that detectors never read SUMO's truth:
 The road's grade and curvature are map data (static geometry), not measurements of any car.
 Every noise draw has a fixed shape per step, so the random stream does not depend on what was
 seen. Defaults are typical automotive figures (documented per field), not the dissertation's.
+
+The sensor owns the generator it is given: it draws ``DRAW_BLOCK`` steps' noise ahead in one
+compiled call (``draw_block``), the same floats in the same order as a step's own
+``standard_normal(15)`` and ``random(4)`` one step after the other (numba's ``Generator`` runs
+numpy's algorithms on the same bit generator; tested against numpy across block boundaries).
+Two numpy calls per step cost about 13 us, a block about 0.2 us a step.
 """
 
 from __future__ import annotations
@@ -30,9 +36,18 @@ from typing import NamedTuple
 import numpy as np
 
 from ua_sumo.signals import Neighbour, WorldSnapshot
+from ua_sumo.vehicle._jit import njit
 
 SLOTS = ("leader", "follower", "adjacent_leader", "adjacent_follower")
 """The four neighbour slots in the order of ``NeighbourReading`` and its trace columns."""
+
+N_NORMAL = 15
+"""Standard normals a step draws: 4 targets x (range, range rate, acceleration), then the
+localiser's (s, lateral, heading)."""
+N_UNIFORM = 4
+"""Uniforms a step draws: one dropout draw per target."""
+DRAW_BLOCK = 250
+"""Steps of noise drawn ahead in one call (5 s at 50 Hz)."""
 
 _SLOT_FIELDS = ("track", "range_m", "range_rate_mps", "accel_mps2", "length_m", "lane", "valid")
 """A slot's trace fields: ``SensedCar``'s fields in order."""
@@ -224,8 +239,28 @@ def in_view(gap_m: float, lateral_offset_m: float, ahead: bool, p: NeighbourSens
     return math.atan2(abs(lateral_offset_m), longitudinal) <= p.half_fov_rad
 
 
+@njit
+def draw_block(rng, normals, uniforms):  # pragma: no cover - compiled
+    """Fill row i of ``normals`` (steps x N_NORMAL) and of ``uniforms`` (steps x N_UNIFORM)
+    with step i's draws: its normals, then its uniforms, step after step (the order of a
+    ``standard_normal(N_NORMAL)`` and a ``random(N_UNIFORM)`` call per step)."""
+    for i in range(normals.shape[0]):
+        for j in range(normals.shape[1]):
+            normals[i, j] = rng.standard_normal()
+        for j in range(uniforms.shape[1]):
+            uniforms[i, j] = rng.random()
+
+
+def warm() -> None:
+    """Call ``draw_block`` with the types the sensor gives it (``ua_sumo.kernels.warm_all``)."""
+    rng = np.random.default_rng(0)
+    draw_block(rng, np.empty((1, N_NORMAL)), np.empty((1, N_UNIFORM)))
+
+
 class NeighbourSensor:
-    """LIDAR/radar targets and localisation of one ego, from the world snapshot."""
+    """LIDAR/radar targets and localisation of one ego, from the world snapshot. It owns the
+    generator ``reset`` gives it and draws ``DRAW_BLOCK`` steps ahead (module notes): nothing
+    else may draw from that generator."""
 
     def __init__(
         self,
@@ -242,20 +277,35 @@ class NeighbourSensor:
         self._dropout = p.dropout_probability if p.noisy else 0.0
         self._rng: np.random.Generator | None = None
         self._tracks: dict[str, int] = {}
+        self._normals = np.empty((DRAW_BLOCK, N_NORMAL))
+        self._uniforms = np.empty((DRAW_BLOCK, N_UNIFORM))
+        self._rows: list = []
+        """The drawn steps not yet used, as (normals, uniforms) lists, the next one last."""
 
     def reset(self, rng: np.random.Generator) -> None:
         self._rng = rng
         self._tracks = {}
+        self._rows = []
+
+    def _draws(self, rng: np.random.Generator) -> tuple[list[float], list[float]]:
+        """This step's normals and uniforms (the next block drawn when the last is used)."""
+        rows = self._rows
+        if not rows:
+            draw_block(rng, self._normals, self._uniforms)
+            rows = list(zip(self._normals.tolist(), self._uniforms.tolist(), strict=True))
+            rows.reverse()
+            self._rows = rows
+        return rows.pop()
 
     def step(self, snapshot: WorldSnapshot) -> NeighbourReading:
-        if self._rng is None:
+        rng = self._rng
+        if rng is None:
             raise RuntimeError("NeighbourSensor needs reset(rng) before step")
         pose = snapshot.pose
         if not (math.isfinite(pose.s_m) and math.isfinite(pose.lateral_m)):
             raise ValueError(f"snapshot pose must be finite, got {pose}")
-        # Fixed draw shapes each step: 4 targets x 3 quantities, 4 dropout draws, 3 for the pose.
-        noise = self._rng.standard_normal(15).tolist()
-        drop = self._rng.random(4).tolist()
+        # Fixed draw shapes each step: 4 targets x 3 quantities, 3 for the pose, 4 dropouts.
+        noise, drop = self._draws(rng)
         ls = self._loc_std
         s_m = pose.s_m + ls[0] * noise[12]
         lat_m = pose.lateral_m + ls[1] * noise[13]
@@ -309,6 +359,7 @@ __all__ = [
     "NeighbourSensor",
     "NeighbourSensorParams",
     "SensedCar",
+    "draw_block",
     "in_view",
     "reading_columns",
     "row_keys",
