@@ -7,6 +7,8 @@ import pytest
 
 from ua_sumo.detect.cusum import (
     CusumParams,
+    ExcessCusum,
+    alarm_flags,
     cusum,
     fit_pedal_model,
     lorden_delay_bound,
@@ -73,3 +75,48 @@ def test_pedal_model_recovers_a_linear_law():
     np.testing.assert_allclose(m.beta, [0.5, 2.0, -3.0], atol=0.02)
     assert m.sigma == pytest.approx(0.05, rel=0.1)
     assert math.isfinite(m.predict(x[:1])[0])
+
+
+def test_excess_cusum_alarms_after_h_over_the_excess_and_restarts():
+    # r = 0.3 m/s^2 against a drift of 0.1 at 0.1-s points: S grows 0.02 m/s a point, so a
+    # threshold of 0.1 m/s is reached at the 5th point (h / ((a - k) tau)), then every 5th.
+    c = ExcessCusum(0.1, 0.1 - 1e-12, None, 0.1)
+    alarms = [c.push(0.3, 0.0) for _ in range(15)]
+    assert [i for i, a in enumerate(alarms) if a] == [4, 9, 14]
+    # Below the drift S stays at 0; a residual that is not known leaves S as it is.
+    c = ExcessCusum(0.1, 1.0, None, 0.1)
+    c.push(0.5, 0.0)
+    assert c.s == pytest.approx(0.04)
+    c.push(math.nan, 0.0)
+    assert c.s == pytest.approx(0.04)
+    c.push(0.0, 0.0)
+    assert c.s == pytest.approx(0.03)  # 0.04 - 0.1 * 0.1
+    for _ in range(3):
+        c.push(0.0, 0.0)
+    assert c.s == 0.0
+    # With the gas gate S grows only while GP_d is above it and is 0 elsewhere.
+    g = ExcessCusum(0.1, 1.0, 0.05, 0.1)
+    g.push(0.5, 0.2)
+    assert g.s == pytest.approx(0.04)
+    assert not g.push(5.0, 0.05) and g.s == 0.0
+
+
+def test_excess_cusum_over_a_series_equals_the_point_by_point_one():
+    rng = np.random.default_rng(3)
+    r = 0.1 * rng.standard_normal(3000) + np.repeat(rng.uniform(0, 0.4, 30), 100)
+    r[rng.random(3000) < 0.05] = math.nan
+    gas = np.clip(np.repeat(rng.uniform(-0.3, 1.0, 60), 50), 0, None)
+    h = np.array([0.05, 0.2, 0.6])
+    for gate in (None, 0.1):
+        flags = alarm_flags(r, gas, 0.15, h, gate, 0.1)
+        for i, hh in enumerate(h):
+            c = ExcessCusum(0.15, float(hh), gate, 0.1)
+            one = [c.push(float(a), float(b)) for a, b in zip(r, gas, strict=True)]
+            assert np.array_equal(flags[:, i], one)
+        assert flags[:, 0].sum() > flags[:, 2].sum() > 0
+    assert (
+        alarm_flags(r, gas, 0.15, h, 0.1, 0.1)[:, 0].sum()
+        < alarm_flags(r, gas, 0.15, h, None, 0.1)[:, 0].sum()
+    )
+    with pytest.raises(ValueError, match="thresholds"):
+        alarm_flags(r, gas, 0.15, np.array([0.0]), None, 0.1)

@@ -52,7 +52,7 @@ def test_detector_slot_interface(trained, steps_per_point):
     assert names[:4] == ["seqdet_decided", "seqdet_warning", "seqdet_score", "seqdet_point_time_s"]
     assert names[4:] == [
         "seqdet_rise_score", "seqdet_shift_score", "seqdet_rise_threshold",
-        "seqdet_peak_threshold", "seqdet_shift_threshold",
+        "seqdet_peak_threshold", "seqdet_shift_threshold", "seqdet_cusum", "seqdet_cusum_alarm",
     ]  # fmt: skip
     assert all(n.startswith("seqdet_") for n in names)
     assert not set(names) & set(COLUMN_NAMES)

@@ -251,3 +251,46 @@ def test_hold_re_arms_at_a_peak_higher_than_the_warned_one():
     assert np.nonzero(detect_series(_series(lower), rearm).warning)[0].tolist() == [7]
     with pytest.raises(ValueError, match="hold_rearm_mps2"):
         SequentialParams(hold_rearm_mps2=-0.1)
+
+
+def _cusum_model(**chain) -> SequentialModel:
+    """The residual hand chain (r = MA - 0.5) with the second path on."""
+    m = _residual_model(None)
+    return _with_chain(m, cusum_drift_mps2=0.1, cusum_h_mps=0.5 - 1e-9, **chain)
+
+
+# MA 0.8 for 10 points: r = 0.3 m/s^2, no peak above the peak path's MA > 1 m/s^2.
+SUSTAINED = [0.0] * 5 + [0.8] * 10 + [0.0] * 5
+
+
+def test_second_path_warns_on_a_sustained_excess_the_peak_path_misses():
+    s = _series(SUSTAINED)
+    assert not detect_series(s, _residual_model(None)).warning.any()
+    d = detect_series(s, _cusum_model())
+    # S grows by (0.3 - 0.1) * 1 s a point from point 5: 0.2, 0.4, 0.6 -> alarm at 7 (decided
+    # at 8), restarts, alarms again at 10 and 13.
+    assert np.nonzero(d.warning)[0].tolist() == [7, 10, 13]
+    assert np.nonzero(d.cusum_alarm)[0].tolist() == [7, 10, 13]
+    assert d.decision_time_s[7] == 8.0
+    assert d.cusum[6] == pytest.approx(0.4) and d.cusum[7] == 0.0
+    assert np.all(d.score[d.warning] < 0.5)  # the peak path did not warn
+    # The hold-off acts on the second path too; the gas gate (GP_d = 0.2 here) stops it.
+    held = detect_series(s, _cusum_model(hold_s=10.0))
+    assert np.nonzero(held.warning)[0].tolist() == [7]
+    assert held.cusum_alarm[[7, 10, 13]].all() and held.suppressed[10] == "hold"
+    assert detect_series(s, _cusum_model(cusum_gas_min=0.1)).warning[7]
+    gated = detect_series(s, _cusum_model(cusum_gas_min=0.2))
+    assert not gated.warning.any() and np.all(gated.cusum[np.isfinite(gated.cusum)] == 0.0)
+    with pytest.raises(ValueError, match="residual_taps"):
+        SequentialParams(cusum_drift_mps2=0.1, cusum_h_mps=1.0)
+    with pytest.raises(ValueError, match="cusum_h_mps"):
+        SequentialParams(residual_taps=1, cusum_drift_mps2=0.1, cusum_h_mps=0.0)
+
+
+def test_second_path_or_peak_path_each_warn_alone():
+    # A peak the peak path warns about (BASE) stays; the path off gives the peak path alone.
+    both = _series(BASE + SUSTAINED)
+    on = detect_series(both, _cusum_model()).warning
+    off = detect_series(both, _residual_model(None)).warning
+    assert off.tolist().count(True) >= 1 and not (off & ~on).any()
+    assert on.sum() > off.sum()

@@ -51,8 +51,12 @@ def test_split_command_writes_a_report(tmp_path, drives, steps_per_point):
     assert sp.main(args) == 0
     text = (out / "REPORT.md").read_text()
     assert "Table 2.7, row 1" in text and "97.21%" in text  # the dissertation beside ours
-    # A row per fold in the per-fold table and in the peak-threshold choice's validation table.
-    assert text.count("| repeat ") == 4 and (out / "folds.png").stat().st_size > 0
+    # A row per fold in the per-fold table and in the validation tables of the peak-threshold
+    # choice and of the second path's choice.
+    assert text.count("| repeat ") == 6 and (out / "folds.png").stat().st_size > 0
+    assert "## The second warning path: the chain with and without it" in text
+    assert "| with it |" in text and "| without the second path |" in text
+    assert "Paired, with minus without" in text
     assert "## The peak threshold: event-level against point-wise choice" in text
     assert "| event-level choice |" in text and "| point-wise choice |" in text
     assert "Paired, event minus point-wise" in text

@@ -6,17 +6,21 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from ua_sumo.detect.cusum import alarm_flags
 from ua_sumo.detect.metrics import event_f_beta
 from ua_sumo.detect.sequential import SequentialParams, detect_series
 from ua_sumo.detect.train import (
     PeakCandidates,
     TrainParams,
+    alarm_trial,
     choose_peak_threshold,
     f1_threshold,
+    params_for_interval,
     peak_candidates,
     replay_warnings,
     threshold_point,
     train_sequential,
+    with_alarms,
 )
 
 
@@ -142,3 +146,54 @@ def test_point_choice_is_the_point_wise_f_beta():
     y = np.array([False, True, False, True, True])
     assert f1_threshold(prob, y) == 0.4  # F1 6/7 at 0.4 against 4/5 at 0.8
     assert f1_threshold(prob, y, 0.5) == 0.8  # F_0.5 2.5/2.75 at 0.8 against 3.75/4.75
+
+
+@pytest.fixture(scope="module")
+def trained_residual(table, feature_params):
+    """The chain of the 0.1-s points (residual taps, hold-off) trained on drives 0-3 with the
+    second path chosen on its validation trial."""
+    fp, sp = params_for_interval(feature_params.point_interval_s)
+    return train_sequential(
+        table.select(np.arange(4)).series, fp, sp, TrainParams(epochs=150, cusum_choice="event")
+    )
+
+
+def test_replay_with_second_path_alarms_equals_the_chain(table, trained_residual):
+    """With the second path's alarms among the candidates (``with_alarms``), the replay gives
+    the chain's warnings with the path on, point for point, at several settings."""
+    m = trained_residual.model
+    base = replace(m, chain=replace(m.chain, cusum_drift_mps2=None, cusum_gas_min=None))
+    tau = base.features.point_interval_s
+    hold, rearm = base.chain.hold_points(tau), base.chain.hold_rearm_mps2
+    n_alarm = n_cmp = 0
+    for s in table.series:
+        t = alarm_trial(s, base, peak_candidates(s, base))
+        for drift, h in ((0.05, 0.05), (0.1, 0.2)):
+            flags = alarm_flags(t.residual, t.gas, drift, np.array([h]), None, tau)[:, 0]
+            merged = with_alarms(t.peaks, flags, t.ma, t.error)
+            on = replace(base, chain=replace(base.chain, cusum_drift_mps2=drift, cusum_h_mps=h))
+            d = detect_series(s, on)
+            np.testing.assert_array_equal(d.cusum_alarm, flags)
+            for thr in (0.5, 0.9, 0.999):
+                warn = detect_series(s, replace(on, peak=on.peak.with_threshold(thr))).warning
+                expect = np.zeros(len(s), dtype=bool)
+                expect[merged.point[replay_warnings(merged, thr, hold, rearm)]] = True
+                np.testing.assert_array_equal(warn, expect)
+                n_cmp += 1
+            n_alarm += int(flags.sum())
+    assert n_cmp >= 20 and n_alarm >= 5
+
+
+def test_second_path_is_chosen_only_when_it_raises_the_event_f_beta(trained_residual):
+    sel = trained_residual.cusum
+    assert sel["grid_points"] == 2 * 5 * 31
+    chosen = sel["chosen"]
+    chain = trained_residual.model.chain
+    if chosen is None:
+        assert chain.cusum_drift_mps2 is None
+    else:
+        assert sel["with"]["f_beta"] > sel["without"]["f_beta"]
+        assert (chain.cusum_drift_mps2, chain.cusum_h_mps, chain.cusum_gas_min) == (
+            chosen["drift_mps2"], chosen["h_mps"], chosen["gas_min"])  # fmt: skip
+    with pytest.raises(ValueError, match="cusum_choice"):
+        TrainParams(cusum_choice="on")

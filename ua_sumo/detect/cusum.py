@@ -198,3 +198,70 @@ def fit_pedal_model(features: np.ndarray, ma: np.ndarray, columns: tuple[int, ..
     beta, *_ = np.linalg.lstsq(a, y[ok], rcond=None)
     res = y[ok] - a @ beta
     return PedalModel(tuple(columns), beta, float(np.std(res)))
+
+
+class ExcessCusum:
+    """The cascade's second warning path (``SequentialParams.cusum_drift_mps2``): a one-sided
+    CUSUM with a drift on the residual r = MA - MA_hat of its own expected-acceleration network,
+
+        S_j = max(0, S_{j-1} + (r_j - k) tau),   alarm at S_j >= h, then S_j = 0,
+
+    Page's statistic with the reference value k in place of delta / 2 and scaled by tau: S is
+    the speed [m/s] the driver's pedals do not explain, gained beyond k per second, so a fault
+    that adds a modest acceleration a > k for as long as the gas is held alarms after about
+    h / (a - k) seconds, where the cascade's rise and peak classifiers need a rise and a peak.
+    With ``gas_min`` set, S grows only while the delayed gas pedal GP_d is above it and is 0
+    elsewhere (a fault felt while the driver presses the gas is what the cascade misses most;
+    braking and coasting it already finds). A residual that is not known (NaN) leaves S as it
+    is. ``alarm_flags`` is the same recursion over a whole series for several thresholds at
+    once (the threshold choice on the validation trials); the two agree bit for bit."""
+
+    __slots__ = ("drift", "h", "gas_min", "tau", "s")
+
+    def __init__(self, drift: float, h: float, gas_min: float | None, tau: float) -> None:
+        self.drift, self.h, self.gas_min, self.tau = drift, h, gas_min, tau
+        self.s = 0.0
+
+    def push(self, r: float, gas: float) -> bool:
+        """Point j's residual r [m/s^2] and GP_d [-]; whether S_j reaches h (S restarts)."""
+        g = self.gas_min
+        if g is not None and not gas > g:
+            self.s = 0.0
+            return False
+        if r != r:  # NaN: nothing known about this point
+            return False
+        acc = self.s + (r - self.drift) * self.tau
+        if acc < 0.0:
+            acc = 0.0
+        if acc >= self.h:
+            self.s = 0.0
+            return True
+        self.s = acc
+        return False
+
+
+def alarm_flags(
+    residual: np.ndarray, gas: np.ndarray, drift: float, thresholds: np.ndarray,
+    gas_min: float | None, tau: float,
+) -> np.ndarray:  # fmt: skip
+    """``ExcessCusum`` alarms (points, thresholds) over one series, one CUSUM per threshold."""
+    h = np.asarray(thresholds, dtype=float)
+    if h.ndim != 1 or not np.all(h > 0):
+        raise ValueError("thresholds must be a 1-D array of positive values")
+    r = np.asarray(residual, dtype=float)
+    z = (r - drift) * tau
+    known = np.isfinite(r)
+    on = np.ones(len(r), dtype=bool) if gas_min is None else np.asarray(gas, float) > gas_min
+    out = np.zeros((len(r), len(h)), dtype=bool)
+    s = np.zeros(len(h))
+    for t in range(len(r)):
+        if not on[t]:
+            s[:] = 0.0
+            continue
+        if not known[t]:
+            continue
+        s = np.maximum(0.0, s + z[t])
+        hit = s >= h
+        out[t] = hit
+        s[hit] = 0.0
+    return out

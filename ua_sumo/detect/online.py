@@ -40,7 +40,8 @@ DEFAULT_OVERSAMPLED = ("speed_mps", "yaw_rate_radps", "long_accel_mps2")
 
 def detector_columns(name: str) -> tuple[Column, ...]:
     """The detector's trace columns: the first four are the decision; the rest show each
-    classifier's output and threshold (for review; NaN where a stage was not consulted)."""
+    classifier's output and threshold and the second warning path's statistic and alarm
+    (``cusum.ExcessCusum``; for review; NaN where a stage was not consulted)."""
     return (
         Column(f"{name}_decided", "bool", "-", "a time point was decided at this step"),
         Column(f"{name}_warning", "bool", "-", "UA warning about the decided point"),
@@ -51,7 +52,11 @@ def detector_columns(name: str) -> tuple[Column, ...]:
         Column(f"{name}_rise_threshold", "f8", "-", "rise-classifier threshold"),
         Column(f"{name}_peak_threshold", "f8", "-", "peak-classifier threshold"),
         Column(f"{name}_shift_threshold", "f8", "-", "shift-classifier threshold (NaN: none)"),
-    )
+        Column(f"{name}_cusum", "f8", "m/s",
+               "second path: CUSUM of the residual after the decided point (NaN: none)"),
+        Column(f"{name}_cusum_alarm", "bool", "-",
+               "second path: the CUSUM reached its threshold at the decided point"),
+    )  # fmt: skip
 
 
 def _thresholds(model: SequentialModel) -> tuple[float, float, float]:
@@ -82,11 +87,13 @@ class SequentialUADetector:
         self._chain = ChainState(model)
         self._thresholds = _thresholds(model)
         # The reply of the steps that decide nothing, built once (read-only values).
-        undecided = (False, False, 0.0, math.nan, math.nan, math.nan, *self._thresholds)
+        undecided = (
+            False, False, 0.0, math.nan, math.nan, math.nan, *self._thresholds, math.nan, False
+        )  # fmt: skip
         self._undecided = Detection(
             False, math.nan, MappingProxyType(dict(zip(self._keys, undecided, strict=True)))
         )
-        # A decided step's row before its five decision values are set.
+        # A decided step's row before its seven decision values are set.
         self._row = dict(zip(self._keys, (True, *undecided[1:]), strict=True))
         self._smoother: OnlineSmoother | None = None
         self._section: list[np.ndarray] = []
@@ -136,6 +143,8 @@ class SequentialUADetector:
         values[k[3]] = t_point
         values[k[4]] = out.rise_prob
         values[k[5]] = out.shift_prob
+        values[k[9]] = out.cusum
+        values[k[10]] = out.cusum_alarm
         return Detection(out.warning, out.score, values)
 
 
@@ -167,7 +176,12 @@ def detect_trace(
     t_point[at] = series.time_s[:-1]
     rise[at] = det.rise_prob[1:]
     shift[at] = det.shift_prob[:-1]
+    cusum = np.full(n, np.nan)
+    cusum_alarm = np.zeros(n, dtype=bool)
+    cusum[at] = det.cusum[:-1]
+    cusum_alarm[at] = det.cusum_alarm[:-1]
     thr = _thresholds(model)
-    values = (decided, warning, score, t_point, rise, shift, *(np.full(n, t) for t in thr))
+    values = (decided, warning, score, t_point, rise, shift, *(np.full(n, t) for t in thr),
+              cusum, cusum_alarm)  # fmt: skip
     keys = [c.name for c in detector_columns(name)]
     return pd.DataFrame(dict(zip(keys, values, strict=True)), index=frame.index)

@@ -58,6 +58,18 @@ warning"), applied in this order to a peak that passed it:
    ``train.HOLD_S`` and ``train.HOLD_REARM_MPS2`` give the values at 0.1-s points, chosen on
    training folds only.
 
+A second warning path beside stages 1-3, ours (``SequentialParams.cusum_drift_mps2``, needs
+``residual_taps`` > 0): a one-sided CUSUM with a drift on the same residual,
+S_j = max(0, S_{j-1} + (r_j - k) tau), alarms at S_j >= h (``cusum.ExcessCusum``; optionally only
+while the gas is pressed). Its alarm about j is OR-ed with the peak path's warning and goes
+through stage 5 like it (stage 4 confirms peaks only). Why: of the test errors the cascade missed
+on the 5 x 100/20 split, most start while the driver presses the gas and are modest (GP_err
+below 0.2, or little pedal headroom left): a sustained excess acceleration of a few tenths of
+m/s^2 with no clear rise and peak, which the rise and peak classifiers look for. Summing the
+residual is how the optimal test for a mean change of a known size works (``cusum``, ``limit``);
+h and k are chosen on the validation trials by the event F-beta that sets the peak threshold
+(``train.cusum_selection``).
+
 The warning belongs to the peak point j; it is decided when point j + 1 is known (its peak test
 needs MA(j + 1)), so ``decision_time_s`` is the time of point j + 1.
 
@@ -78,6 +90,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ua_sumo.detect._mlp_kernel import mlp_logit, mlp_residual, pack
+from ua_sumo.detect.cusum import ExcessCusum
 from ua_sumo.detect.features import (
     EXPECTED_ONLY_PREFIXES,
     FeatureParams,
@@ -119,6 +132,16 @@ class SequentialParams:
     hold_rearm_mps2: float | None = None
     """Stage 5: a warning inside the hold still stands when its peak's MA exceeds the MA of the
     peak that started the hold by more than this (None: the hold is absolute) [m/s^2]."""
+    cusum_drift_mps2: float | None = None
+    """The second warning path (``ExcessCusum``): the drift k of a one-sided CUSUM on the
+    residual, S_j = max(0, S_{j-1} + (r_j - k) tau) (None: no second path; needs
+    ``residual_taps`` > 0) [m/s^2]."""
+    cusum_h_mps: float = math.inf
+    """Its alarm threshold on S: the speed the pedals do not explain, gained beyond the drift
+    [m/s]."""
+    cusum_gas_min: float | None = None
+    """S grows only while the delayed gas pedal GP_d (``gp_d_lag0``) is above this and is 0
+    elsewhere (None: at every point) [-]."""
 
     def __post_init__(self) -> None:
         if self.peak_window_points < 1 or self.rise_span_points < 1:
@@ -135,6 +158,11 @@ class SequentialParams:
             raise ValueError("hold_s must be >= 0")
         if self.hold_rearm_mps2 is not None and not self.hold_rearm_mps2 >= 0:
             raise ValueError("hold_rearm_mps2 must be >= 0 (or None)")
+        if self.cusum_drift_mps2 is not None:
+            if self.residual_taps == 0:
+                raise ValueError("cusum_drift_mps2 needs residual_taps > 0 (the residual)")
+            if not (self.cusum_drift_mps2 >= 0 and self.cusum_h_mps > 0):
+                raise ValueError("cusum_drift_mps2 must be >= 0 and cusum_h_mps > 0")
 
     def hold_points(self, point_interval_s: float) -> int:
         """The hold-off in points [-]."""
@@ -301,12 +329,17 @@ class ChainOutput(NamedTuple):
     """Shift-classifier output at j (NaN when j was not sent to the third stage)."""
     suppressed: str = ""
     """Why a peak over the threshold gave no warning after the third stage: 'residual'
-    (stage 4), 'hold' (stage 5), '' (none)."""
+    (stage 4), 'hold' (stage 5), '' (none); about the peak path (a peak that failed stage 4
+    stays 'residual' when a second-path alarm at the same point is held off)."""
+    cusum: float = math.nan
+    """The second path's statistic S_j after point j (NaN: no second path) [m/s]."""
+    cusum_alarm: bool = False
+    """Whether S_j reached its threshold (before the hold-off)."""
 
 
 _output = tuple.__new__
 """``_output(ChainOutput, values)`` builds the named tuple without its Python-level ``__new__``
-(all six fields given): the chain makes one per point."""
+(all eight fields given): the chain makes one per point."""
 
 
 class HoldOff:
@@ -381,6 +414,15 @@ class ChainState:
         self._rise_min = c.rise_min_mps2
         self._peak_window = c.peak_window_points
         self._shift_drop = self._window + 2
+        # The second path (``ExcessCusum``), fed point j at push k = j + 1 (its warning, like
+        # the peak's, is about j): the pending (residual, GP_d) of the newest point.
+        self._cusum = (
+            None
+            if c.cusum_drift_mps2 is None
+            else ExcessCusum(c.cusum_drift_mps2, c.cusum_h_mps, c.cusum_gas_min, tau)
+        )
+        self._i_gas = m.features.names.index("gp_d_lag0") if self._cusum is not None else -1
+        self._pending = (math.nan, math.nan)
 
     def push(
         self,
@@ -396,6 +438,7 @@ class ChainState:
         self.k += 1
         k = self.k
         taps = None
+        cus_s, cus_alarm = math.nan, False
         expected = m.expected
         if expected is not None:
             res = self._res
@@ -406,6 +449,13 @@ class ChainState:
                 ok = math.isfinite(float(x.sum())) and math.isfinite(ma)
                 r = ma - expected.logit(x) if ok else math.nan
             res.append(r)
+            cus = self._cusum
+            if cus is not None:
+                r_j, gas_j = self._pending
+                self._pending = (r, float(features[self._i_gas]))
+                if k:  # point j = k - 1 exists
+                    cus_alarm = cus.push(r_j, gas_j)
+                    cus_s = cus.s
             if len(res) == res.maxlen:  # every tap stored (after the first few points)
                 taps = self._get_taps(res)
             else:
@@ -436,12 +486,16 @@ class ChainState:
         while fires and fires[0] < k - window:
             fires.popleft()
         # Stages 2 and 3 at j = k - 1.
-        if len(ma_hist) < 3:
-            return _output(ChainOutput, (k - 1, False, 0.0, rise_prob, math.nan, ""))
         j = k - 1
-        ma_prev, ma_j, ma_next = ma_hist[-3], ma_hist[-2], ma_hist[-1]
         score = 0.0
         shift_prob = math.nan
+        if len(ma_hist) < 3:
+            if not (cus_alarm and self._holdoff.admit(j, ma_hist[-2])):
+                return _output(
+                    ChainOutput, (j, False, 0.0, rise_prob, math.nan, "", cus_s, cus_alarm)
+                )
+            return _output(ChainOutput, (j, True, 0.0, rise_prob, math.nan, "", cus_s, True))
+        ma_prev, ma_j, ma_next = ma_hist[-3], ma_hist[-2], ma_hist[-1]
         if ma_j >= ma_prev and ma_j > ma_next and any(j - window + 1 <= i <= j for i in fires):
             f_j, valid_j = self._vector(self._feat[0])
             if valid_j:
@@ -453,17 +507,22 @@ class ChainState:
                     passed = shift_prob >= m.shift.threshold
                 if passed:
                     score = p2
-        if not (score >= m.peak.threshold and score > 0.0):
-            return _output(ChainOutput, (j, False, score, rise_prob, shift_prob, ""))
-        warning = True
+        peak = score >= m.peak.threshold and score > 0.0
+        if not (peak or cus_alarm):
+            return _output(ChainOutput, (j, False, score, rise_prob, shift_prob, "", cus_s, False))
         suppressed = ""
-        if p.confirm_min_residual_mps2 is not None:
+        if peak and p.confirm_min_residual_mps2 is not None:
             r_k = self._res[-1]  # NaN (unknown) fails the comparison: no confirmation
             if not r_k >= p.confirm_min_residual_mps2:
-                warning, suppressed = False, "residual"
+                peak, suppressed = False, "residual"
+        # Stage 5 for either path's warning (stage 4 confirms peaks only: the second path's
+        # alarm is itself a residual test).
+        warning = peak or cus_alarm
         if warning and not self._holdoff.admit(j, ma_j):
-            warning, suppressed = False, "hold"
-        return ChainOutput(j, warning, score, rise_prob, shift_prob, suppressed)
+            warning, suppressed = False, suppressed or "hold"
+        return _output(
+            ChainOutput, (j, warning, score, rise_prob, shift_prob, suppressed, cus_s, cus_alarm)
+        )
 
     def _vector(self, entry: list) -> tuple[np.ndarray, bool]:
         """A point's classifier vector and whether it is finite (built once per point)."""
@@ -495,6 +554,10 @@ class SeriesDetection:
     suppressed: np.ndarray | None = None
     """Per point, ``ChainOutput.suppressed``: why a peak over the threshold gave no warning
     ('residual', 'hold', '': none)."""
+    cusum: np.ndarray | None = None
+    """Per point, the second path's statistic S (``ChainOutput.cusum``; NaN: none) [m/s]."""
+    cusum_alarm: np.ndarray | None = None
+    """Per point, whether the second path alarmed about it (before the hold-off)."""
 
 
 def detect_series(series: PointSeries, model: SequentialModel) -> SeriesDetection:
@@ -510,6 +573,8 @@ def detect_series(series: PointSeries, model: SequentialModel) -> SeriesDetectio
     rise = np.full(n, np.nan)
     shift = np.full(n, np.nan)
     suppressed = np.full(n, "", dtype="<U8")
+    cusum = np.full(n, np.nan)
+    cusum_alarm = np.zeros(n, dtype=bool)
     chain = ChainState(model)
     for k in range(n):
         out = chain.push(
@@ -523,7 +588,33 @@ def detect_series(series: PointSeries, model: SequentialModel) -> SeriesDetectio
             dec[out.point] = series.time_s[k]
             shift[out.point] = out.shift_prob
             suppressed[out.point] = out.suppressed
-    return SeriesDetection(warn, score, dec, rise, shift, suppressed)
+            cusum[out.point] = out.cusum
+            cusum_alarm[out.point] = out.cusum_alarm
+    return SeriesDetection(warn, score, dec, rise, shift, suppressed, cusum, cusum_alarm)
+
+
+def chain_residuals(series: PointSeries, model: SequentialModel) -> tuple[np.ndarray, np.ndarray]:
+    """The residual r = MA - MA_hat and the delayed gas pedal GP_d at every point of a series,
+    each exactly as ``ChainState.push`` computes it (the same compiled call per point; the
+    batch pass of ``residual_columns`` differs in the last bits): what the second path's
+    threshold choice replays (``train.cusum_selection``)."""
+    expected = model.expected
+    if expected is None:
+        raise ValueError("the second path needs the expected-acceleration network (residual_taps)")
+    feats = feature_matrix(series, model.features)
+    names = model.features.names
+    idx = np.ascontiguousarray(expected_inputs(names), dtype=np.int64)
+    ma = series.ma
+    r = np.full(len(ma), np.nan)
+    for k in range(len(ma)):
+        f, m_k = feats[k], float(ma[k])
+        if HAVE_NUMBA:
+            r[k] = mlp_residual(f, idx, m_k, expected._params, expected._layout)
+        else:  # pragma: no cover - the numpy pass
+            x = f[idx]
+            ok = math.isfinite(float(x.sum())) and math.isfinite(m_k)
+            r[k] = m_k - expected.logit(x) if ok else math.nan
+    return r, feats[:, names.index("gp_d_lag0")].astype(float)
 
 
 # --------------------------------------------------------------- training-set selection

@@ -68,6 +68,7 @@ from ua_sumo.detect.sequential import (
     shift_flags,
 )
 from ua_sumo.detect.train import (
+    CUSUM_CHOICES,
     EVENT_BETA,
     PEAK_THRESHOLD_CHOICES,
     TrainParams,
@@ -404,11 +405,15 @@ class Setup:
     peak_threshold: str = "event"
     """``TrainParams.peak_threshold_choice``; the other choice is scored beside it (paired)."""
     event_beta: float = EVENT_BETA
+    cusum: str = "event"
+    """``TrainParams.cusum_choice``; when a fold takes the second path, the same networks
+    without it (and at the peak threshold chosen without it) are scored beside it (paired)."""
 
     def train_params(self, seed: int) -> TrainParams:
         return TrainParams(
             seed=seed, epochs=self.epochs, peak_beta=self.peak_beta,
             peak_threshold_choice=self.peak_threshold, event_beta=self.event_beta,
+            cusum_choice=self.cusum,
         )  # fmt: skip
 
 
@@ -427,7 +432,29 @@ def _fold(table: PointTable, train_ids, test_ids, fp, sp, tau, tp: TrainParams, 
     test_styles = series_styles(test, styles)
     res = score_with_plain(test.series, trained.model, tau, name, test_styles)
     add_other_choice(res, trained, test.series, tau, test_styles)
+    add_without_cusum(res, trained, test.series, tau, test_styles)
     return res
+
+
+def without_cusum(trained) -> SequentialModel:
+    """The fold's chain as it was before the second path was chosen: the path off and the
+    peak threshold of the choice without it (``Trained.selection``, else the model's)."""
+    model = trained.model
+    sel = trained.selection
+    thr = sel[sel["chosen"]]["threshold"] if sel else model.peak.threshold
+    return replace(model, peak=model.peak.with_threshold(thr),
+                   chain=replace(model.chain, cusum_drift_mps2=None))  # fmt: skip
+
+
+def add_without_cusum(res: FoldResult, trained, series, tau: float,
+                      styles: Sequence[str] | None = None) -> None:  # fmt: skip
+    """The second path's validation choice (``Trained.cusum``) in ``res.extra['cusum']``,
+    and, when the fold took the path, the same test series scored without it in
+    ``res.extra['no_cusum']`` (the paired comparison of the report)."""
+    if not trained.cusum:
+        return
+    res.extra["cusum"] = trained.cusum
+    res.extra["no_cusum"] = score_series(series, without_cusum(trained), tau, res.name, styles)
 
 
 def add_other_choice(res: FoldResult, trained, series, tau: float,
@@ -604,15 +631,24 @@ def choice_lines(folds: Sequence[FoldResult], seed: int = 0) -> list[str]:
     )
     alt = [f.extra["other"] for f in folds]
     ev_folds, pt_folds = (folds, alt) if chosen == "event" else (alt, folds)
-    lines += [
-        "",
-        "Test trials, the same networks (pooled over the folds):",
-        "",
-        "| peak threshold | detection rate (95 %) | false alarms | per hour (95 %) | precision "
+    lines += ["", "Test trials, the same networks (pooled over the folds):", ""]
+    lines += paired_test_lines(
+        ("point-wise choice", pt_folds), ("event-level choice", ev_folds), "peak threshold",
+        "event minus point-wise", seed,
+    )  # fmt: skip
+    return lines
+
+
+def paired_test_lines(a: tuple[str, Sequence[FoldResult]], b: tuple[str, Sequence[FoldResult]],
+                      head: str, diff: str, seed: int = 0) -> list[str]:  # fmt: skip
+    """Two chains on the same test trials of the same folds: pooled figures (b first), and
+    b - a paired (``paired_difference``)."""
+    lines = [
+        f"| {head} | detection rate (95 %) | false alarms | per hour (95 %) | precision "
         "(95 %) | median RT [s] | p95 RT [s] |",
         "|---|---|---|---|---|---|---|",
     ]
-    for label, fs in (("event-level choice", ev_folds), ("point-wise choice", pt_folds)):
+    for label, fs in (b, a):
         s = summarise(fs, seed)
         lo, hi = s["dr_ci"]
         flo, fhi = s["fa_per_h_ci"]
@@ -623,15 +659,67 @@ def choice_lines(folds: Sequence[FoldResult], seed: int = 0) -> list[str]:
             f"{_pct(s['precision'])} ({_pct(plo)}-{_pct(phi)}) | {_sec(s['rt_median'][0])} | "
             f"{_sec(s['rt_p95'][0])} |"
         )
-    d = paired_difference(pt_folds, ev_folds, seed)
+    d = paired_difference(a[1], b[1], seed)
     dlo, dhi = d["detected_ci"]
     flo, fhi = d["false_alarms_ci"]
-    lines += [
+    return lines + [
         "",
-        f"Paired, event minus point-wise, over {d['pairs']} (fold, test trial) pairs "
+        f"Paired, {diff}, over {d['pairs']} (fold, test trial) pairs "
         f"(bootstrap 95 %): errors detected {d['detected']:+d} ({dlo:+.0f} to {dhi:+.0f}), "
         f"false alarms {d['false_alarms']:+d} ({flo:+.0f} to {fhi:+.0f}).",
     ]
+
+
+def cusum_lines(folds: Sequence[FoldResult], seed: int = 0) -> list[str]:
+    """The chain with the second warning path against the same networks without it (and at
+    the peak threshold chosen without it), paired: each fold's validation counts
+    (``Trained.cusum``) and both scored on the same test trials. Empty when no fold took it."""
+    if not folds or any("cusum" not in f.extra for f in folds):
+        return []
+    if not any("no_cusum" in f.extra and f.extra["cusum"].get("chosen") for f in folds):
+        return ["No fold's validation trials had a setting of the second path that raised the "
+                "event F-beta: it is off in every fold."]  # fmt: skip
+    lines = [
+        "A one-sided CUSUM of the residual r = MA - MA_hat (``cusum.ExcessCusum``) warns beside "
+        "the peak path, both through the hold-off. Each fold chose its gas gate, drift and "
+        "threshold on its validation trials by the event F-beta at the peak threshold "
+        "chosen without it, then the peak threshold again with it; the path is off where "
+        "nothing raised the F-beta.",
+        "",
+        "Validation trials (what the choice saw):",
+        "",
+        "| fold | gate / drift [m/s^2] / h [m/s] | peak threshold | detected without / with | "
+        "false alarms without / with | event F-beta without / with |",
+        "|---|---|---|---|---|---|",
+    ]
+    tot = np.zeros((2, 3), dtype=np.int64)
+    for f in folds:
+        sel = f.extra["cusum"]
+        w0 = sel["without"]
+        w1 = sel.get("with_peak_again") or sel.get("with") or w0
+        ch = sel.get("chosen")
+        setting = f"{ch['gas_min']} / {ch['drift_mps2']} / {ch['h_mps']}" if ch else "off"
+        for i, v in enumerate((w0, w1)):
+            tot[i] += (v["detected"], v["errors"], v["false_alarms"])
+        lines.append(
+            f"| {f.name} | {setting} | {w0['threshold']:.4f} -> {w1['threshold']:.4f} | "
+            f"{w0['detected']} / {w1['detected']} of {w0['errors']} | {w0['false_alarms']} / "
+            f"{w1['false_alarms']} | {w0['f_beta']:.4f} / {w1['f_beta']:.4f} |"
+        )
+    beta = float(folds[0].extra["selection"]["beta"]) if "selection" in folds[0].extra else (
+        EVENT_BETA
+    )  # fmt: skip
+    f0, f1 = (event_f_beta(int(t[0]), int(t[1]), int(t[2]), beta) for t in tot)
+    lines.append(
+        f"| all | - | - | {tot[0, 0]} / {tot[1, 0]} of {tot[0, 1]} | {tot[0, 2]} / {tot[1, 2]} "
+        f"| {f0:.4f} / {f1:.4f} |"
+    )
+    without = [f.extra.get("no_cusum", f) for f in folds]
+    lines += ["", "Test trials, the same networks (pooled over the folds):", ""]
+    lines += paired_test_lines(
+        ("without the second path", without), ("with it", folds), "chain", "with minus without",
+        seed,
+    )  # fmt: skip
     return lines
 
 
@@ -854,6 +942,10 @@ def report(kind: str, folds: Sequence[FoldResult], facts: dict, setup: Setup, ou
     if choice:
         lines += ["", "## The peak threshold: event-level against point-wise choice", ""]
         lines += choice
+    second = cusum_lines(folds, setup.seed)
+    if second:
+        lines += ["", "## The second warning path: the chain with and without it", ""]
+        lines += second
     lines += ["", "## Detection rate over UA magnitude", ""] + _magnitude_lines(folds)
     misses = miss_lines(folds)
     if misses:
@@ -1015,6 +1107,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             default="event",
             help="peak threshold choice (the other one is scored beside it)",
         )
+        p.add_argument(
+            "--cusum",
+            choices=CUSUM_CHOICES,
+            default="event",
+            help="second warning path chosen on the validation trials (event) or none (off); "
+            "the chain without it is scored beside it",
+        )
         if kind == "split":
             p.add_argument("--repeats", type=int, default=5)
             p.add_argument("--train-trials", type=int, default=100)
@@ -1032,7 +1131,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     else:
         setup = Setup(
             args.data_dir, args.rows_per_point, args.epochs, args.seed, args.peak_beta,
-            args.peak_threshold,
+            args.peak_threshold, cusum=args.cusum,
         )  # fmt: skip
         folds, facts = run_folds(
             setup, args.kind, getattr(args, "repeats", 5), getattr(args, "train_trials", 100),

@@ -50,6 +50,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ua_sumo.detect.cusum import alarm_flags
 from ua_sumo.detect.data import load_trials, point_table, row_interval_s, split_trials
 from ua_sumo.detect.features import FeatureParams, PointSeries, feature_matrix
 from ua_sumo.detect.metrics import (
@@ -66,6 +67,7 @@ from ua_sumo.detect.sequential import (
     Mlp,
     SequentialModel,
     SequentialParams,
+    chain_residuals,
     classifier_width,
     detect_series,
     expected_inputs,
@@ -78,6 +80,9 @@ MODEL_FORMAT = 1
 
 PEAK_THRESHOLD_CHOICES = ("event", "point")
 """``TrainParams.peak_threshold_choice``: event-level on the online chain, or point-wise."""
+
+CUSUM_CHOICES = ("event", "off")
+"""``TrainParams.cusum_choice``: the second warning path chosen on events, or none."""
 
 EVENT_BETA = math.sqrt(0.5)
 """beta of the event F-beta that sets the peak threshold (see the module docstring) [-]."""
@@ -132,6 +137,18 @@ class TrainParams:
     to "event"."""
     event_beta: float = EVENT_BETA
     """beta of the event F-beta of ``peak_threshold_choice="event"`` [-]."""
+    cusum_choice: str = "off"
+    """The second warning path (``cusum.ExcessCusum``, ``SequentialParams.cusum_drift_mps2``):
+    "off", or "event": its gate, drift and threshold from the grids below, chosen on the
+    validation trials by the same event F-beta as the peak threshold (``cusum_selection``;
+    off unless some setting raises it). "off" here for the reason ``peak_threshold_choice``
+    gives; the commands default to "event"."""
+    cusum_drifts_mps2: tuple[float, ...] = (0.05, 0.1, 0.15, 0.2, 0.3)
+    """Drifts k of the second path tried [m/s^2]."""
+    cusum_h_grid_mps: tuple[float, ...] = tuple(np.geomspace(0.01, 1.0, 31).round(5).tolist())
+    """Its thresholds h tried [m/s]."""
+    cusum_gates: tuple[float | None, ...] = (None, 0.02)
+    """Its gas gates tried (``SequentialParams.cusum_gas_min``; None: no gate) [-]."""
     ua_window_s: float | None = None
     """UA points later than this after their error's first point are left out of the
     classifiers' training and threshold points (None: every UA point counts). A 3-s error's
@@ -150,6 +167,22 @@ class TrainParams:
             )
         if not self.event_beta > 0:
             raise ValueError("TrainParams.event_beta must be > 0")
+        if self.cusum_choice not in CUSUM_CHOICES:
+            raise ValueError(
+                f"TrainParams.cusum_choice must be one of {CUSUM_CHOICES}, "
+                f"not {self.cusum_choice!r}"
+            )
+        if not (
+            self.cusum_drifts_mps2
+            and min(self.cusum_drifts_mps2) >= 0
+            and self.cusum_h_grid_mps
+            and min(self.cusum_h_grid_mps) > 0
+            and self.cusum_gates
+        ):
+            raise ValueError(
+                "TrainParams: the second path's grids need drifts >= 0, thresholds > 0 and "
+                "at least one gate"
+            )
 
 
 @dataclass(frozen=True, slots=True)
@@ -461,7 +494,9 @@ def choose_peak_threshold(
     trials; no candidate sits on it, so the last bits of a forward pass cannot flip one),
     rounded to 10 decimals where that keeps it strictly inside. None without candidates or
     errors. Also the whole sweep, highest threshold first."""
-    scores = np.unique(np.concatenate([c.score[c.score > 0.0] for c in cands] or [np.empty(0)]))
+    # Peak scores only (a second-path alarm's ``ALARM_SCORE`` warns at every threshold).
+    parts = [c.score[(c.score > 0.0) & (c.score <= 1.0)] for c in cands]
+    scores = np.unique(np.concatenate(parts or [np.empty(0)]))
     if not len(scores) or not sum(c.n_error for c in cands):
         return None
     sweep = [
@@ -484,6 +519,96 @@ def choose_peak_threshold(
     return replace(sweep[best], threshold=thr), sweep
 
 
+ALARM_SCORE = 2.0
+"""The score a second-path alarm carries among the candidates (``with_alarms``): above every
+peak threshold (a probability), so that it warns at each, as the chain ORs the two paths."""
+
+
+def with_alarms(c: PeakCandidates, alarm: np.ndarray, ma: np.ndarray,
+                error: np.ndarray) -> PeakCandidates:  # fmt: skip
+    """The candidates of the chain with the second path on: its alarms (``alarm``, a flag per
+    point of the series) join the peaks with ``ALARM_SCORE`` and stage 4 passed (stage 4
+    confirms peaks only); ``ma`` and ``error`` per point of the series as in
+    ``PeakCandidates``. The hold-off then sees both paths' warnings in time order, as in
+    ``ChainState.push``."""
+    pts = np.nonzero(alarm)[0]
+    if not len(pts):
+        return c
+    allp = np.union1d(c.point, pts)
+    score = np.zeros(len(allp))
+    confirmed = np.zeros(len(allp), dtype=bool)
+    at = np.searchsorted(allp, c.point)
+    score[at], confirmed[at] = c.score, c.confirmed
+    at = np.searchsorted(allp, pts)
+    score[at], confirmed[at] = ALARM_SCORE, True
+    return replace(c, point=allp, score=score, ma=np.asarray(ma, float)[allp],
+                   confirmed=confirmed, error=np.asarray(error)[allp])  # fmt: skip
+
+
+@dataclass(frozen=True, slots=True)
+class AlarmTrial:
+    """What the second path's choice needs of one validation series besides its peaks."""
+
+    peaks: PeakCandidates
+    residual: np.ndarray
+    """r at every point, as the chain computes it (``sequential.chain_residuals``) [m/s^2]."""
+    gas: np.ndarray
+    """GP_d at every point [-]."""
+    ma: np.ndarray
+    error: np.ndarray
+    """Index of the error each point lies in (-1: normal) [-]."""
+
+
+def alarm_trial(series: PointSeries, model: SequentialModel, peaks: PeakCandidates) -> AlarmTrial:
+    r, gas = chain_residuals(series, model)
+    err = np.full(len(series), -1, dtype=np.int64)
+    for i, (a, b) in enumerate(event_runs(series.ua)):
+        err[a:b] = i
+    return AlarmTrial(peaks, r, gas, np.asarray(series.ma, float), err)
+
+
+def cusum_selection(
+    trials: Sequence[AlarmTrial], model: SequentialModel, tp: TrainParams
+) -> tuple[SequentialModel, dict]:  # fmt: skip
+    """The second path on the validation trials: every (gate, drift, threshold) of the grids
+    at the model's peak threshold, the one with the highest event F-beta kept only if it beats
+    the chain without the path (ties: the earlier gate, the lower drift, the higher
+    threshold), and then the peak threshold chosen again with the path on
+    (``choose_peak_threshold``, the same rule), kept if that raises the F-beta further. The
+    model with that setting (unchanged when nothing beat it) and the counts of each step."""
+    c = model.chain
+    tau = model.features.point_interval_s
+    hold, rearm, beta = c.hold_points(tau), c.hold_rearm_mps2, tp.event_beta
+    peaks = [t.peaks for t in trials]
+    base = threshold_point(peaks, model.peak.threshold, hold, rearm, beta, tau)
+    h_grid = np.sort(np.asarray(tp.cusum_h_grid_mps, dtype=float))[::-1]
+    best, best_key, best_cands = base, None, peaks
+    for gate in tp.cusum_gates:
+        for drift in tp.cusum_drifts_mps2:
+            flags = [alarm_flags(t.residual, t.gas, drift, h_grid, gate, tau) for t in trials]
+            for i, h in enumerate(h_grid):
+                cands = [with_alarms(t.peaks, f[:, i], t.ma, t.error)
+                         for t, f in zip(trials, flags, strict=True)]  # fmt: skip
+                pt = threshold_point(cands, model.peak.threshold, hold, rearm, beta, tau)
+                if pt.f_beta > best.f_beta:
+                    best, best_key, best_cands = pt, (gate, float(drift), float(h)), cands
+    out = {"without": _point_dict(base), "grid_points": len(tp.cusum_gates)
+           * len(tp.cusum_drifts_mps2) * len(h_grid)}  # fmt: skip
+    if best_key is None:
+        out["chosen"] = None
+        return model, out
+    gate, drift, h = best_key
+    model = replace(model, chain=replace(c, cusum_drift_mps2=drift, cusum_h_mps=h,
+                                         cusum_gas_min=gate))  # fmt: skip
+    out["chosen"] = {"gas_min": gate, "drift_mps2": drift, "h_mps": h}
+    out["with"] = _point_dict(best)
+    again = choose_peak_threshold(best_cands, hold, rearm, beta, tau)
+    if again is not None and again[0].f_beta > best.f_beta:
+        model = replace(model, peak=model.peak.with_threshold(again[0].threshold))
+        out["with_peak_again"] = _point_dict(again[0])
+    return model, out
+
+
 @dataclass(frozen=True, slots=True)
 class Trained:
     model: SequentialModel
@@ -496,6 +621,9 @@ class Trained:
     """The peak threshold on the validation trials by each choice (``peak_threshold_choice``)
     with the chain's counts there: {"chosen", "criterion", "event": {...}, "point": {...}}
     (empty without validation trials)."""
+    cusum: dict = field(default_factory=dict)
+    """The second path's choice on the validation trials (``cusum_selection``; empty when
+    ``cusum_choice`` is "off" or nothing could be chosen)."""
 
 
 def train_sequential(
@@ -583,7 +711,13 @@ def train_sequential(
         states["peak"] = {**states["peak"], "threshold": thr}
     elif not selection and tp.peak_threshold_choice == "event":
         notes.append("peak threshold point-wise: no validation errors or peaks to choose by events")
-    return Trained(model, states, counts, tuple(notes), selection)
+    cusum: dict = {}
+    if tp.cusum_choice == "event" and validation and model.expected is not None:
+        trials = [alarm_trial(s, model, peak_candidates(s, model)) for s in validation]
+        if sum(t.peaks.n_error for t in trials):
+            model, cusum = cusum_selection(trials, model, tp)
+            states["peak"] = {**states["peak"], "threshold": model.peak.threshold}
+    return Trained(model, states, counts, tuple(notes), selection, cusum)
 
 
 def peak_selection(validation: Sequence[PointSeries], model: SequentialModel,
@@ -807,6 +941,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         default=EVENT_BETA,
         help="beta of the event F-beta (default: sqrt(0.5))",
     )
+    ap.add_argument(
+        "--cusum",
+        choices=CUSUM_CHOICES,
+        default="event",
+        help="second warning path, a CUSUM of the residual, chosen on the validation trials "
+        "by the event F-beta (event; off unless it raises it) or none (off)",
+    )
     ap.add_argument("--ua-window", type=float, default=None,
                     help="train on the first S s of each error only [s]")  # fmt: skip
     ap.add_argument("--note", action="append", default=[], help="a line for the card")
@@ -821,6 +962,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     tp = TrainParams(
         seed=args.seed, epochs=args.epochs, peak_beta=args.peak_beta, ua_window_s=args.ua_window,
         peak_threshold_choice=args.peak_threshold, event_beta=args.event_beta,
+        cusum_choice=args.cusum,
     )  # fmt: skip
     table = point_table(trials, fp, args.rows_per_point)
     n_train = args.train_trials or max(1, round(0.7 * len(trials)))
@@ -848,11 +990,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         "row_interval_s": row_interval_s(trials[0].frame),
         "features": list(fp.names),
         "feature_params": _plain(asdict(fp)),
-        "chain_params": asdict(sp),
+        "chain_params": asdict(trained.model.chain),
         "train_params": asdict(tp),
         "stage_points": trained.counts,
         "thresholds": {k: v["threshold"] for k, v in trained.states.items() if k != "expected"},
         "peak_threshold_selection": trained.selection,
+        "cusum_selection": trained.cusum,
         "notes": list(trained.notes) + list(args.note),
         "metrics_train": metrics_train,
         "metrics_test": metrics_test,
@@ -906,6 +1049,7 @@ def card_markdown(card: dict) -> str:
         "- thresholds: " + ", ".join(f"{k} {v:.3f}" for k, v in card["thresholds"].items()),
     ]
     lines += _selection_lines(card.get("peak_threshold_selection") or {})
+    lines += _cusum_lines(card.get("cusum_selection") or {})
     lines += [f"- note: {n}" for n in card["notes"]]
     lines += ["", "| metric | train | test |", "|---|---|---|"]
     for key in ("points", "errors", "detected", "false_alarms", "detection_rate", "precision",
@@ -931,6 +1075,33 @@ def _selection_lines(sel: dict) -> list[str]:
             f"{v['false_alarms']} false alarms ({v['false_alarms_per_hour']:.2f} per hour of "
             f"{v['normal_hours']:.2f} h), event F-beta {v['f_beta']:.4f}"
         )
+    return out
+
+
+def _cusum_lines(sel: dict) -> list[str]:
+    """The card's lines on the second warning path's choice on the validation trials."""
+    if not sel:
+        return []
+
+    def counts(v: dict) -> str:
+        return (
+            f"{v['detected']}/{v['errors']} errors, {v['false_alarms']} false alarms, "
+            f"event F-beta {v['f_beta']:.4f}"
+        )
+
+    out = [f"- second path (CUSUM of the residual), {sel['grid_points']} settings tried on the "
+           f"validation trials; without it: {counts(sel['without'])}"]  # fmt: skip
+    ch = sel.get("chosen")
+    if ch is None:
+        out.append("  - none raised the event F-beta: the path is off")
+        return out
+    out.append(
+        f"  - chosen: gas gate {ch['gas_min']}, drift {ch['drift_mps2']} m/s^2, threshold "
+        f"{ch['h_mps']} m/s: {counts(sel['with'])}"
+    )
+    if "with_peak_again" in sel:
+        v = sel["with_peak_again"]
+        out.append(f"  - peak threshold chosen again with it: {v['threshold']:.6g}, {counts(v)}")
     return out
 
 
