@@ -2,6 +2,7 @@
 
     python benchmarks/bench_online_detector.py [--model DIR] [--reference DIR] [--rounds 7]
     python benchmarks/bench_online_detector.py --against TREE [--model DIR] [--rounds 7]
+        [--against-model DIR]
 
 Drives the full vehicle over a scripted 60-s drive (``detect.synthetic``, 50 Hz, sensors with
 oversampling) and times, after one untimed round (compiled kernels loaded, caches warm), in
@@ -26,8 +27,10 @@ machine can compare; the target is 20 us per 50 Hz step on one core.
 
 ``--against TREE`` (an earlier checkout of the project, e.g. ``git worktree add``) compares code
 instead of weights: each round runs this script once on TREE's package and once on this one's
-(``PYTHONPATH``, one process each, the order alternating), both with the same ``--model``, and
-prints each case before -> after with the median and range over rounds of after / before.
+(``PYTHONPATH``, one process each, the order alternating), both with the same ``--model`` (or
+TREE with ``--against-model``: weights whose settings TREE's code does not know, e.g. a second
+warning path, need TREE's own; then code and weights are compared together), and prints each
+case before -> after with the median and range over rounds of after / before.
 
 Measured with ``--against`` the session's starting commit bec7e11, 9 rounds, load 5.5-6.6 on
 2 cores, both with the shipped weights of bece52f (compiled forward passes, ``_mlp_kernel``; the
@@ -179,17 +182,20 @@ def _report(times: dict[str, list[float]], rounds: int) -> None:
                   f"ratio to {group[0]!r}: {ratio:.2f}")  # fmt: skip
 
 
-def _against(tree: Path, model_dir: Path, rounds: int) -> None:
+def _against(tree: Path, model_dir: Path, rounds: int, tree_model: Path | None = None) -> None:
     """Each round one process of this script on ``tree``'s package and one on this one's,
-    in alternating order; the same weights (``model_dir``) for both."""
+    in alternating order; the same weights (``model_dir``) for both, unless ``tree_model``
+    gives the earlier checkout its own (weights whose settings its code does not know, such
+    as a second warning path: then the pair compares code and weights together)."""
     here = Path(__file__).resolve().parents[1]
     runs: dict[str, list[dict]] = {"before": [], "after": []}
     for r in range(rounds):
         order = (("before", tree), ("after", here))
         for label, root in order if r % 2 == 0 else order[::-1]:
             env = {**os.environ, "PYTHONPATH": str(root)}
+            weights = tree_model if label == "before" and tree_model is not None else model_dir
             out = subprocess.run(
-                [sys.executable, __file__, "--model", str(model_dir), "--rounds", "1", "--json"],
+                [sys.executable, __file__, "--model", str(weights), "--rounds", "1", "--json"],
                 cwd=root, env=env, capture_output=True, text=True, check=True,
             )  # fmt: skip
             runs[label].append(json.loads(out.stdout.strip().splitlines()[-1]))
@@ -211,6 +217,8 @@ def main() -> int:
     ap.add_argument("--reference", type=Path, default=None, help="a second detector folder")
     ap.add_argument("--against", type=Path, default=None,
                     help="an earlier checkout: before/after in paired rounds")  # fmt: skip
+    ap.add_argument("--against-model", type=Path, default=None,
+                    help="with --against: the earlier tree's weights")  # fmt: skip
     ap.add_argument("--rounds", type=int, default=7)
     ap.add_argument("--json", action="store_true", help="print the round times as JSON")
     args = ap.parse_args()
@@ -222,7 +230,8 @@ def main() -> int:
     if args.against is not None:
         if not (args.against / "ua_sumo" / "detect" / "online.py").is_file():
             raise SystemExit(f"--against {args.against}: no ua_sumo package there")
-        _against(args.against.resolve(), Path(model_dir).resolve(), args.rounds)
+        tree_model = args.against_model.resolve() if args.against_model is not None else None
+        _against(args.against.resolve(), Path(model_dir).resolve(), args.rounds, tree_model)
         return 0
     times = measure(Path(model_dir), args.reference, args.rounds)
     if args.json:

@@ -118,3 +118,45 @@ def test_shipped_detector_finds_strong_ua_in_a_sumo_episode():
     # The same episode without the fault: fewer warnings than errors found with it.
     plain = _episode("none")
     assert plain["seqdet_warning"].sum() < ev.n_detected
+
+
+def test_second_path_finds_sustained_modest_ua_while_the_gas_is_held(monkeypatch):
+    """Full vehicle, gas held at 0.3 for 60 s, UA blocks of GP_err 0.08-0.15 (the cascade's
+    misses: modest, while the gas is pressed): the shipped chain with its second path warns
+    about most errors, online as offline; with the path flipped off those warnings go."""
+    from dataclasses import replace
+
+    from ua_sumo.detect import synthetic
+
+    model, _ = load_default()
+    assert model.chain.cusum_drift_mps2 is not None  # the shipped chain has the path on
+    monkeypatch.setattr(synthetic, "_pedal_program", lambda rng, n: (np.full(n, 0.3), np.zeros(n)))
+    drive = ScriptedDrive(duration_s=60.0, block_probability=0.35, magnitude_min=0.08,
+                          magnitude_max=0.15)  # fmt: skip
+    readings: list = []
+    frame, over = scripted_drive(drive, seed=1, readings=readings)
+    assert np.median(frame["meas_accel_pedal"]) == pytest.approx(0.3)  # the held gas
+    off_model = replace(model, chain=replace(model.chain, cusum_drift_mps2=None))
+    t = frame["time_s"].to_numpy()
+    counts = {}
+    for label, m in (("on", model), ("off", off_model)):
+        d = detect_trace(frame, over, m, steps_per_point=5)
+        dec = d["seqdet_decided"].to_numpy(bool)
+        at = np.searchsorted(t, d["seqdet_point_time_s"].to_numpy()[dec] - 1e-9)
+        ua = frame["ua_active"].to_numpy(bool)[at]
+        warn = d["seqdet_warning"].to_numpy(bool)[dec]
+        counts[label] = event_score(ua, warn)
+        if label == "on":
+            on = d
+            # Every warning inside an error came from the second path.
+            assert d["seqdet_cusum_alarm"].to_numpy(bool)[dec][warn & ua].all()
+    assert counts["on"].n_error >= 4
+    assert counts["on"].n_detected >= counts["on"].n_error - 1
+    assert counts["off"].n_detected <= counts["on"].n_detected - 3
+    # Online, step by step, the same columns as offline.
+    det = SequentialUADetector(model, steps_per_point=5)
+    det.reset(np.random.default_rng(0))
+    online = [det.step(r, None, {}).values for r in readings]
+    for key in ("seqdet_warning", "seqdet_cusum", "seqdet_cusum_alarm"):
+        got = np.array([row[key] for row in online], dtype=float)
+        np.testing.assert_array_equal(got, on[key].to_numpy(dtype=float), err_msg=key)
