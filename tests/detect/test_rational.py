@@ -7,13 +7,16 @@ import numpy as np
 import pytest
 
 from ua_sumo.detect.rational import (
+    CopySnapshot,
     RationalDriver,
+    RoadInfo,
     body_rk4,
+    copy_snapshot,
     pedals_for_force,
     place_neighbours,
 )
 from ua_sumo.sensors.neighbours import MISSING, NeighbourReading, SensedCar
-from ua_sumo.signals import PlantInput
+from ua_sumo.signals import EgoPose, Neighbour, PlantInput, WorldSnapshot
 from ua_sumo.vehicle.single_track import (
     SingleTrackParams,
     SingleTrackPlant,
@@ -137,3 +140,24 @@ def test_compiled_copy_step_equals_the_python_step_bit_for_bit(
     assert np.array_equal(fast, ref)
     # The run is not trivial: the copy changes speed (and, behind a stopped car, stops).
     assert np.ptp(fast[:, 3]) > 0.5
+
+
+def test_the_copys_snapshot_has_the_fields_of_a_world_snapshot():
+    # The copy's named tuple stands in for WorldSnapshot: the same names in the same order,
+    # and copy_snapshot fills them as the WorldSnapshot the copy built before.
+    from dataclasses import fields
+
+    assert CopySnapshot._fields == tuple(f.name for f in fields(WorldSnapshot))
+    pose = EgoPose(120.0, 1.6, 0.01, 27.0)
+    road = RoadInfo(0.03, 0.002, 33.0, 3.6)
+    nbs = (
+        Neighbour("track1", 30.0, 25.0, 0.1, 1, 4.5),
+        None,
+        Neighbour("track2", 12.0, 29.0, -0.2, 0, 4.6),
+        Neighbour("track3", 8.0, 26.0, 0.0, 0, 4.4),
+    )
+    snap = copy_snapshot(4.2, pose, -0.3, 1, road, nbs)
+    ref = WorldSnapshot(4.2, "rational", pose, -0.3, 1, 0.03, 0.002, 33.0, 3.6, nbs[0], None, 0,
+                        nbs[2], nbs[3], 27.0, 1)  # fmt: skip
+    assert type(snap) is CopySnapshot
+    assert tuple(snap) == tuple(getattr(ref, f.name) for f in fields(WorldSnapshot))

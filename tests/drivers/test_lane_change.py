@@ -277,6 +277,17 @@ def test_snapshot_with_held_leaders_equals_dataclasses_replace():
                    sumo_speed_mps=24.5, sumo_lane_index=1)  # fmt: skip
     assert _with_leaders(snap, b, a) == replace(snap, leader=b, adjacent_leader=a)
     assert _with_leaders(snap, None, a) == replace(snap, adjacent_leader=a)
+    # The rational copy's named-tuple snapshot keeps its type and gets the same fields.
+    from dataclasses import astuple, fields
+
+    from ua_sumo.detect.rational import CopySnapshot
+
+    as_copy = CopySnapshot(*(getattr(snap, f.name) for f in fields(snap)))
+    held = _with_leaders(as_copy, b, a)
+    assert type(held) is CopySnapshot
+    assert tuple(held) == tuple(getattr(replace(snap, leader=b, adjacent_leader=a), f.name)
+                                for f in fields(snap))  # fmt: skip
+    assert len(astuple(snap)) == len(held)
 
 
 def test_reused_game_arrays_give_the_encounters_of_fresh_ones(monkeypatch):

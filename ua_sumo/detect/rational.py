@@ -42,9 +42,10 @@ plant's pedal map inverted so that the plant gets the copy's F_x: the faithful d
 
 from __future__ import annotations
 
+import collections
 import functools
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import NamedTuple
 
 import numpy as np
@@ -155,13 +156,14 @@ def place_neighbours(
         old = best[k]
         if old is None or gap < old[0]:
             best[k] = (gap, speed, car)
-    return (_neighbour(best[0]), _neighbour(best[1]), _neighbour(best[2]), _neighbour(best[3]))
+    return (  # an empty slot (None) stays None
+        best[0] and _neighbour(best[0]), best[1] and _neighbour(best[1]),
+        best[2] and _neighbour(best[2]), best[3] and _neighbour(best[3]),
+    )  # fmt: skip
 
 
-def _neighbour(found: tuple | None) -> Neighbour | None:
+def _neighbour(found: tuple) -> Neighbour:
     """The ``Neighbour`` of ``place_neighbours``' (gap, speed, sensed car) of a slot."""
-    if found is None:
-        return None
     gap, speed, car = found
     return Neighbour(
         _track_id(car.track), gap, max(speed, 0.0), car.accel_mps2, car.lane, car.length_m
@@ -221,6 +223,12 @@ class RationalModel:
         self._last_command_mps2: float | None = None
         """The ACC's last commanded acceleration (for the bumpless mode switch)."""
         self._body = _Body()
+        v = params.vehicle
+        self._half_rho_a = 0.5 * AIR_DENSITY_KGPM3 * v.drag_area_m2
+        self._mg = v.mass_kg * GRAVITY_MPS2
+        self._slope_grade = math.nan
+        """The grade whose slope force ``_slope_n`` holds (NaN: none yet; NaN != NaN)."""
+        self._slope_n = 0.0
 
     def _align(self, speed: float, free: float, gap: float | None, lead_v: float | None) -> None:
         """Bumpless start of the lower PID (Fig. 3.5): its integral set so that the command
@@ -242,7 +250,7 @@ class RationalModel:
         """The headway the ACC keeps in car following (None: its own t0)."""
         return self.headway.estimate_mps if self.headway is not None else None
 
-    def start(self, snapshot: WorldSnapshot) -> None:
+    def start(self, snapshot: WorldSnapshot | CopySnapshot) -> None:
         self.acc = AccState()
         self._last_command_mps2 = None
         self.lateral.reset(snapshot)
@@ -254,7 +262,7 @@ class RationalModel:
 
     def decide(
         self,
-        snapshot: WorldSnapshot,
+        snapshot: WorldSnapshot | CopySnapshot,
         vx_mps: float,
         vy_mps: float,
         car_speed_mps: float,
@@ -266,11 +274,18 @@ class RationalModel:
         measured (time headway, range rate) to its own-lane leader (``car_headway``), which
         the headway estimator records."""  # fmt: skip
         p = self.params
-        if self.desired is None:
+        desired = self.desired
+        if desired is None:
             raise RuntimeError("RationalModel.start must be called before decide")
-        if self.headway is not None and p.headway is not None:
-            self.headway = update_headway(self.headway, p.headway, snapshot.time_s, *car_headway)
-        free = self.desired.estimate_mps
+        time_s = snapshot.time_s
+        finite_t = time_s - time_s == 0.0
+        hw = self.headway
+        # The estimators' updates return their state unchanged until a sample is due (all but
+        # one step in 50 and 150): called only then, or to raise on a non-finite input.
+        if hw is not None and p.headway is not None:
+            if not (finite_t and time_s < hw.next_sample_s - 1e-9):
+                hw = self.headway = update_headway(hw, p.headway, time_s, *car_headway)
+        free = desired.estimate_mps
         body = self._body
         body.vx_mps, body.vy_mps = vx_mps, vy_mps
         dec = self.lateral.step(snapshot, body, free)  # type: ignore[arg-type]
@@ -280,38 +295,46 @@ class RationalModel:
             if adj.gap_m > 0.0 and (leader is None or adj.gap_m < leader.gap_m):
                 leader = adj
         speed = snapshot.pose.speed_mps
-        gap = leader.gap_m if leader is not None else None
-        lead_v = leader.speed_mps if leader is not None else None
+        if leader is not None:
+            gap, lead_v = leader.gap_m, leader.speed_mps
+        else:
+            gap = lead_v = None
         if self.align_accel_mps2 is not None:
             if math.isfinite(self.align_accel_mps2):
                 self._last_command_mps2 = self.align_accel_mps2
             self._align(speed, free, gap, lead_v)
         before = self.acc
-        self.acc, out = acc_step(before, p.acc, p.dt_s, speed, free, gap, lead_v, self._th())
+        th = hw.estimate_mps if hw is not None else None  # self._th()
+        self.acc, out = acc_step(before, p.acc, p.dt_s, speed, free, gap, lead_v, th)
         last = self._last_command_mps2
         if p.bumpless_mode_switch and out.mode is not before.mode and last is not None:
             # The mode switched: redo the step with the PID aligned to its last command.
             self.acc, self.align_accel_mps2 = before, last
             self._align(speed, free, gap, lead_v)
-            self.acc, out = acc_step(self.acc, p.acc, p.dt_s, speed, free, gap, lead_v, self._th())
-        self._last_command_mps2 = out.accel_mps2
-        accel = out.accel_mps2
+            self.acc, out = acc_step(self.acc, p.acc, p.dt_s, speed, free, gap, lead_v, th)
+        accel = self._last_command_mps2 = out.accel_mps2
         if dec.accel_request_mps2 is not None:
             accel = min(accel, dec.accel_request_mps2)
         v = p.vehicle
-        drag = 0.5 * AIR_DENSITY_KGPM3 * v.drag_area_m2 * vx_mps * math.hypot(vx_mps, vy_mps)
-        slope = v.mass_kg * GRAVITY_MPS2 * math.sin(math.atan(snapshot.grade))
-        force = v.mass_kg * accel + drag + slope
+        # 0.5 rho A v_x |v| and m g sin(atan(grade)), the same operations in the same order.
+        drag = self._half_rho_a * vx_mps * math.hypot(vx_mps, vy_mps)
+        grade = snapshot.grade
+        if grade != self._slope_grade:
+            self._slope_grade = grade
+            self._slope_n = self._mg * math.sin(math.atan(grade))
+        force = v.mass_kg * accel + drag + self._slope_n
         # The car's limits (the plant's full-pedal drive force and power, full brake).
         full = min(v.max_drive_force_n, v.max_drive_power_w / max(vx_mps, 1.0))
         force = min(max(force, -v.max_brake_force_n), full)
-        following = self.acc.mode is Mode.FOLLOWING
-        self.desired = update_desired_speed(
-            self.desired, p.desired, snapshot.time_s, car_speed_mps, following,
-            dec.model_disagrees,
-        )  # fmt: skip
+        mode = self.acc.mode
+        due = not (finite_t and time_s < desired.next_sample_s - 1e-9)
+        if due or car_speed_mps - car_speed_mps != 0.0:
+            self.desired = update_desired_speed(
+                desired, p.desired, time_s, car_speed_mps, mode is Mode.FOLLOWING,
+                dec.model_disagrees,
+            )  # fmt: skip
         sw = dec.steering_wheel_rad
-        return Decision(force, sw / v.steering_ratio, sw, self.acc.mode, dec.changing)
+        return _new_tuple(Decision, (force, sw / v.steering_ratio, sw, mode, dec.changing))
 
 
 def car_headway(nb: NeighbourReading, car_speed_mps: float) -> tuple[float, float]:
@@ -323,18 +346,28 @@ def car_headway(nb: NeighbourReading, car_speed_mps: float) -> tuple[float, floa
     return lead.range_m / car_speed_mps, lead.range_rate_mps
 
 
+CopySnapshot = collections.namedtuple("CopySnapshot", [f.name for f in fields(WorldSnapshot)])
+CopySnapshot.__doc__ = """What the rational driver knows at the start of a step: the fields of
+``WorldSnapshot`` in its order (made from them), as an immutable named tuple. The copy builds one
+every step; the rational model and the lateral driver read it by the same names (a tuple is
+built in a fifth of a 16-field frozen dataclass's time, 1-2 us against 6-8)."""
+
+
+_new_tuple = tuple.__new__
+
+
 def copy_snapshot(
     time_s: float, pose: EgoPose, accel_mps2: float, lane: int, road: RoadInfo,
     neighbours: tuple[Neighbour | None, Neighbour | None, Neighbour | None, Neighbour | None],
-) -> WorldSnapshot:  # fmt: skip
-    """A ``WorldSnapshot`` for the rational driver at ``pose`` with sensed ``neighbours``."""
+) -> CopySnapshot:  # fmt: skip
+    """The ``CopySnapshot`` of the rational driver at ``pose`` with sensed ``neighbours``."""
     lead, fol, adj_lead, adj_fol = neighbours
-    # Positional, in the field order of ``WorldSnapshot`` (it is built every step).
-    return WorldSnapshot(
+    # In the field order, straight through tuple.__new__ (it is built every step).
+    return _new_tuple(CopySnapshot, (
         time_s, "rational", pose, accel_mps2, lane, road.grade, road.curvature_1pm,
         road.speed_limit_mps, road.lane_width_m, lead, fol, 1 - lane, adj_lead, adj_fol,
         pose.speed_mps, lane,
-    )  # fmt: skip
+    ))  # fmt: skip
 
 
 def lane_of(lateral_m: float) -> int:
@@ -355,6 +388,7 @@ class RationalCopy:
         self.accel_mps2 = 0.0
         self.started = False
         self._kernel_params = kernel_params(self.params.vehicle)
+        self._ego_len = self.params.lateral.ego_length_m
 
     @property
     def lane(self) -> int:
@@ -391,11 +425,11 @@ class RationalCopy:
 
     def _snapshot(
         self, time_s: float, nb: NeighbourReading, car_speed_mps: float, road: RoadInfo
-    ) -> WorldSnapshot:
-        lane = self.lane
-        ego_len = self.params.lateral.ego_length_m
-        neighbours = place_neighbours(nb, car_speed_mps, self.pose.s_m, lane, ego_len)
-        return copy_snapshot(time_s, self.pose, self.accel_mps2, lane, road, neighbours)
+    ) -> CopySnapshot:
+        pose = self.pose
+        lane = 1 if pose.lateral_m > 0.0 else 0  # lane_of
+        neighbours = place_neighbours(nb, car_speed_mps, pose.s_m, lane, self._ego_len)
+        return copy_snapshot(time_s, pose, self.accel_mps2, lane, road, neighbours)
 
     def _decide(
         self, time_s: float, nb: NeighbourReading, car_speed_mps: float, road: RoadInfo
@@ -541,7 +575,7 @@ class RationalDriver:
 
     def _snapshot(
         self, snapshot: WorldSnapshot, speed: float
-    ) -> tuple[WorldSnapshot, NeighbourReading]:
+    ) -> tuple[CopySnapshot, NeighbourReading]:
         nb = self.sensor.step(snapshot)
         pose = snapshot.pose
         lane = lane_of(pose.lateral_m)
@@ -585,6 +619,7 @@ __all__ = [
     "RationalModel",
     "RationalParams",
     "RoadInfo",
+    "CopySnapshot",
     "car_headway",
     "copy_snapshot",
     "lane_of",

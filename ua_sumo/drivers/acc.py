@@ -137,6 +137,9 @@ class AccOutput(NamedTuple):
     brake_pedal: float
 
 
+_new_tuple = tuple.__new__
+
+
 def force_to_pedals(force_n: float, p: AccParams) -> tuple[float, float]:
     """Static pedal map: one pedal at a time, fractions of full travel."""
     if force_n >= 0.0:
@@ -190,5 +193,7 @@ def acc_step(
         accel_pedal, brake_pedal = min(force / p.max_drive_force_n, 1.0), 0.0
     else:
         accel_pedal, brake_pedal = 0.0, min(-force / p.max_brake_force_n, 1.0)
-    new_state = AccState(mode, integral, error)  # every field (cheaper than replace per tick)
-    return new_state, AccOutput(mode, desired, accel, force, accel_pedal, brake_pedal)
+    # Every field, straight through tuple.__new__ (the named tuples' own __new__ is one more
+    # Python call each, per tick of every driver).
+    new_state = _new_tuple(AccState, (mode, integral, error))
+    return new_state, _new_tuple(AccOutput, (mode, desired, accel, force, accel_pedal, brake_pedal))

@@ -315,7 +315,13 @@ class LateralDriver:
         if not math.isfinite(desired_speed_mps):
             raise ValueError(f"desired_speed_mps must be finite, got {desired_speed_mps}")
         p = self.params
-        snapshot = self._hold_adjacent_leader(self._hold_leader(snapshot))
+        b, a = snapshot.leader, snapshot.adjacent_leader
+        if b is not None and a is not None:  # both seen: both held cars are simply renewed
+            t = snapshot.time_s
+            st.last_leader, st.last_leader_s = b, t
+            st.last_adjacent_leader, st.last_adjacent_leader_s = a, t
+        else:
+            snapshot = self._hold_adjacent_leader(self._hold_leader(snapshot))
         lw = snapshot.lane_width_m
         lane = snapshot.lane_index
         speed = snapshot.pose.speed_mps
@@ -373,7 +379,9 @@ class LateralDriver:
             p.dt_s,
             lateral_rate,
         )
-        return LateralDecision(sw, st.target_lane, st.changing, accel_request, disagrees)
+        return _new_tuple(
+            LateralDecision, (sw, st.target_lane, st.changing, accel_request, disagrees)
+        )
 
     # ------------------------------------------------------------------ internals
 
@@ -652,6 +660,9 @@ class CompetitorPolicy:
         )  # fmt: skip
 
 
+_new_tuple = tuple.__new__
+
+
 def _moved_on(
     old: Neighbour | None, seen_s: float, snap: WorldSnapshot, memory_s: float
 ) -> Neighbour | None:
@@ -670,12 +681,17 @@ def _with_leaders(
     s: WorldSnapshot, leader: Neighbour | None, adjacent_leader: Neighbour | None
 ) -> WorldSnapshot:
     """``dataclasses.replace(s, leader=..., adjacent_leader=...)``, by the constructor in
-    ``WorldSnapshot``'s field order (a third of the cost; tested equal to ``replace``)."""
-    return WorldSnapshot(
+    ``WorldSnapshot``'s field order (a third of the cost; tested equal to ``replace``). A
+    snapshot that is a named tuple with the same fields (the rational copy's ``CopySnapshot``)
+    gives one of its own type."""
+    values = (
         s.time_s, s.ego_id, s.pose, s.accel_mps2, s.lane_index, s.grade, s.curvature_1pm,
         s.speed_limit_mps, s.lane_width_m, leader, s.follower, s.adjacent_lane_index,
         adjacent_leader, s.adjacent_follower, s.sumo_speed_mps, s.sumo_lane_index,
     )  # fmt: skip
+    if isinstance(s, tuple):
+        return _new_tuple(type(s), values)
+    return WorldSnapshot(*values)
 
 
 def _passing_lane_better(

@@ -149,6 +149,10 @@ class SensedCar(NamedTuple):
 
 MISSING = SensedCar(-1, math.nan, math.nan, math.nan, math.nan, -1, False)
 
+_new_tuple = tuple.__new__
+"""Builds a named tuple from a tuple of its fields without its own ``__new__`` (one Python
+call less for each of the five tuples of a step)."""
+
 
 class NeighbourReading(NamedTuple):
     """The surround sensing of one step: localisation and the four neighbour slots (an
@@ -315,13 +319,18 @@ class NeighbourSensor:
         own, adj = snapshot.lane_index, snapshot.adjacent_lane_index
         adj_off = snapshot.lane_width_m if adj != own else 0.0
         sense = self._sense
-        return NeighbourReading(
+        lead, fol = snapshot.leader, snapshot.follower
+        adj_lead, adj_fol = snapshot.adjacent_leader, snapshot.adjacent_follower
+        # An empty slot is MISSING without the call (``_sense`` returns it first thing).
+        return _new_tuple(NeighbourReading, (
             snapshot.time_s, s_m, lat_m, head, lane,
-            sense(snapshot.leader, True, 0.0, own, v, noise, 0, drop[0]),
-            sense(snapshot.follower, False, 0.0, own, v, noise, 3, drop[1]),
-            sense(snapshot.adjacent_leader, True, adj_off, adj, v, noise, 6, drop[2]),
-            sense(snapshot.adjacent_follower, False, adj_off, adj, v, noise, 9, drop[3]),
-        )  # fmt: skip
+            MISSING if lead is None else sense(lead, True, 0.0, own, v, noise, 0, drop[0]),
+            MISSING if fol is None else sense(fol, False, 0.0, own, v, noise, 3, drop[1]),
+            MISSING if adj_lead is None
+            else sense(adj_lead, True, adj_off, adj, v, noise, 6, drop[2]),
+            MISSING if adj_fol is None
+            else sense(adj_fol, False, adj_off, adj, v, noise, 9, drop[3]),
+        ))  # fmt: skip
 
     def _sense(
         self, n: Neighbour | None, ahead: bool, offset_m: float, lane: int, ego_speed: float,
@@ -340,7 +349,7 @@ class NeighbourSensor:
         if track is None:
             track = tracks[n.vehicle_id] = len(tracks)
         n_lane = n.lane_index
-        return SensedCar(
+        return _new_tuple(SensedCar, (
             track,
             gap + sd[0] * noise[k],
             rate + sd[1] * noise[k + 1],
@@ -348,7 +357,7 @@ class NeighbourSensor:
             n.length_m,
             n_lane if n_lane == 0 or n_lane == 1 else lane,
             True,
-        )
+        ))  # fmt: skip
 
 
 __all__ = [
