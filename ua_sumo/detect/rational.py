@@ -437,7 +437,10 @@ class RationalCopy:
         """The rational driver's decision at the start of the step."""
         if not self.started:
             raise RuntimeError("RationalCopy.reset_to must be called before step")
-        snap = self._snapshot(time_s, nb, car_speed_mps, road)
+        pose = self.pose  # _snapshot, written out (one call less per step)
+        lane = 1 if pose.lateral_m > 0.0 else 0  # lane_of
+        neighbours = place_neighbours(nb, car_speed_mps, pose.s_m, lane, self._ego_len)
+        snap = copy_snapshot(time_s, pose, self.accel_mps2, lane, road, neighbours)
         vx, vy, _ = self._v
         return self.model.decide(snap, vx, vy, car_speed_mps, car_headway(nb, car_speed_mps))
 
