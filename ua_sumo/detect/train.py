@@ -35,6 +35,15 @@ between the detection rate and accuracy") is chosen by ``TrainParams.peak_thresh
 
 Either way ``Trained.selection`` holds both choices' validation counts (the same networks: a
 paired comparison), and the card shows them.
+
+The second warning path (``sequential``; ``TrainParams.cusum_choice``, the commands' default
+"event"): after the peak threshold, every gas gate, drift k and threshold h of the grids is run
+over the same validation trials with the exact chain (its alarms join the peaks in the replay,
+``with_alarms``; the hold-off sees both), and the setting with the highest event F-beta is
+kept only if it beats the chain without the path; the peak threshold is then chosen again with
+the path on, by the same rule (``cusum_selection``; ``Trained.cusum``, the card). Fixed before
+any test fold was scored: the grids (no gate or GP_d > 0.02; k 0.05-0.3 m/s^2; h 0.01-1 m/s)
+and the rule.
 """
 
 from __future__ import annotations
