@@ -41,6 +41,11 @@ Desired speed: the human drives at its own desired speed (``desired_speed_factor
 limit); beside it runs the estimator of section 3.3.3 (eq. 3.30-3.31, Fig. 3.16) on the car's
 speed, whose value the lateral driver compares with the true one (``model_disagrees`` drives
 the multiple-enqueue rule) and the trace reports.
+
+Compiled: the numeric part of a step (the intended trajectory, the internal model and UA
+reaction, the pedals) runs as one numba kernel (``ua_sumo.drivers._human_kernel``) on the
+driver's state kept in an array; ``HumanDriver(compiled=False)`` runs the Python methods
+instead, which the kernel equals float for float (``tests/drivers/test_human_kernel.py``).
 """
 
 from __future__ import annotations
@@ -52,7 +57,8 @@ from typing import NamedTuple, Protocol
 
 import numpy as np
 
-from ua_sumo.constants import STEP_S
+from ua_sumo.constants import MPH_TO_MPS, STEP_S
+from ua_sumo.drivers import _human_kernel as hk
 from ua_sumo.drivers.acc import AccParams, AccState, Mode, acc_step
 from ua_sumo.drivers.car_model import CarAt, CarModel, car_model
 from ua_sumo.drivers.desired_speed import (
@@ -77,6 +83,7 @@ from ua_sumo.drivers.pedals import (
     rule_c_pedal_demand,
 )
 from ua_sumo.signals import DriverCommand, Neighbour, PlantOutput, WorldSnapshot
+from ua_sumo.vehicle._jit import HAVE_NUMBA
 from ua_sumo.vehicle.pedal import pedal_for_force
 
 
@@ -317,6 +324,14 @@ _NORMAL, _NOTICED, _SHOCK, _BRAKING = (
 _FOLLOWING, _FOOT_BRAKE = Mode.FOLLOWING, Foot.BRAKE
 _NORMALS_BLOCK = 250
 """Pedal-noise draws taken from the generator at once (5 s at 50 Hz)."""
+# The kernel's codes of the enumerations (``_human_kernel``: declaration order).
+_FEET, _MODES, _REACTIONS = tuple(Foot), tuple(Mode), tuple(Reaction)
+_FOOT_CODE = {f: k for k, f in enumerate(_FEET)}
+_MODE_CODE = {m: k for k, m in enumerate(_MODES)}
+_REACTION_CODE = {r: k for k, r in enumerate(_REACTIONS)}
+_REACTION_VALUES = tuple(r.value for r in _REACTIONS)
+_SAFE_SPEED_MPS = 10.0 * MPH_TO_MPS
+"""Rule a's speed per car length (``pedals.safe_distance_m``)."""
 
 
 class HumanDriver:
@@ -329,13 +344,29 @@ class HumanDriver:
         lateral: LateralDriverLike | None = None,
         desired_speed: DesiredSpeedParams | None = None,
         car: CarModel | None = None,
+        compiled: bool = HAVE_NUMBA,
     ) -> None:
         self.params = params
         self.rng = rng
         self.lateral = lateral
         self.desired_speed_params = desired_speed or DesiredSpeedParams()
         self._car = car
-        self.state: HumanState | None = None
+        self.compiled = compiled
+        """Whether ``step`` runs its numeric part in the compiled kernel
+        (``ua_sumo.drivers._human_kernel``) or in the Python of ``_advance_reference``,
+        ``_perceive`` and ``_pedals`` (the reference: the same floats)."""
+        # The state: in the kernel's array (``_st``, and its values after the last step in
+        # ``_vals``) or as a ``HumanState`` (``_obj``), whichever was written last; ``state``
+        # builds the named tuple from the array only when it is read (building it each
+        # step would cost as much as the kernel).
+        self._obj: HumanState | None = None
+        self._st = np.zeros(hk.ST_SIZE)
+        self._vals: list[float] = []
+        self._in_array = False
+        self._time_s = 0.0
+        self._desired: DesiredSpeedState | None = None
+        self._model: np.ndarray | None = None
+        self._model_of: tuple = ()
         self.last_decision: LateralDecisionLike | None = None
         # The most pedal travel the foot reaches, normally and in a UA panic (fixed per driver:
         # computed once, not at every step).
@@ -347,6 +378,51 @@ class HumanDriver:
         # ``rng`` is the driver's own stream; its state runs up to a block ahead of the steps.
         self._normals: list[float] = []
         self._normal_next = 0
+
+    @property
+    def state(self) -> HumanState | None:
+        """Everything the human carries from one step to the next (None before ``reset``)."""
+        s = self._obj
+        if s is None and self._desired is not None:
+            v = self._vals
+            s = self._obj = HumanState(
+                self._time_s, v[hk.S_REF_M], v[hk.S_REF_V],
+                AccState(_MODES[int(v[hk.S_ACC_MODE])], v[hk.S_ACC_INTEGRAL],
+                         v[hk.S_ACC_PREV_ERROR]),
+                PedalState(_FEET[int(v[hk.S_FOOT])], *v[hk.S_SWITCH_LEFT : hk.S_SINCE + 1]),
+                self._desired, _REACTIONS[int(v[hk.S_REACTION])],
+                *v[hk.S_PHASE : hk.N_STATE],
+            )  # fmt: skip
+        return s
+
+    @state.setter
+    def state(self, s: HumanState | None) -> None:
+        self._obj, self._in_array = s, False
+        self._desired = None if s is None else s.desired
+        self._time_s = 0.0 if s is None else s.time_s
+
+    def _load_array(self) -> None:
+        """Write ``_obj`` into the kernel's state array."""
+        s = self._obj
+        assert s is not None
+        a, pd = s.acc, s.pedals
+        self._st[: hk.N_STATE] = (
+            s.reference_m, s.reference_speed_mps,
+            _MODE_CODE[a.mode], a.integral_m, a.prev_error_mps,
+            _FOOT_CODE[pd.foot], *pd[1:],
+            _REACTION_CODE[s.reaction], *s[HumanState._fields.index("phase_time_s") :],
+        )  # fmt: skip
+        self._in_array = True
+
+    def _kernel_model(self) -> np.ndarray:
+        """The kernel's parameters and car model of this driver (packed once per params and
+        car)."""
+        p, car = self.params, self.car
+        of = self._model_of
+        if self._model is None or of[0] is not p or of[1] is not car:
+            self._model = hk.pack_model(p, car, self._max_brake, self._panic_brake, _SAFE_SPEED_MPS)
+            self._model_of = (p, car)
+        return self._model
 
     @property
     def car(self) -> CarModel:
@@ -363,9 +439,9 @@ class HumanDriver:
     @property
     def estimated_desired_speed_mps(self) -> float:
         """The estimator's value of the desired speed (eq. 3.31) [m/s]."""
-        if self.state is None:
+        if self._desired is None:
             raise RuntimeError("HumanDriver.reset must be called first")
-        return self.state.desired.estimate_mps
+        return self._desired.estimate_mps
 
     def reset(self, snapshot: WorldSnapshot, plant: PlantOutput) -> None:
         pose = snapshot.pose
@@ -389,29 +465,93 @@ class HumanDriver:
             self.lateral.reset(snapshot)
 
     def step(self, snapshot: WorldSnapshot, plant: PlantOutput) -> DriverCommand:
-        if self.state is None:
+        if self._desired is None:
             raise RuntimeError("HumanDriver.step called before reset")
-        p, s = self.params, self.state
-        dt = snapshot.time_s - s.time_s
+        p = self.params
+        dt = snapshot.time_s - self._time_s
         dt = STEP_S if dt <= 0.0 else dt
         x, v = snapshot.pose.s_m, snapshot.pose.speed_mps
         grade = snapshot.grade
+        felt = plant.long_accel_mps2
         # One test per step: a sum of finite values is finite (_check_inputs names the
         # culprit, or finds none when only the sum overflowed).
-        if not math.isfinite(x + v + plant.long_accel_mps2 + grade):
-            _check_inputs(x, v, plant.long_accel_mps2, grade)
+        if not math.isfinite(x + v + felt + grade):
+            _check_inputs(x, v, felt, grade)
         desired = p.desired_speed_factor * snapshot.speed_limit_mps  # desired_speed_mps
-        # The car model at this speed and grade, located once for the whole step.
-        at = self.car.at(v, grade)
 
         decision = None
         if self.lateral is not None:
             decision = self.lateral.step(
-                snapshot, plant, desired, reference_desired_speed_mps=s.desired.estimate_mps
+                snapshot, plant, desired, reference_desired_speed_mps=self._desired.estimate_mps
             )
         self.last_decision = decision
         leader = _leader(snapshot, decision, p.ego_width_m)
+        # A desired speed that is not finite and > 0 takes the Python, which names it.
+        if self.compiled and 0.0 < desired < math.inf:
+            return self._step_compiled(snapshot, dt, x, v, grade, felt, desired, leader, decision)
+        return self._step_python(snapshot, plant, dt, x, v, grade, desired, leader, decision)
 
+    def _step_compiled(
+        self,
+        snapshot: WorldSnapshot,
+        dt: float,
+        x: float,
+        v: float,
+        grade: float,
+        felt: float,
+        desired: float,
+        leader: Neighbour | None,
+        decision: LateralDecisionLike | None,
+    ) -> DriverCommand:
+        """``step``'s numeric part in the kernel (the same floats as ``_step_python``)."""
+        p = self.params
+        model, of = self._model, self._model_of
+        if model is None or of[0] is not p or of[1] is not self._car:
+            model = self._kernel_model()
+        if not self._in_array:
+            self._load_array()
+        st = self._st
+        # rng.normal(0.0, std) is 0.0 + std * standard_normal() in numpy's C code: the same
+        # draw and the same float (drawn after the lateral step, as in _step_python).
+        jitter = 0.0 + p.pedal_noise_std * self._standard_normal()
+        req = None if decision is None else decision.accel_request_mps2
+        # Floats throughout (a test's snapshot may hold ints): one compiled signature.
+        if leader is None:
+            lead = (False, 0.0, 0.0, 0.0)
+        else:
+            lead = (True, float(leader.gap_m), float(leader.speed_mps), float(leader.accel_mps2))
+        hk.human_step(
+            model, st, float(dt), float(x), float(v), float(grade), float(felt), float(desired),
+            *lead, req is not None, 0.0 if req is None else float(req), float(jitter),
+        )  # fmt: skip
+        vals = self._vals = st.tolist()
+        following = vals[hk.S_ACC_MODE] == hk.FOLLOWING
+        disagrees = decision is not None and decision.model_disagrees
+        self._desired = update_desired_speed(
+            self._desired, self.desired_speed_params, snapshot.time_s, v, following, disagrees
+        )
+        self._time_s = snapshot.time_s
+        self._obj = None
+        steer = decision.steering_wheel_rad if decision is not None else self._keep_lane(snapshot)
+        return DriverCommand(vals[hk.O_ACCEL], vals[hk.O_BRAKE], steer)
+
+    def _step_python(
+        self,
+        snapshot: WorldSnapshot,
+        plant: PlantOutput,
+        dt: float,
+        x: float,
+        v: float,
+        grade: float,
+        desired: float,
+        leader: Neighbour | None,
+        decision: LateralDecisionLike | None,
+    ) -> DriverCommand:
+        """``step``'s numeric part in Python: the reference of the kernel."""
+        p, s = self.params, self.state
+        assert s is not None
+        # The car model at this speed and grade, located once for the whole step.
+        at = self.car.at(v, grade)
         reference = self._advance_reference(s, dt, x, v, desired, leader, decision, grade, at)
         s = self._perceive(s, dt, snapshot, plant, reference, at)
         # rng.normal(0.0, std) is 0.0 + std * standard_normal() in numpy's C code: the same
@@ -447,11 +587,18 @@ class HumanDriver:
 
     def trace_row(self) -> dict:
         """The driver's state for the episode trace (``ua_sumo.trace`` driver columns)."""
-        s = self.state
-        if s is None:
+        if self._desired is None:
             raise RuntimeError("HumanDriver.reset must be called first")
+        s = self._obj
+        if s is None:  # the kernel's state: read from its values (no HumanState built)
+            vals = self._vals
+            reaction = _REACTION_VALUES[int(vals[hk.S_REACTION])]
+            following = vals[hk.S_ACC_MODE] == hk.FOLLOWING
+        else:
+            reaction = s.reaction._value_  # .value is a slow descriptor
+            following = s.acc.mode is _FOLLOWING  # no Enum hash (slow)
         d = self.last_decision
-        mode = "following" if s.acc.mode is _FOLLOWING else "free"  # no Enum hash (slow)
+        mode = "following" if following else "free"
         if d is not None and d.accel_request_mps2 is not None:
             mode = "negotiating"
         elif d is not None and d.changing:
@@ -462,9 +609,9 @@ class HumanDriver:
         if active and getattr(lateral, "has_competitor", False):
             q_hat = lateral.competitor_q_hat  # type: ignore[union-attr]
         return {
-            "driver_reaction": s.reaction._value_,  # .value is a slow descriptor
+            "driver_reaction": reaction,
             "driver_mode": mode,
-            "driver_desired_speed_mps": s.desired.estimate_mps,
+            "driver_desired_speed_mps": self._desired.estimate_mps,
             "driver_target_lane": -1 if d is None else d.target_lane,
             "driver_lane_changing": False if d is None else bool(d.changing),
             "competitor_q_hat": q_hat,
