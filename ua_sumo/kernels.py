@@ -26,6 +26,7 @@ KERNEL_MODULES = (
     "ua_sumo.sensors._kernel",
     "ua_sumo.sensors.neighbours",
     "ua_sumo.drivers._game_kernel",
+    "ua_sumo.drivers._human_kernel",
     "ua_sumo.drivers.steering",
     "ua_sumo.detect.rational",
     "ua_sumo.detect._mlp_kernel",
@@ -62,6 +63,7 @@ def warm_all() -> None:
       solve (with C choosing, and under constant velocity), C's answer from a situation (one
       call) and from matrices, and C's payoff terms from both (eq. 3.29);
     * the lateral driver's steering step (``steering.steering_step_compiled``);
+    * the human driver's numeric step (``drivers._human_kernel.warm``);
     * the model-based detector's copy of the car (``detect.rational``): one step;
     * the sequential detector's forward passes (``detect._mlp_kernel.warm``);
     * the surround sensor's noise block (``sensors.neighbours.warm``).
@@ -74,6 +76,7 @@ def warm_all() -> None:
 
     from ua_sumo.detect._mlp_kernel import warm as warm_mlp
     from ua_sumo.detect.rational import _copy_kernel, kernel_params
+    from ua_sumo.drivers._human_kernel import warm as warm_human
     from ua_sumo.drivers.game import (
         CarState,
         GameSituation,
@@ -120,6 +123,7 @@ def warm_all() -> None:
 
     steer = steering_kernel_params(SteeringParams())
     steering_step_compiled((0.0, 0.0, 0.0, 0.0), steer, 1.75, 0.0, 0.0, 25.0, 0.0, 3.5, 0.02, 0.0)
+    warm_human()
 
     k = kernel_params(single_track)
     _copy_kernel(25.0, 0.0, 0.0, 500.0, 0.01, 0.02, k, 0.02, 100.0, 0.0, 0.0, 0.001)
