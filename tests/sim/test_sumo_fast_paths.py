@@ -361,3 +361,72 @@ def test_the_short_rolling_route_still_shows_a_leader_within_the_look_ahead(
             return
         assert leader is not None and leader.vehicle_id == "lead"
         assert leader.gap_m == pytest.approx(road.length_3d_m(front, front + gap_m), abs=0.8)
+
+
+def test_the_kept_set_of_vehicles_is_getidlist_through_departures_and_arrivals():
+    """The set behind ``command_speed``, ``release`` and ``speed_of`` equals
+    ``vehicle.getIDList()`` after every step: crossing cars that depart during the run and
+    leave the open road at its end, an ego added between steps, and the set dropped when
+    unused and built again."""
+    from ua_sumo.sim.stop_sign import CrossingTrafficParams, plan_crossing
+    from ua_sumo.sim.sumo_world import lane_lengths_m
+
+    road, net = load_road("stop_sign"), net_path("stop_sign")
+    plan = plan_crossing(CrossingTrafficParams(), 60.0, np.random.default_rng([1, 2]),
+                         lane_lengths_m(net))  # fmt: skip
+    empty = TrafficParams(density_veh_per_km_lane=0.0)
+    world = SumoWorld(road, net, empty, 1, np.random.default_rng(1), crossing=plan)
+    departed = arrived = 0
+    with world:
+        world.start(duration_s=60.0)
+        assert not world._exists("ego")
+        world.add_ego("ego", EgoPose(50.0, -1.8, 0.0, 0.0))
+        assert world._exists("ego")  # listed before its first step
+        world.begin()
+        before = set(world._lib.vehicle.getIDList())
+        for k in range(3000):
+            world.set_ego_pose("ego", EgoPose(50.0, -1.8, 0.0, 0.0), 0.0)
+            world.step()
+            ids = set(world._lib.vehicle.getIDList())
+            departed += len(ids - before)
+            arrived += len(before - ids)
+            before = ids
+            if 1000 <= k < 1300:
+                # Unasked for 6 s: the set is dropped (and built again after).
+                assert world._live is None or k < 1000 + 2000 // 20 + 1, k
+                continue
+            some = sorted(ids - {"ego"})
+            if some:
+                assert world.speed_of(some[0]) == world._lib.vehicle.getSpeed(some[0])
+            assert world._live == ids, k
+        assert world._live is not None
+    assert departed >= 8 and arrived >= 2
+
+
+def test_commands_to_vehicles_that_do_not_exist_yet_or_any_more_are_refused():
+    road = load_road(ROAD)
+    world = SumoWorld(road, net_path(ROAD), TrafficParams(density_veh_per_km_lane=0.0), 1,
+                      np.random.default_rng(1))  # fmt: skip
+    with world:
+        world.start(ego_s_m=100.0, duration_s=30.0)
+        world.add_ego("ego", EgoPose(100.0, -1.8, 0.0, 20.0))
+        world.begin()
+        assert world._exists("ego")
+        world.add_vehicle("late", s_m=400.0, lane_index=1, speed_mps=10.0)
+        # Not inserted before the next step: getIDList does not list it, and neither do we.
+        with pytest.raises(KeyError):
+            world.command_speed("late", 5.0)
+        with pytest.raises(KeyError):
+            world.speed_of("late")
+        world.release("late")  # a no-op, as before
+        with pytest.raises(KeyError):
+            world.command_speed("ego", 5.0)  # an ego is no background vehicle
+        world.step()
+        world.command_speed("late", 5.0)
+        for _ in range(150):
+            world.step()
+        assert world.speed_of("late") == pytest.approx(5.0, abs=0.01)
+        world.release("late")
+        with pytest.raises(KeyError):
+            world.speed_of("nobody")
+        assert world._live == set(world._lib.vehicle.getIDList())

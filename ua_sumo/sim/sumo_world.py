@@ -32,6 +32,16 @@ are read only while nothing was sent to SUMO since that step (any command makes 
 ask the getters), so the values are the getters' bit for bit. The hot calls go to libsumo's
 compiled functions directly (``_Calls``).
 
+Which vehicles exist (``command_speed``, ``release``, ``speed_of``, ``add_vehicle``,
+``leader_of``): the ids ``vehicle.getIDList`` answers, kept as a set while they are asked
+for (``getIDList`` costs about 60 us with 140 vehicles, each tick of a competitor encounter).
+The set starts as ``getIDList``'s answer and follows it exactly: after each step it takes in
+what SUMO reports departed and back from a teleport and drops what arrived or started a
+teleport; an ego is in it from ``add_ego`` on (libsumo lists a moved vehicle at once, and not
+as departed). Like the subscriptions it assumes that SUMO is commanded only through this class
+(a ``vehicle.remove`` elsewhere is not reported as arrived). It is dropped after
+``_LIVE_KEEP_MS`` unused, so that traffic without such questions pays nothing.
+
 libsumo holds one simulation per process: a second ``SumoWorld`` in the same process is refused.
 """
 
@@ -76,6 +86,8 @@ _VAR_POSITION, _VAR_ANGLE, _VAR_ACCELERATION = 0x42, 0x43, 0x72
 _NEIGHBOUR_VARIABLES = (_VAR_SPEED, _VAR_ACCELERATION, _VAR_LANE_INDEX)
 _NEIGHBOUR_KEEP_MS = 2000
 """A neighbour's subscription ends once it has not been a neighbour for this long [ms]."""
+_LIVE_KEEP_MS = 2000
+"""The set of existing vehicles is dropped once it has not been asked for this long [ms]."""
 _EGO_VARIABLES = (
     _VAR_SPEED,
     _VAR_LANE_INDEX,
@@ -195,6 +207,7 @@ class _Calls:
         "speed", "accel", "lane_index", "road_id", "lane_pos", "lateral_lane_pos", "leader",
         "follower", "neighbors", "lane_vehicles", "subscription", "context", "collisions",
         "move_to_xy", "set_speed", "set_speed_factor", "set_route", "subscribe", "unsubscribe",
+        "departed", "arrived", "teleport_starts", "teleport_ends",
     )  # fmt: skip
 
     def __init__(self, lib) -> None:
@@ -210,6 +223,9 @@ class _Calls:
         self.context = c.vehicle_getContextSubscriptionResults
         self.lane_vehicles = c.lane_getLastStepVehicleIDs
         self.collisions = c.simulation_getCollisions
+        self.departed, self.arrived = c.simulation_getDepartedIDList, c.simulation_getArrivedIDList
+        self.teleport_starts = c.simulation_getStartingTeleportIDList
+        self.teleport_ends = c.simulation_getEndingTeleportIDList
         self.move_to_xy, self.set_speed = c.vehicle_moveToXY, c.vehicle_setSpeed
         self.set_speed_factor, self.set_route = c.vehicle_setSpeedFactor, c.vehicle_setRoute
         self.subscribe, self.unsubscribe = lib.vehicle.subscribe, c.vehicle_unsubscribe
@@ -262,6 +278,10 @@ class SumoWorld:
         self._fresh = False
         # Vehicles subscribed as neighbours: id -> SUMO time it was last one [ms].
         self._nb_subs: dict[str, int] = {}
+        # The ids getIDList answers, while asked for (see the module docstring), and the SUMO
+        # time they were last asked [ms].
+        self._live: set[str] | None = None
+        self._live_asked_ms = 0
 
     # ------------------------------------------------------------------ lifecycle
 
@@ -346,6 +366,7 @@ class SumoWorld:
         if self._time_ms / 1000.0 != self.time_s:
             raise RuntimeError(f"SUMO's time {self.time_s!r} s is not a whole number of ms")
         self._fresh = True
+        self._live = None
         inserted = set(libsumo.vehicle.getIDList())
         at_start = [v.vehicle_id for v in self.crossing if v.depart_s <= 0.0]
         missing = [v.vehicle_id for v in plan if v.vehicle_id not in inserted]
@@ -454,7 +475,7 @@ class SumoWorld:
         lib = self._lib
         if vclass not in ("car", "truck"):
             raise ValueError(f"unknown vehicle class {vclass!r}; known: car, truck")
-        if vehicle_id in lib.vehicle.getIDList() or vehicle_id in self.egos:
+        if self._exists(vehicle_id) or vehicle_id in self.egos:
             raise ValueError(f"vehicle {vehicle_id!r} already exists")
         self._types.pop(vehicle_id, None)  # an id may come back with another type
         self._nb_subs.pop(vehicle_id, None)
@@ -481,7 +502,7 @@ class SumoWorld:
         """The vehicle SUMO sees ahead of ``vehicle_id`` and the gap to it [m] (SUMO's minGap
         added back), or None."""
         lib = self._lib
-        if vehicle_id not in lib.vehicle.getIDList():
+        if not self._exists(vehicle_id):
             raise KeyError(f"unknown vehicle id {vehicle_id!r}")
         found = lib.vehicle.getLeader(vehicle_id, range_m)
         if not found or not found[0]:
@@ -491,26 +512,45 @@ class SumoWorld:
     def command_speed(self, vehicle_id: str, speed_mps: float) -> None:
         """Make a background vehicle drive at ``speed_mps`` from the next step on (SUMO still
         keeps it safe behind its own leader); ``release`` hands it back to SUMO's driver."""
-        lib = self._lib
-        if vehicle_id not in lib.vehicle.getIDList() or vehicle_id in self.egos:
+        if not self._exists(vehicle_id) or vehicle_id in self.egos:
             raise KeyError(f"unknown background vehicle id {vehicle_id!r}")
         if not math.isfinite(speed_mps):
             raise ValueError(f"commanded speed for {vehicle_id!r} is not finite")
         self._fresh = False
-        lib.vehicle.setSpeed(vehicle_id, max(0.0, speed_mps))
+        self._c.set_speed(vehicle_id, max(0.0, speed_mps))
 
     def release(self, vehicle_id: str) -> None:
         """Give a commanded background vehicle back to SUMO's car-following model."""
-        lib = self._lib
-        if vehicle_id in lib.vehicle.getIDList():
+        if self._exists(vehicle_id):
             self._fresh = False
-            lib.vehicle.setSpeed(vehicle_id, -1.0)
+            self._c.set_speed(vehicle_id, -1.0)
 
     def speed_of(self, vehicle_id: str) -> float:
-        lib = self._lib
-        if vehicle_id not in lib.vehicle.getIDList():
+        if not self._exists(vehicle_id):
             raise KeyError(f"unknown vehicle id {vehicle_id!r}")
-        return lib.vehicle.getSpeed(vehicle_id)
+        return self._c.speed(vehicle_id)
+
+    def _exists(self, vehicle_id: str) -> bool:
+        """Whether ``vehicle.getIDList()`` holds ``vehicle_id`` now (from the kept set)."""
+        live = self._live
+        if live is None:
+            live = self._live = set(self._lib.vehicle.getIDList())
+        self._live_asked_ms = self._time_ms
+        return vehicle_id in live
+
+    def _follow_live(self) -> None:
+        """The kept set after a step: what SUMO reports inserted, arrived and teleported."""
+        live, c = self._live, self._c
+        assert live is not None
+        if self._time_ms - self._live_asked_ms > _LIVE_KEEP_MS:
+            self._live = None
+            return
+        # Order: a teleport that starts and ends in one step leaves the car on the road; a
+        # car that departs, or comes back, and arrives in one step is gone.
+        live.difference_update(c.teleport_starts())
+        live.update(c.departed())
+        live.update(c.teleport_ends())
+        live.difference_update(c.arrived())
 
     def background_positions(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Arc length of the front [m], lane index and speed [m/s] of every background vehicle
@@ -608,6 +648,8 @@ class SumoWorld:
         self.egos[ego_id] = ego
         self._fresh = False
         self._write_pose(ego_id, ego)
+        if self._live is not None:
+            self._live.add(ego_id)  # listed once moved, and never reported as departed
         tc = lib.constants
         lib.vehicle.subscribeContext(
             ego_id,
@@ -728,6 +770,8 @@ class SumoWorld:
         self._time_ms += self._step_ms
         self.time_s = self._time_ms / 1000.0
         self._fresh = True
+        if self._live is not None:
+            self._follow_live()
         if self.time_s + 1e-9 >= self._next_speed_update_s and self._bg_ids:
             self._bg_factor = drift_speed_factors(
                 self._bg_factor, self._bg_base, self.traffic, self.traffic.speed_update_s, self.rng
