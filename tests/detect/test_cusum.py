@@ -99,6 +99,16 @@ def test_excess_cusum_alarms_after_h_over_the_excess_and_restarts():
     g.push(0.5, 0.2)
     assert g.s == pytest.approx(0.04)
     assert not g.push(5.0, 0.05) and g.s == 0.0
+    # With the brake gate S is 0 while BP_d is above it, whatever the residual (a weak brake's
+    # excess); at BP_d on the gate it grows again.
+    b = ExcessCusum(0.1, 0.1 - 1e-12, None, 0.1, brake_max=0.02)
+    b.push(0.5, 0.0, 0.0)
+    assert b.s == pytest.approx(0.04)
+    assert not any(b.push(0.5, 0.0, 0.3) for _ in range(20)) and b.s == 0.0
+    assert [b.push(0.5, 0.0, 0.02) for _ in range(3)] == [False, False, True]
+    # Flipped off, the same braking residual alarms.
+    nb = ExcessCusum(0.1, 0.1 - 1e-12, None, 0.1)
+    assert sum(nb.push(0.5, 0.0, 0.3) for _ in range(20)) == 6
 
 
 def test_excess_cusum_over_a_series_equals_the_point_by_point_one():
@@ -106,17 +116,26 @@ def test_excess_cusum_over_a_series_equals_the_point_by_point_one():
     r = 0.1 * rng.standard_normal(3000) + np.repeat(rng.uniform(0, 0.4, 30), 100)
     r[rng.random(3000) < 0.05] = math.nan
     gas = np.clip(np.repeat(rng.uniform(-0.3, 1.0, 60), 50), 0, None)
+    brake = np.clip(np.repeat(rng.uniform(-1.0, 0.5, 60), 50), 0, None)
     h = np.array([0.05, 0.2, 0.6])
-    for gate in (None, 0.1):
-        flags = alarm_flags(r, gas, 0.15, h, gate, 0.1)
+    for gate, bmax in ((None, None), (0.1, None), (None, 0.02), (0.1, 0.02)):
+        flags = alarm_flags(r, gas, 0.15, h, gate, 0.1, brake, bmax)
         for i, hh in enumerate(h):
-            c = ExcessCusum(0.15, float(hh), gate, 0.1)
-            one = [c.push(float(a), float(b)) for a, b in zip(r, gas, strict=True)]
+            c = ExcessCusum(0.15, float(hh), gate, 0.1, bmax)
+            one = [
+                c.push(float(a), float(g), float(k)) for a, g, k in zip(r, gas, brake, strict=True)
+            ]
             assert np.array_equal(flags[:, i], one)
         assert flags[:, 0].sum() > flags[:, 2].sum() > 0
     assert (
         alarm_flags(r, gas, 0.15, h, 0.1, 0.1)[:, 0].sum()
         < alarm_flags(r, gas, 0.15, h, None, 0.1)[:, 0].sum()
     )
+    assert (
+        alarm_flags(r, gas, 0.15, h, None, 0.1, brake, 0.02)[:, 0].sum()
+        < alarm_flags(r, gas, 0.15, h, None, 0.1)[:, 0].sum()
+    )
     with pytest.raises(ValueError, match="thresholds"):
         alarm_flags(r, gas, 0.15, np.array([0.0]), None, 0.1)
+    with pytest.raises(ValueError, match="brake pedal"):
+        alarm_flags(r, gas, 0.15, h, None, 0.1, None, 0.02)

@@ -160,3 +160,69 @@ def test_second_path_finds_sustained_modest_ua_while_the_gas_is_held(monkeypatch
     for key in ("seqdet_warning", "seqdet_cusum", "seqdet_cusum_alarm"):
         got = np.array([row[key] for row in online], dtype=float)
         np.testing.assert_array_equal(got, on[key].to_numpy(dtype=float), err_msg=key)
+
+
+def _with_path(model):
+    """The shipped networks with the second path on: the shipped setting where it is on,
+    else the one the card's command chose before the brake gate (drift 0.05 m/s^2, h 0.398
+    m/s, no gas gate)."""
+    from dataclasses import replace
+
+    if model.chain.cusum_drift_mps2 is not None:
+        return model
+    return replace(model, chain=replace(model.chain, cusum_drift_mps2=0.05, cusum_h_mps=0.39811,
+                                        cusum_gas_min=None))  # fmt: skip
+
+
+def test_second_path_gives_no_false_alarm_while_braking_with_a_weak_brake(monkeypatch):
+    """Full vehicle, brake at half its torque (eq. 2.15) all drive long, no UA: 5-8 s on the
+    gas, then 3-5 s of gentle braking (BP 0.1-0.25), again. The weak brake decelerates less
+    than the pedals imply, a positive residual for as long as the driver brakes: with the
+    brake gate the path is silent while braking (and 0.5 s after), flipped off it alarms there
+    and its false warnings come back."""
+    from dataclasses import replace
+
+    from ua_sumo.detect import synthetic
+    from ua_sumo.faults.config import FaultConfig, build_fault
+
+    def program(rng, n):
+        gas, brake = np.zeros(n), np.zeros(n)
+        k = 0
+        while k < n:
+            a, b = int(rng.uniform(5, 8) / 0.02), int(rng.uniform(3, 5) / 0.02)
+            gas[k : k + a] = rng.uniform(0.3, 0.45)
+            brake[k + a : k + a + b] = rng.uniform(0.1, 0.25)
+            k += a + b
+        return gas, brake
+
+    weak = FaultConfig(kind="weak_brake", brake_effectiveness=0.5)
+    monkeypatch.setattr(synthetic, "_pedal_program", program)
+    monkeypatch.setattr(
+        synthetic, "build_fault", lambda cfg, horizon_s: build_fault(weak, horizon_s)
+    )
+    frame, over = scripted_drive(ScriptedDrive(duration_s=60.0, ua=False), seed=4)
+    assert not frame["ua_active"].any() and (frame["brake_effectiveness"] == 0.5).all()
+    t = frame["time_s"].to_numpy()
+    braked = np.full(len(t), -np.inf)  # time of the last step with the brake pressed
+    pressed = frame["meas_brake_pedal"].to_numpy() > 0.02
+    braked[pressed] = t[pressed]
+    since = t - np.maximum.accumulate(braked)
+    model = _with_path(load_default()[0])
+    assert model.chain.cusum_brake_max == 0.02
+    counts = {}
+    for label, m in (
+        ("gate", model),
+        ("flipped", replace(model, chain=replace(model.chain, cusum_brake_max=None))),
+        ("no path", replace(model, chain=replace(model.chain, cusum_drift_mps2=None))),
+    ):
+        d = detect_trace(frame, over, m, steps_per_point=5)
+        dec = d["seqdet_decided"].to_numpy(bool)
+        at = np.searchsorted(t, d["seqdet_point_time_s"].to_numpy()[dec] - 1e-9)
+        braking = since[at] <= 0.5
+        alarm = d["seqdet_cusum_alarm"].to_numpy(bool)[dec]
+        warn = d["seqdet_warning"].to_numpy(bool)[dec]
+        counts[label] = (int((alarm & braking).sum()), int((warn & braking).sum()))
+        assert braking.sum() > 150  # 0.1-s points while braking: most of a third of the drive
+    assert counts["gate"][0] == 0 and counts["gate"][1] <= counts["no path"][1]
+    assert counts["flipped"][0] >= 50
+    assert counts["flipped"][1] >= counts["no path"][1] + 5

@@ -287,6 +287,23 @@ def test_second_path_warns_on_a_sustained_excess_the_peak_path_misses():
         SequentialParams(residual_taps=1, cusum_drift_mps2=0.1, cusum_h_mps=0.0)
 
 
+def test_second_path_is_held_at_zero_while_the_driver_brakes():
+    # The same sustained excess with the brake pressed (BP 0.3, as a weak brake leaves it):
+    # the brake gate keeps S at 0; flipped off, the path alarms as with the gas.
+    s = _series(SUSTAINED)
+    braking = replace(s, gp=np.zeros(len(s)), bp=np.full(len(s), 0.3))
+    gated = detect_series(braking, _cusum_model())
+    assert _cusum_model().chain.cusum_brake_max == 0.02
+    assert not gated.warning.any() and np.all(gated.cusum[np.isfinite(gated.cusum)] == 0.0)
+    flipped = detect_series(braking, _cusum_model(cusum_brake_max=None))
+    assert np.nonzero(flipped.warning)[0].tolist() == [7, 10, 13]
+    # A brake at the gate's level does not close it.
+    light = replace(braking, bp=np.full(len(s), 0.02))
+    assert np.nonzero(detect_series(light, _cusum_model()).warning)[0].tolist() == [7, 10, 13]
+    with pytest.raises(ValueError, match="cusum_brake_max"):
+        SequentialParams(cusum_brake_max=-0.1)
+
+
 def test_second_path_or_peak_path_each_warn_alone():
     # A peak the peak path warns about (BASE) stays; the path off gives the peak path alone.
     both = _series(BASE + SUSTAINED)

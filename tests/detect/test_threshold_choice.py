@@ -169,7 +169,8 @@ def test_replay_with_second_path_alarms_equals_the_chain(table, trained_residual
     for s in table.series:
         t = alarm_trial(s, base, peak_candidates(s, base))
         for drift, h in ((0.05, 0.05), (0.1, 0.2)):
-            flags = alarm_flags(t.residual, t.gas, drift, np.array([h]), None, tau)[:, 0]
+            flags = alarm_flags(t.residual, t.gas, drift, np.array([h]), None, tau, t.brake,
+                                base.chain.cusum_brake_max)[:, 0]  # fmt: skip
             merged = with_alarms(t.peaks, flags, t.ma, t.error)
             on = replace(base, chain=replace(base.chain, cusum_drift_mps2=drift, cusum_h_mps=h))
             d = detect_series(s, on)
@@ -195,5 +196,10 @@ def test_second_path_is_chosen_only_when_it_raises_the_event_f_beta(trained_resi
         assert sel["with"]["f_beta"] > sel["without"]["f_beta"]
         assert (chain.cusum_drift_mps2, chain.cusum_h_mps, chain.cusum_gas_min) == (
             chosen["drift_mps2"], chosen["h_mps"], chosen["gas_min"])  # fmt: skip
+        assert chosen["brake_max"] == chain.cusum_brake_max == 0.02
+    # The peak threshold is the one chosen without the path (no second choice).
+    sel_peak = trained_residual.selection
+    assert trained_residual.model.peak.threshold == sel_peak[sel_peak["chosen"]]["threshold"]
+    assert "with_peak_again" not in sel
     with pytest.raises(ValueError, match="cusum_choice"):
         TrainParams(cusum_choice="on")

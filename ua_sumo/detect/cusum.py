@@ -212,20 +212,34 @@ class ExcessCusum:
     h / (a - k) seconds, where the cascade's rise and peak classifiers need a rise and a peak.
     With ``gas_min`` set, S grows only while the delayed gas pedal GP_d is above it and is 0
     elsewhere (a fault felt while the driver presses the gas is what the cascade misses most;
-    braking and coasting it already finds). A residual that is not known (NaN) leaves S as it
-    is. ``alarm_flags`` is the same recursion over a whole series for several thresholds at
-    once (the threshold choice on the validation trials); the two agree bit for bit."""
+    braking and coasting it already finds).
 
-    __slots__ = ("drift", "h", "gas_min", "tau", "s")
+    With ``brake_max`` set, S is 0 while the delayed brake pedal BP_d is above it: MA_hat is
+    the deceleration a sound brake gives for BP_d, so a brake that works less well than the
+    training cars' (a worn or hot brake; eq. 2.15's reduced effectiveness) leaves a positive
+    residual for as long as the driver brakes, the same sign and size as a modest UA, and
+    summing it is a false alarm at every longer stop (on the real-time weak-brake set, 45 with
+    the path against 4 without). UA while braking is left to the peak path, which finds it
+    there (it fights the driver's brake and shows as a rise and a peak). A residual that is
+    not known (NaN) leaves S as it is. ``alarm_flags`` is the same recursion over a whole
+    series for several thresholds at once (the threshold choice on the validation trials);
+    the two agree bit for bit."""
 
-    def __init__(self, drift: float, h: float, gas_min: float | None, tau: float) -> None:
+    __slots__ = ("drift", "h", "gas_min", "brake_max", "tau", "s")
+
+    def __init__(
+        self, drift: float, h: float, gas_min: float | None, tau: float,
+        brake_max: float | None = None,
+    ) -> None:  # fmt: skip
         self.drift, self.h, self.gas_min, self.tau = drift, h, gas_min, tau
+        self.brake_max = brake_max
         self.s = 0.0
 
-    def push(self, r: float, gas: float) -> bool:
-        """Point j's residual r [m/s^2] and GP_d [-]; whether S_j reaches h (S restarts)."""
-        g = self.gas_min
-        if g is not None and not gas > g:
+    def push(self, r: float, gas: float, brake: float = 0.0) -> bool:
+        """Point j's residual r [m/s^2], GP_d and BP_d [-]; whether S_j reaches h (S
+        restarts)."""
+        g, b = self.gas_min, self.brake_max
+        if (g is not None and not gas > g) or (b is not None and brake > b):
             self.s = 0.0
             return False
         if r != r:  # NaN: nothing known about this point
@@ -242,9 +256,11 @@ class ExcessCusum:
 
 def alarm_flags(
     residual: np.ndarray, gas: np.ndarray, drift: float, thresholds: np.ndarray,
-    gas_min: float | None, tau: float,
+    gas_min: float | None, tau: float, brake: np.ndarray | None = None,
+    brake_max: float | None = None,
 ) -> np.ndarray:  # fmt: skip
-    """``ExcessCusum`` alarms (points, thresholds) over one series, one CUSUM per threshold."""
+    """``ExcessCusum`` alarms (points, thresholds) over one series, one CUSUM per threshold
+    (``brake``: BP_d per point, needed with ``brake_max``)."""
     h = np.asarray(thresholds, dtype=float)
     if h.ndim != 1 or not np.all(h > 0):
         raise ValueError("thresholds must be a 1-D array of positive values")
@@ -252,6 +268,10 @@ def alarm_flags(
     z = (r - drift) * tau
     known = np.isfinite(r)
     on = np.ones(len(r), dtype=bool) if gas_min is None else np.asarray(gas, float) > gas_min
+    if brake_max is not None:
+        if brake is None:
+            raise ValueError("alarm_flags: brake_max needs the brake pedal series")
+        on &= ~(np.asarray(brake, float) > brake_max)
     out = np.zeros((len(r), len(h)), dtype=bool)
     s = np.zeros(len(h))
     for t in range(len(r)):

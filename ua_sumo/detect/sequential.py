@@ -59,16 +59,16 @@ warning"), applied in this order to a peak that passed it:
    training folds only.
 
 A second warning path beside stages 1-3, ours (``SequentialParams.cusum_drift_mps2``, needs
-``residual_taps`` > 0): a one-sided CUSUM with a drift on the same residual,
-S_j = max(0, S_{j-1} + (r_j - k) tau), alarms at S_j >= h (``cusum.ExcessCusum``; optionally only
-while the gas is pressed). Its alarm about j is OR-ed with the peak path's warning and goes
-through stage 5 like it (stage 4 confirms peaks only). Why: of the test errors the cascade missed
-on the 5 x 100/20 split, most start while the driver presses the gas and are modest (GP_err
-below 0.2, or little pedal headroom left): a sustained excess acceleration of a few tenths of
-m/s^2 with no clear rise and peak, which the rise and peak classifiers look for. Summing the
-residual is how the optimal test for a mean change of a known size works (``cusum``, ``limit``);
-h and k are chosen on the validation trials by the event F-beta that sets the peak threshold
-(``train.cusum_selection``).
+``residual_taps`` > 0): a one-sided CUSUM with a drift on the same residual, S_j = max(0, S_{j-1} +
+(r_j - k) tau), alarms at S_j >= h (``cusum.ExcessCusum``; held at 0 while the driver brakes,
+optionally also while the gas is released). Its alarm about j is OR-ed with the peak path's warning
+and goes through stage 5 like it (stage 4 confirms peaks only). Why: of the test errors the cascade
+missed on the 5 x 100/20 split, most start while the driver presses the gas and are modest (GP_err
+below 0.2, or little pedal headroom left): a sustained excess acceleration of a few tenths of m/s^2
+with no clear rise and peak, which the rise and peak classifiers look for. Summing the residual is
+how the optimal test for a mean change of a known size works (``cusum``, ``limit``); h and k are
+chosen on the validation trials by the event F-beta that set the peak threshold, which stays as
+chosen without the path (``train.cusum_selection``).
 
 The warning belongs to the peak point j; it is decided when point j + 1 is known (its peak test
 needs MA(j + 1)), so ``decision_time_s`` is the time of point j + 1.
@@ -142,6 +142,12 @@ class SequentialParams:
     cusum_gas_min: float | None = None
     """S grows only while the delayed gas pedal GP_d (``gp_d_lag0``) is above this and is 0
     elsewhere (None: at every point) [-]."""
+    cusum_brake_max: float | None = 0.02
+    """S is 0 while the delayed brake pedal BP_d (``bp_d_lag0``) is above this (None: no brake
+    gate): a brake weaker than MA_hat expects leaves a positive residual all through a stop,
+    which the sum would take for UA (``cusum.ExcessCusum``); UA while braking is the peak
+    path's. 0.02 of pedal travel: above the pedal's rest, below any braking the plant feels
+    [-]."""
 
     def __post_init__(self) -> None:
         if self.peak_window_points < 1 or self.rise_span_points < 1:
@@ -163,6 +169,8 @@ class SequentialParams:
                 raise ValueError("cusum_drift_mps2 needs residual_taps > 0 (the residual)")
             if not (self.cusum_drift_mps2 >= 0 and self.cusum_h_mps > 0):
                 raise ValueError("cusum_drift_mps2 must be >= 0 and cusum_h_mps > 0")
+        if self.cusum_brake_max is not None and not self.cusum_brake_max >= 0:
+            raise ValueError("cusum_brake_max must be >= 0 (or None)")
 
     def hold_points(self, point_interval_s: float) -> int:
         """The hold-off in points [-]."""
@@ -415,14 +423,18 @@ class ChainState:
         self._peak_window = c.peak_window_points
         self._shift_drop = self._window + 2
         # The second path (``ExcessCusum``), fed point j at push k = j + 1 (its warning, like
-        # the peak's, is about j): the pending (residual, GP_d) of the newest point.
+        # the peak's, is about j): the pending (residual, GP_d, BP_d) of the newest point.
         self._cusum = (
             None
             if c.cusum_drift_mps2 is None
-            else ExcessCusum(c.cusum_drift_mps2, c.cusum_h_mps, c.cusum_gas_min, tau)
+            else ExcessCusum(
+                c.cusum_drift_mps2, c.cusum_h_mps, c.cusum_gas_min, tau, c.cusum_brake_max
+            )
         )
-        self._i_gas = m.features.names.index("gp_d_lag0") if self._cusum is not None else -1
-        self._pending = (math.nan, math.nan)
+        on = self._cusum is not None
+        self._i_gas = m.features.names.index("gp_d_lag0") if on else -1
+        self._i_brake = m.features.names.index("bp_d_lag0") if on else -1
+        self._pending = (math.nan, math.nan, math.nan)
 
     def push(
         self,
@@ -451,10 +463,10 @@ class ChainState:
             res.append(r)
             cus = self._cusum
             if cus is not None:
-                r_j, gas_j = self._pending
-                self._pending = (r, float(features[self._i_gas]))
+                r_j, gas_j, brake_j = self._pending
+                self._pending = (r, float(features[self._i_gas]), float(features[self._i_brake]))
                 if k:  # point j = k - 1 exists
-                    cus_alarm = cus.push(r_j, gas_j)
+                    cus_alarm = cus.push(r_j, gas_j, brake_j)
                     cus_s = cus.s
             if len(res) == res.maxlen:  # every tap stored (after the first few points)
                 taps = self._get_taps(res)
@@ -593,8 +605,11 @@ def detect_series(series: PointSeries, model: SequentialModel) -> SeriesDetectio
     return SeriesDetection(warn, score, dec, rise, shift, suppressed, cusum, cusum_alarm)
 
 
-def chain_residuals(series: PointSeries, model: SequentialModel) -> tuple[np.ndarray, np.ndarray]:
-    """The residual r = MA - MA_hat and the delayed gas pedal GP_d at every point of a series,
+def chain_residuals(
+    series: PointSeries, model: SequentialModel
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The residual r = MA - MA_hat and the delayed pedals GP_d and BP_d at every point of a
+    series,
     each exactly as ``ChainState.push`` computes it (the same compiled call per point; the
     batch pass of ``residual_columns`` differs in the last bits): what the second path's
     threshold choice replays (``train.cusum_selection``)."""
@@ -614,7 +629,8 @@ def chain_residuals(series: PointSeries, model: SequentialModel) -> tuple[np.nda
             x = f[idx]
             ok = math.isfinite(float(x.sum())) and math.isfinite(m_k)
             r[k] = m_k - expected.logit(x) if ok else math.nan
-    return r, feats[:, names.index("gp_d_lag0")].astype(float)
+    gas = feats[:, names.index("gp_d_lag0")].astype(float)
+    return r, gas, feats[:, names.index("bp_d_lag0")].astype(float)
 
 
 # --------------------------------------------------------------- training-set selection

@@ -438,7 +438,8 @@ def _fold(table: PointTable, train_ids, test_ids, fp, sp, tau, tp: TrainParams, 
 
 def without_cusum(trained) -> SequentialModel:
     """The fold's chain as it was before the second path was chosen: the path off and the
-    peak threshold of the choice without it (``Trained.selection``, else the model's)."""
+    peak threshold of the choice without it (``Trained.selection``, else the model's; the
+    same as the model's since the path no longer re-chooses it)."""
     model = trained.model
     sel = trained.selection
     thr = sel[sel["chosen"]]["threshold"] if sel else model.peak.threshold
@@ -671,7 +672,7 @@ def paired_test_lines(a: tuple[str, Sequence[FoldResult]], b: tuple[str, Sequenc
 
 
 def cusum_lines(folds: Sequence[FoldResult], seed: int = 0) -> list[str]:
-    """The chain with the second warning path against the same networks without it (and at
+    """The chain with the second warning path against the same networks without it (both at
     the peak threshold chosen without it), paired: each fold's validation counts
     (``Trained.cusum``) and both scored on the same test trials. Empty when no fold took it."""
     if not folds or any("cusum" not in f.extra for f in folds):
@@ -681,9 +682,9 @@ def cusum_lines(folds: Sequence[FoldResult], seed: int = 0) -> list[str]:
                 "event F-beta: it is off in every fold."]  # fmt: skip
     lines = [
         "A one-sided CUSUM of the residual r = MA - MA_hat (``cusum.ExcessCusum``) warns beside "
-        "the peak path, both through the hold-off. Each fold chose its gas gate, drift and "
-        "threshold on its validation trials by the event F-beta at the peak threshold "
-        "chosen without it, then the peak threshold again with it; the path is off where "
+        "the peak path, both through the hold-off, held at 0 while the driver brakes. Each fold "
+        "chose its gas gate, drift and threshold on its validation trials by the event F-beta "
+        "at the peak threshold chosen without it (which stays); the path is off where "
         "nothing raised the F-beta.",
         "",
         "Validation trials (what the choice saw):",
@@ -696,7 +697,7 @@ def cusum_lines(folds: Sequence[FoldResult], seed: int = 0) -> list[str]:
     for f in folds:
         sel = f.extra["cusum"]
         w0 = sel["without"]
-        w1 = sel.get("with_peak_again") or sel.get("with") or w0
+        w1 = sel.get("with") or w0
         ch = sel.get("chosen")
         setting = f"{ch['gas_min']} / {ch['drift_mps2']} / {ch['h_mps']}" if ch else "off"
         for i, v in enumerate((w0, w1)):

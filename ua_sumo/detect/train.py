@@ -40,10 +40,13 @@ The second warning path (``sequential``; ``TrainParams.cusum_choice``, the comma
 "event"): after the peak threshold, every gas gate, drift k and threshold h of the grids is run
 over the same validation trials with the exact chain (its alarms join the peaks in the replay,
 ``with_alarms``; the hold-off sees both), and the setting with the highest event F-beta is
-kept only if it beats the chain without the path; the peak threshold is then chosen again with
-the path on, by the same rule (``cusum_selection``; ``Trained.cusum``, the card). Fixed before
-any test fold was scored: the grids (no gate or GP_d > 0.02; k 0.05-0.3 m/s^2; h 0.01-1 m/s)
-and the rule.
+kept only if it beats the chain without the path (``cusum_selection``; ``Trained.cusum``, the
+card). Fixed before any test fold was scored: the grids (no gate or GP_d > 0.02; k 0.05-0.3
+m/s^2; h 0.01-1 m/s) and the rule. Decided later, after the real-time SUMO sets of 2.5.2 had
+been scored with the path on (so those sets no longer test these two decisions): the path is
+held at 0 while the driver brakes (``SequentialParams.cusum_brake_max``, fixed at BP_d > 0.02,
+not chosen: the simulator set has no weak brake to choose it by), and the peak threshold is
+not chosen again with the path on (see ``cusum_selection``).
 """
 
 from __future__ import annotations
@@ -566,14 +569,16 @@ class AlarmTrial:
     ma: np.ndarray
     error: np.ndarray
     """Index of the error each point lies in (-1: normal) [-]."""
+    brake: np.ndarray
+    """BP_d at every point [-]."""
 
 
 def alarm_trial(series: PointSeries, model: SequentialModel, peaks: PeakCandidates) -> AlarmTrial:
-    r, gas = chain_residuals(series, model)
+    r, gas, brake = chain_residuals(series, model)
     err = np.full(len(series), -1, dtype=np.int64)
     for i, (a, b) in enumerate(event_runs(series.ua)):
         err[a:b] = i
-    return AlarmTrial(peaks, r, gas, np.asarray(series.ma, float), err)
+    return AlarmTrial(peaks, r, gas, np.asarray(series.ma, float), err, brake)
 
 
 def cusum_selection(
@@ -582,25 +587,36 @@ def cusum_selection(
     """The second path on the validation trials: every (gate, drift, threshold) of the grids
     at the model's peak threshold, the one with the highest event F-beta kept only if it beats
     the chain without the path (ties: the earlier gate, the lower drift, the higher
-    threshold), and then the peak threshold chosen again with the path on
-    (``choose_peak_threshold``, the same rule), kept if that raises the F-beta further. The
-    model with that setting (unchanged when nothing beat it) and the counts of each step."""
+    threshold); the brake gate is the chain's (``SequentialParams.cusum_brake_max``), not
+    chosen. The model with that setting (unchanged when nothing beat it) and the counts.
+
+    The peak threshold stays the one chosen without the path. Choosing it again with the path
+    on (as the first version did) lets the path take over the peak path's work on the
+    validation trials: for the shipped detector it moved 0.9982 -> 0.99996, the peak path
+    nearly off, and its real-time false alarms and reaction times grew on sets unlike the
+    validation trials (gas ramps, a weak brake), while in none of the 5 x 100/20 folds did it
+    move the threshold at all. The path is an addition to the chain; it is kept only when it
+    adds, and the chain it adds to stays as chosen."""
     c = model.chain
     tau = model.features.point_interval_s
     hold, rearm, beta = c.hold_points(tau), c.hold_rearm_mps2, tp.event_beta
     peaks = [t.peaks for t in trials]
     base = threshold_point(peaks, model.peak.threshold, hold, rearm, beta, tau)
     h_grid = np.sort(np.asarray(tp.cusum_h_grid_mps, dtype=float))[::-1]
-    best, best_key, best_cands = base, None, peaks
+    brake_max = c.cusum_brake_max
+    best, best_key = base, None
     for gate in tp.cusum_gates:
         for drift in tp.cusum_drifts_mps2:
-            flags = [alarm_flags(t.residual, t.gas, drift, h_grid, gate, tau) for t in trials]
+            flags = [
+                alarm_flags(t.residual, t.gas, drift, h_grid, gate, tau, t.brake, brake_max)
+                for t in trials
+            ]
             for i, h in enumerate(h_grid):
                 cands = [with_alarms(t.peaks, f[:, i], t.ma, t.error)
                          for t, f in zip(trials, flags, strict=True)]  # fmt: skip
                 pt = threshold_point(cands, model.peak.threshold, hold, rearm, beta, tau)
                 if pt.f_beta > best.f_beta:
-                    best, best_key, best_cands = pt, (gate, float(drift), float(h)), cands
+                    best, best_key = pt, (gate, float(drift), float(h))
     out = {"without": _point_dict(base), "grid_points": len(tp.cusum_gates)
            * len(tp.cusum_drifts_mps2) * len(h_grid)}  # fmt: skip
     if best_key is None:
@@ -609,12 +625,8 @@ def cusum_selection(
     gate, drift, h = best_key
     model = replace(model, chain=replace(c, cusum_drift_mps2=drift, cusum_h_mps=h,
                                          cusum_gas_min=gate))  # fmt: skip
-    out["chosen"] = {"gas_min": gate, "drift_mps2": drift, "h_mps": h}
+    out["chosen"] = {"gas_min": gate, "drift_mps2": drift, "h_mps": h, "brake_max": brake_max}
     out["with"] = _point_dict(best)
-    again = choose_peak_threshold(best_cands, hold, rearm, beta, tau)
-    if again is not None and again[0].f_beta > best.f_beta:
-        model = replace(model, peak=model.peak.with_threshold(again[0].threshold))
-        out["with_peak_again"] = _point_dict(again[0])
     return model, out
 
 
@@ -1105,8 +1117,8 @@ def _cusum_lines(sel: dict) -> list[str]:
         out.append("  - none raised the event F-beta: the path is off")
         return out
     out.append(
-        f"  - chosen: gas gate {ch['gas_min']}, drift {ch['drift_mps2']} m/s^2, threshold "
-        f"{ch['h_mps']} m/s: {counts(sel['with'])}"
+        f"  - chosen: gas gate {ch['gas_min']}, brake gate {ch.get('brake_max')}, drift "
+        f"{ch['drift_mps2']} m/s^2, threshold {ch['h_mps']} m/s: {counts(sel['with'])}"
     )
     if "with_peak_again" in sel:
         v = sel["with_peak_again"]
