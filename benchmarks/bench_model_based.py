@@ -30,6 +30,21 @@ steps replayed through a fresh detector and, with ``--episode``, the core replay
 episode's recorded inputs. It prints each case before -> after with the median and range over
 rounds of after / before, and checks that both trees gave the same outputs bit for bit: every
 value of every step's ``Detection`` (the trace columns) and the core's every output.
+
+Measured with ``--against`` the session's starting commit cf72357, 5 rounds of 20 s, with the
+episode ``normal_oval_climb_00_20261216_75`` of the model report, at a load of 4-10 on 2 cores
+(the compiled noise block of the surround sensor, the copy's named-tuple snapshot, the
+estimators' updates only when a sample is due, the step's named tuples built directly):
+
+    case                                       before -> after     ratio (range)
+    detector step in the loop (scripted drive) 183.6 -> 145.4 us   0.78 (0.44-0.83)
+    detector step replayed (scripted drive)    126.3 ->  99.1 us   0.77 (0.37-0.98)
+    core step replayed (episode)                51.0 ->  46.7 us   0.97 (0.65-1.39)
+
+Outputs identical in both trees. At that load single processes spread by 2x; stepping both
+trees' detectors alternately in one process, step by step (a scratch comparison, the older
+package imported under another name), gave 0.85-0.86 for the whole step and 0.90-0.93 for the
+core, each within 0.02 over 5 rounds.
 """
 
 from __future__ import annotations
