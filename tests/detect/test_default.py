@@ -122,14 +122,15 @@ def test_shipped_detector_finds_strong_ua_in_a_sumo_episode():
 
 def test_second_path_finds_sustained_modest_ua_while_the_gas_is_held(monkeypatch):
     """Full vehicle, gas held at 0.3 for 60 s, UA blocks of GP_err 0.08-0.15 (the cascade's
-    misses: modest, while the gas is pressed): the shipped chain with its second path warns
-    about most errors, online as offline; with the path flipped off those warnings go."""
+    misses: modest, while the gas is pressed): the shipped networks with the second path on
+    (``_with_path``) warn about most errors, online as offline; with the path flipped off those
+    warnings go."""
     from dataclasses import replace
 
     from ua_sumo.detect import synthetic
 
-    model, _ = load_default()
-    assert model.chain.cusum_drift_mps2 is not None  # the shipped chain has the path on
+    model = _with_path(load_default()[0])
+    assert model.chain.cusum_drift_mps2 is not None
     monkeypatch.setattr(synthetic, "_pedal_program", lambda rng, n: (np.full(n, 0.3), np.zeros(n)))
     drive = ScriptedDrive(duration_s=60.0, block_probability=0.35, magnitude_min=0.08,
                           magnitude_max=0.15)  # fmt: skip
@@ -164,13 +165,13 @@ def test_second_path_finds_sustained_modest_ua_while_the_gas_is_held(monkeypatch
 
 def _with_path(model):
     """The shipped networks with the second path on: the shipped setting where it is on,
-    else the one the card's command chose before the brake gate (drift 0.05 m/s^2, h 0.398
-    m/s, no gas gate)."""
+    else the one the card's command with ``--cusum event`` chooses on the same validation
+    trials (drift 0.05 m/s^2, h 0.34145 m/s, no gas gate, the brake gate)."""
     from dataclasses import replace
 
     if model.chain.cusum_drift_mps2 is not None:
         return model
-    return replace(model, chain=replace(model.chain, cusum_drift_mps2=0.05, cusum_h_mps=0.39811,
+    return replace(model, chain=replace(model.chain, cusum_drift_mps2=0.05, cusum_h_mps=0.34145,
                                         cusum_gas_min=None))  # fmt: skip
 
 

@@ -18,6 +18,7 @@ from ua_sumo.detect.sequential import (
     shift_flags,
 )
 from ua_sumo.detect.train import (
+    SECOND_PATH_FIELDS,
     TrainParams,
     early_or_normal,
     load_model,
@@ -144,6 +145,11 @@ def test_numpy_forward_equals_torch_and_the_file_round_trips(tmp_path, table, tr
     for s in table.series:
         a, b = detect_series(s, trained.model), detect_series(s, loaded)
         assert np.array_equal(a.warning, b.warning) and np.array_equal(a.score, b.score)
+    # Without the second path its settings are not written (the file a chain without it wrote
+    # before the path existed); it loads back to the same chain (asserted above).
+    assert trained.model.chain.cusum_drift_mps2 is None
+    blob = torch.load(tmp_path / "model.pt", weights_only=True)
+    assert not set(SECOND_PATH_FIELDS) & set(blob["chain"])
 
 
 def test_trained_chain_finds_ua_on_its_drives_and_labels_matter(table, feature_params, trained):

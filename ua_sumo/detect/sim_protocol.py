@@ -405,9 +405,10 @@ class Setup:
     peak_threshold: str = "event"
     """``TrainParams.peak_threshold_choice``; the other choice is scored beside it (paired)."""
     event_beta: float = EVENT_BETA
-    cusum: str = "event"
-    """``TrainParams.cusum_choice``; when a fold takes the second path, the same networks
-    without it (and at the peak threshold chosen without it) are scored beside it (paired)."""
+    cusum: str = "off"
+    """``TrainParams.cusum_choice`` (off, as the shipped detector; ``--cusum event`` measures
+    the path); when a fold takes the second path, the same networks without it are scored
+    beside it (paired)."""
 
     def train_params(self, seed: int) -> TrainParams:
         return TrainParams(
@@ -1111,9 +1112,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         p.add_argument(
             "--cusum",
             choices=CUSUM_CHOICES,
-            default="event",
-            help="second warning path chosen on the validation trials (event) or none (off); "
-            "the chain without it is scored beside it",
+            default="off",
+            help="second warning path chosen on the validation trials (event) or none (off, "
+            "the default, as the shipped detector); with it the chain without it is scored "
+            "beside it",
         )
         if kind == "split":
             p.add_argument("--repeats", type=int, default=5)

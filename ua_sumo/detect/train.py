@@ -36,17 +36,30 @@ between the detection rate and accuracy") is chosen by ``TrainParams.peak_thresh
 Either way ``Trained.selection`` holds both choices' validation counts (the same networks: a
 paired comparison), and the card shows them.
 
-The second warning path (``sequential``; ``TrainParams.cusum_choice``, the commands' default
-"event"): after the peak threshold, every gas gate, drift k and threshold h of the grids is run
-over the same validation trials with the exact chain (its alarms join the peaks in the replay,
-``with_alarms``; the hold-off sees both), and the setting with the highest event F-beta is
-kept only if it beats the chain without the path (``cusum_selection``; ``Trained.cusum``, the
-card). Fixed before any test fold was scored: the grids (no gate or GP_d > 0.02; k 0.05-0.3
-m/s^2; h 0.01-1 m/s) and the rule. Decided later, after the real-time SUMO sets of 2.5.2 had
-been scored with the path on (so those sets no longer test these two decisions): the path is
-held at 0 while the driver brakes (``SequentialParams.cusum_brake_max``, fixed at BP_d > 0.02,
-not chosen: the simulator set has no weak brake to choose it by), and the peak threshold is
-not chosen again with the path on (see ``cusum_selection``).
+The second warning path (``sequential``; ``TrainParams.cusum_choice="event"``, ``--cusum event``;
+off by default, here and in the commands): after the peak threshold, every gas gate, drift k and
+threshold h of the grids is run over the same validation trials with the exact chain (its alarms
+join the peaks in the replay, ``with_alarms``; the hold-off sees both), and the setting with the
+highest event F-beta is kept only if it beats the chain without the path (``cusum_selection``;
+``Trained.cusum``, the card). Fixed before any test fold was scored: the grids (no gate or GP_d >
+0.02; k 0.05-0.3 m/s^2; h 0.01-1 m/s) and the rule. Decided later, after the real-time SUMO sets of
+2.5.2 had been scored with the path on (so those sets no longer test these two decisions): the path
+is held at 0 while the driver brakes (``SequentialParams.cusum_brake_max``, fixed at BP_d > 0.02,
+not chosen: the simulator set has no weak brake to choose it by), and the peak threshold is not
+chosen again with the path on (see ``cusum_selection``).
+
+Why off by default, and the shipped detector without it: the rule, stated before the rerun, was
+to ship the path only if on the four real-time sets of 2.5.2 it added no false alarm in total
+against the detector without it (16 false alarms, 126 of 135 errors) while detecting as many,
+and raised the split's test event F-beta. With the brake gate and no second threshold choice,
+the card's command with ``--cusum event`` detected 132 of 135 with 36 false alarms there (no
+pedal 39/39 at 8 against 37/39 at 3; weak brake 14/14 at 9 against 13/14 at 4; gas ramp 79/82
+at 16 against 76/82 at 7; frequent inputs 3 against 2), so the rule kept the path off. With a
+fresh weak-brake set (other seeds) both found 16 of 16, at 6 false alarms with the path and 2
+without. The added false alarms are spread over steady gas (+7), no pedal (+7), rising gas (+5)
+and braking (+4), a third of them below 3 m/s; on a scripted full-vehicle drive the path also
+alarms at launches from standstill, where the expected-acceleration network under-predicts the
+car. It stays as an option the reports measure (paired, the same networks without it).
 """
 
 from __future__ import annotations
@@ -153,8 +166,8 @@ class TrainParams:
     """The second warning path (``cusum.ExcessCusum``, ``SequentialParams.cusum_drift_mps2``):
     "off", or "event": its gate, drift and threshold from the grids below, chosen on the
     validation trials by the same event F-beta as the peak threshold (``cusum_selection``;
-    off unless some setting raises it). "off" here for the reason ``peak_threshold_choice``
-    gives; the commands default to "event"."""
+    off unless some setting raises it). "off" by default here and in the commands (``--cusum
+    event`` turns it on): see the module docstring."""
     cusum_drifts_mps2: tuple[float, ...] = (0.05, 0.1, 0.15, 0.2, 0.3)
     """Drifts k of the second path tried [m/s^2]."""
     cusum_h_grid_mps: tuple[float, ...] = tuple(np.geomspace(0.01, 1.0, 31).round(5).tolist())
@@ -857,15 +870,26 @@ def save_model(trained: Trained, path: str | Path) -> None:
             "threshold": float(st["threshold"]),
         }
     m = trained.model
+    chain = _plain(asdict(m.chain))
+    if m.chain.cusum_drift_mps2 is None:
+        # Without the second path its settings mean nothing: left out (``load_model`` gives
+        # them their defaults), so a chain without it saves the same bytes as before the path
+        # existed and the card's command reproduces those weights.
+        for key in SECOND_PATH_FIELDS:
+            del chain[key]
     torch.save(
         {
             "format": MODEL_FORMAT,
             "features": _plain(asdict(m.features)),
-            "chain": _plain(asdict(m.chain)),
+            "chain": chain,
             "stages": stages,
         },
         Path(path),
     )
+
+
+SECOND_PATH_FIELDS = ("cusum_drift_mps2", "cusum_h_mps", "cusum_gas_min", "cusum_brake_max")
+"""The ``SequentialParams`` fields of the second warning path (``save_model``)."""
 
 
 def _plain(d: dict) -> dict:
@@ -965,9 +989,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument(
         "--cusum",
         choices=CUSUM_CHOICES,
-        default="event",
+        default="off",
         help="second warning path, a CUSUM of the residual, chosen on the validation trials "
-        "by the event F-beta (event; off unless it raises it) or none (off)",
+        "by the event F-beta (event; off unless it raises it) or none (off, the default)",
     )
     ap.add_argument("--ua-window", type=float, default=None,
                     help="train on the first S s of each error only [s]")  # fmt: skip
