@@ -43,6 +43,11 @@ def test_card_says_what_made_the_weights():
     assert set(card["thresholds"]) >= {"rise", "peak"}
     assert model.peak.threshold == card["thresholds"]["peak"]
 
+    def not_json(name: str):
+        raise AssertionError(f"card.json holds {name}, which JSON has not")
+
+    json.loads((default_weights_dir() / "card.json").read_text(), parse_constant=not_json)
+
 
 def test_detector_from_the_shipped_weights_or_a_folder(tmp_path):
     det = default_sequential_detector(name="shipped")

@@ -870,22 +870,27 @@ def save_model(trained: Trained, path: str | Path) -> None:
             "threshold": float(st["threshold"]),
         }
     m = trained.model
-    chain = _plain(asdict(m.chain))
-    if m.chain.cusum_drift_mps2 is None:
-        # Without the second path its settings mean nothing: left out (``load_model`` gives
-        # them their defaults), so a chain without it saves the same bytes as before the path
-        # existed and the card's command reproduces those weights.
-        for key in SECOND_PATH_FIELDS:
-            del chain[key]
     torch.save(
         {
             "format": MODEL_FORMAT,
             "features": _plain(asdict(m.features)),
-            "chain": chain,
+            "chain": chain_dict(m.chain),
             "stages": stages,
         },
         Path(path),
     )
+
+
+def chain_dict(chain: SequentialParams) -> dict:
+    """The chain's settings as written to ``model.pt`` and the card. Without the second path
+    its settings mean nothing and are left out (``load_model`` gives them their defaults): a
+    chain without it writes the same bytes as before the path existed, so the card's command
+    reproduces those weights, and the card holds no infinite h (not JSON)."""
+    out = _plain(asdict(chain))
+    if chain.cusum_drift_mps2 is None:
+        for key in SECOND_PATH_FIELDS:
+            del out[key]
+    return out
 
 
 SECOND_PATH_FIELDS = ("cusum_drift_mps2", "cusum_h_mps", "cusum_gas_min", "cusum_brake_max")
@@ -1035,7 +1040,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "row_interval_s": row_interval_s(trials[0].frame),
         "features": list(fp.names),
         "feature_params": _plain(asdict(fp)),
-        "chain_params": asdict(trained.model.chain),
+        "chain_params": chain_dict(trained.model.chain),
         "train_params": asdict(tp),
         "stage_points": trained.counts,
         "thresholds": {k: v["threshold"] for k, v in trained.states.items() if k != "expected"},
