@@ -46,7 +46,7 @@ def test_split_command_writes_a_report(tmp_path, drives, steps_per_point):
         tr.oversampled.to_parquet(ep / f"ep{i:04d}.oversampled.parquet")
     out = tmp_path / "report"
     args = ["split", str(tmp_path / "scripted"), "--out", str(out), "--repeats", "2",
-            "--train-trials", "3", "--epochs", "40",
+            "--train-trials", "3", "--epochs", "40", "--cusum", "event",
             "--rows-per-point", str(steps_per_point)]  # fmt: skip
     assert sp.main(args) == 0
     text = (out / "REPORT.md").read_text()
