@@ -283,7 +283,7 @@ class RationalModel:
         # The estimators' updates return their state unchanged until a sample is due (all but
         # one step in 50 and 150): called only then, or to raise on a non-finite input.
         if hw is not None and p.headway is not None:
-            if not (finite_t and time_s < hw.next_sample_s - 1e-9):
+            if not finite_t or hw.due(time_s):
                 hw = self.headway = update_headway(hw, p.headway, time_s, *car_headway)
         free = desired.estimate_mps
         body = self._body
@@ -327,7 +327,7 @@ class RationalModel:
         full = min(v.max_drive_force_n, v.max_drive_power_w / max(vx_mps, 1.0))
         force = min(max(force, -v.max_brake_force_n), full)
         mode = self.acc.mode
-        due = not (finite_t and time_s < desired.next_sample_s - 1e-9)
+        due = not finite_t or desired.due(time_s)
         if due or car_speed_mps - car_speed_mps != 0.0:
             self.desired = update_desired_speed(
                 desired, p.desired, time_s, car_speed_mps, mode is Mode.FOLLOWING,

@@ -226,6 +226,16 @@ class Mlp:
             return self.logit_numpy(x)
         return mlp_logit(x, self._params, self._layout)
 
+    def residual(self, features: np.ndarray, idx: np.ndarray, target: float) -> float:
+        """``target - logit(features[idx])``, NaN when an input or the target is not finite:
+        the chain's residual r = MA - MA_hat (one compiled call, ``_mlp_kernel.mlp_residual``;
+        ``idx`` int64)."""
+        if not HAVE_NUMBA:  # pragma: no cover - the numpy pass
+            x = features[idx]
+            ok = math.isfinite(float(x.sum())) and math.isfinite(target)
+            return target - self.logit_numpy(x) if ok else math.nan
+        return mlp_residual(features, idx, target, self._params, self._layout)
+
     def logit_numpy(self, x: np.ndarray) -> float:
         """``logit`` in numpy (the reference of the compiled pass)."""
         h = x
@@ -454,12 +464,7 @@ class ChainState:
         expected = m.expected
         if expected is not None:
             res = self._res
-            if HAVE_NUMBA:
-                r = mlp_residual(features, self._res_idx, ma, expected._params, expected._layout)
-            else:  # pragma: no cover - the numpy pass
-                x = features[self._res_idx]
-                ok = math.isfinite(float(x.sum())) and math.isfinite(ma)
-                r = ma - expected.logit(x) if ok else math.nan
+            r = expected.residual(features, self._res_idx, ma)
             res.append(r)
             cus = self._cusum
             if cus is not None:
@@ -609,8 +614,7 @@ def chain_residuals(
     series: PointSeries, model: SequentialModel
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The residual r = MA - MA_hat and the delayed pedals GP_d and BP_d at every point of a
-    series,
-    each exactly as ``ChainState.push`` computes it (the same compiled call per point; the
+    series, each exactly as ``ChainState.push`` computes it (``Mlp.residual`` per point; the
     batch pass of ``residual_columns`` differs in the last bits): what the second path's
     threshold choice replays (``train.cusum_selection``)."""
     expected = model.expected
@@ -622,13 +626,7 @@ def chain_residuals(
     ma = series.ma
     r = np.full(len(ma), np.nan)
     for k in range(len(ma)):
-        f, m_k = feats[k], float(ma[k])
-        if HAVE_NUMBA:
-            r[k] = mlp_residual(f, idx, m_k, expected._params, expected._layout)
-        else:  # pragma: no cover - the numpy pass
-            x = f[idx]
-            ok = math.isfinite(float(x.sum())) and math.isfinite(m_k)
-            r[k] = m_k - expected.logit(x) if ok else math.nan
+        r[k] = expected.residual(feats[k], idx, float(ma[k]))
     gas = feats[:, names.index("gp_d_lag0")].astype(float)
     return r, gas, feats[:, names.index("bp_d_lag0")].astype(float)
 

@@ -62,6 +62,11 @@ class DesiredSpeedState:
         """Eq. 3.31: the mean of the queue [m/s]."""
         return self._mean
 
+    def due(self, time_s: float) -> bool:
+        """Whether a sample is due at ``time_s`` (the updates return the state unchanged
+        until then; 1 ns of slack for sums of sample periods)."""
+        return not time_s < self.next_sample_s - 1e-9
+
 
 def initial_desired_speed(
     speed_limit_mps: float, params: DesiredSpeedParams = DesiredSpeedParams(), time_s: float = 0.0
@@ -89,7 +94,7 @@ def update_desired_speed(
     """
     if not (math.isfinite(time_s) and math.isfinite(speed_mps)):
         raise ValueError(f"time_s and speed_mps must be finite, got {time_s}, {speed_mps}")
-    if time_s < state.next_sample_s - 1e-9:
+    if not state.due(time_s):
         return state
     next_sample = state.next_sample_s + params.sample_period_s
     if following and not disagrees:
@@ -162,7 +167,7 @@ def update_headway(
     ``estimate_mps`` of the result is then the estimated headway [s]."""
     if not math.isfinite(time_s):
         raise ValueError(f"time_s must be finite, got {time_s}")
-    if time_s < state.next_sample_s - 1e-9:
+    if not state.due(time_s):
         return state
     next_sample = state.next_sample_s + params.sample_period_s
     queue = state.queue

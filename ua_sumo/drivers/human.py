@@ -505,9 +505,7 @@ class HumanDriver:
     ) -> DriverCommand:
         """``step``'s numeric part in the kernel (the same floats as ``_step_python``)."""
         p = self.params
-        model, of = self._model, self._model_of
-        if model is None or of[0] is not p or of[1] is not self._car:
-            model = self._kernel_model()
+        model = self._kernel_model()
         if not self._in_array:
             self._load_array()
         st = self._st
