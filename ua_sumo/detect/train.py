@@ -4,9 +4,9 @@
 
 reads a labelled data set (``ua_sumo.experiment``), splits its trials at random into training and
 test trials, trains the three classifiers on the training trials, and writes ``DIR/model.pt``
-(state dicts and the settings; ``load_model`` reads it with ``weights_only=True``) and a card,
-``DIR/card.json`` and ``DIR/CARD.md``: which data, which trials, the seed, the thresholds and the
-test metrics of section 2.5.
+(state dicts and the settings; ``load_model`` reads it as ``torch.load(weights_only=True)`` would,
+without importing torch) and a card, ``DIR/card.json`` and ``DIR/CARD.md``: which data, which
+trials, the seed, the thresholds and the test metrics of section 2.5.
 
 Reproducible: the weights are initialised from a ``torch.Generator`` seeded from ``--seed``, full-
 batch Adam (no shuffling), ``torch.use_deterministic_algorithms(True)`` and one thread while
@@ -376,11 +376,16 @@ def _fit(data: StageData, tp: TrainParams, seed: int) -> tuple[dict, np.ndarray,
     return {k: v.detach().clone() for k, v in net.state_dict().items()}, mean, scale
 
 
+def _numpy(t) -> np.ndarray:
+    """A torch tensor's array, or the array itself (``read_checkpoint`` gives numpy arrays)."""
+    return t if isinstance(t, np.ndarray) else t.numpy()
+
+
 def mlp_from_state(state: dict, mean: np.ndarray, scale: np.ndarray, threshold: float) -> Mlp:
     """The numpy classifier from a ``torch.nn.Sequential`` state dict of Linear/Tanh layers."""
     idx = sorted({int(k.split(".")[0]) for k in state})
-    weights = tuple(state[f"{i}.weight"].numpy().astype(float) for i in idx)
-    biases = tuple(state[f"{i}.bias"].numpy().astype(float) for i in idx)
+    weights = tuple(_numpy(state[f"{i}.weight"]).astype(float) for i in idx)
+    biases = tuple(_numpy(state[f"{i}.bias"]).astype(float) for i in idx)
     return Mlp(weights, biases, np.asarray(mean, float), np.asarray(scale, float), threshold)
 
 
@@ -902,10 +907,11 @@ def _plain(d: dict) -> dict:
 
 
 def load_model(path: str | Path) -> SequentialModel:
-    """Read ``model.pt`` (``weights_only=True``: tensors and plain values only)."""
-    import torch
+    """Read ``model.pt``: tensors and plain values only, as ``torch.load(weights_only=True)``
+    reads it, but without importing torch (``checkpoint.read_checkpoint``)."""
+    from ua_sumo.detect.checkpoint import read_checkpoint
 
-    blob = torch.load(Path(path), weights_only=True)
+    blob = read_checkpoint(path)
     if blob.get("format") != MODEL_FORMAT:
         raise ValueError(f"{path}: unknown model format {blob.get('format')!r}")
     fd = dict(blob["features"])
@@ -915,7 +921,7 @@ def load_model(path: str | Path) -> SequentialModel:
     mlps: dict[str, Mlp | None] = {"shift": None, "expected": None}
     for name, st in blob["stages"].items():
         mlps[name] = mlp_from_state(
-            st["state"], st["mean"].numpy(), st["scale"].numpy(), float(st["threshold"])
+            st["state"], _numpy(st["mean"]), _numpy(st["scale"]), float(st["threshold"])
         )
     return SequentialModel(
         features, chain, mlps["rise"], mlps["peak"], mlps["shift"], mlps["expected"]
