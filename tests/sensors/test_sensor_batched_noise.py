@@ -107,3 +107,34 @@ def test_pedals_from_the_command_and_a_step_back_in_time(make_output):
         assert np.array_equal(r.oversampled, np.array(over), equal_nan=True)
     assert got[29].accel_pedal == 0.29 and got[29].brake_pedal == 0.2
     assert not got[30].is_valid("accel_pedal") and math.isnan(got[30].accel_pedal)
+
+
+def test_the_suites_tuple_path_of_the_gps_equals_its_fix_path():
+    """``GpsReceiver.sample`` and ``GradeEstimator.update`` (the suite's path) give what
+    ``step`` gives, fresh and held, through a NaN and a slow tick."""
+    from ua_sumo.sensors.gps import GpsReceiver, GradeEstimator, GradeEstimatorParams
+
+    params = GpsParams(rate_hz=10.0)
+    a, b = GpsReceiver(params), GpsReceiver(params)
+    a.reset(np.random.default_rng(5))
+    b.reset(np.random.default_rng(5))
+    ga = GradeEstimator(GradeEstimatorParams(filter_tau_s=0.3))
+    gb = GradeEstimator(GradeEstimatorParams(filter_tau_s=0.3))
+    fresh_seen = held_seen = 0
+    for k in range(3 * GPS_NOISE_BATCH * 5 + 4):
+        t = k * STEP_S
+        vx = 1.0 if k % 37 == 0 else 20.0 + 0.01 * k
+        vz = math.nan if k == 55 else 0.5 * math.sin(0.05 * k)
+        fix = a.step(t, vx, 0.1, vz)
+        got = b.sample(t, vx, 0.1, vz)
+        assert got == (fix.vx_mps, fix.vy_mps, fix.vz_mps, fix.fresh) or (
+            math.isnan(got[2]) and math.isnan(fix.vz_mps) and got[3] == fix.fresh
+        )
+        want_grade = ga.step(t, fix)
+        got_grade = gb.update(t, *got)
+        assert got_grade == want_grade or (
+            math.isnan(got_grade[0]) and math.isnan(want_grade[0]) and got_grade[1] == want_grade[1]
+        )
+        fresh_seen += fix.fresh
+        held_seen += not fix.fresh
+    assert fresh_seen > GPS_NOISE_BATCH and held_seen > 3 * fresh_seen

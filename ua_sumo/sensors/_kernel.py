@@ -9,8 +9,8 @@ Python and numpy operations it replaces, so the readings are identical bit for b
 (``tests/sensors/test_sensor_batched_noise.py`` checks them against a per-tick reference).
 
 The kernel keeps its constants, its state and its outputs in one array (``work``), laid out by
-the offsets below; the noise terms of a batch of ticks come in a second (``noise``: per row the
-bus channels' last-sample terms, then the oversampled channels' terms, channel by channel).
+the offsets below; the standard normals of a batch of ticks come in a second (``z``, of shape
+(ticks, oversample_factor, bus channels): one block per tick, drawn by numpy).
 """
 
 from __future__ import annotations
@@ -33,7 +33,9 @@ W_CLEAN = W_PREV + N_BUS
 """Output: this tick's clean truth, NaN where out of range (11)."""
 W_MEAS = W_CLEAN + N_CHANNELS
 """Output: this tick's 50 Hz bus measurements (8), right after the clean truth."""
-W_FRAC = W_MEAS + N_BUS
+W_STD = W_MEAS + N_BUS
+"""The bus channels' noise standard deviations (8)."""
+W_FRAC = W_STD + N_BUS
 """The oversampling fractions (k + 1) / N, k = 0..N-1; then the oversampled channels' bus
 indices (as floats)."""
 
@@ -44,10 +46,10 @@ def work_size(n_oversampled: int, oversample_factor: int) -> int:
 
 
 @njit
-def bus_step(truth, accel, brake, use_command, has_prev, j, noise, work, out):
+def bus_step(truth, accel, brake, use_command, has_prev, j, z, work, out):
     """One tick (module docstring). ``truth``: the 11 true values; with ``use_command`` the
     pedal channels (0 and 2) read ``accel`` and ``brake`` instead; ``has_prev``: the last
-    tick's truth is the start of the interpolation; ``j``: this tick's row of ``noise``.
+    tick's truth is the start of the interpolation; ``j``: this tick's block of ``z``.
     Writes the oversampled samples into ``out`` (rows: channels, oldest first; a new array
     from the caller, as numba's boxing of a returned array costs more than the kernel) and
     the clean truth and the measurements into ``work``."""
@@ -59,9 +61,9 @@ def bus_step(truth, accel, brake, use_command, has_prev, j, noise, work, out):
             elif i == 2:
                 v = brake
         work[W_CLEAN + i] = v if work[W_LO + i] <= v <= work[W_HI + i] else math.nan
-    for i in range(N_BUS):
-        work[W_MEAS + i] = work[W_CLEAN + i] + noise[j, i]
     n_os_ch, n_os = out.shape
+    for i in range(N_BUS):
+        work[W_MEAS + i] = work[W_CLEAN + i] + z[j, n_os - 1, i] * work[W_STD + i]
     osi = W_FRAC + n_os
     for c in range(n_os_ch):
         i = int(work[osi + c])
@@ -72,9 +74,9 @@ def bus_step(truth, accel, brake, use_command, has_prev, j, noise, work, out):
             if math.isfinite(before):
                 start = before
         span = now - start
-        base = N_BUS + c * n_os
+        sd = work[W_STD + i]
         for m in range(n_os):
-            out[c, m] = start + work[W_FRAC + m] * span + noise[j, base + m]
+            out[c, m] = start + work[W_FRAC + m] * span + z[j, m, i] * sd
     for i in range(N_BUS):
         work[W_PREV + i] = work[W_CLEAN + i]
 

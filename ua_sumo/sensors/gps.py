@@ -101,12 +101,21 @@ class GpsReceiver:
 
     def step(self, time_s: float, vx_mps: float, vy_mps: float, vz_mps: float) -> GpsFix:
         """The receiver output at ``time_s`` for the plant's true vx, vy (body) and vz (up)."""
-        if self._rng is None:
-            raise RuntimeError("GpsReceiver needs reset(rng) before step")
-        if time_s < self._next_fix_s - _TIME_EPS_S:
+        if self._rng is not None and time_s < self._next_fix_s - _TIME_EPS_S:
             if self._held is None:
                 self._held = GpsFix(*self._last, False)
             return self._held
+        return GpsFix(*self.sample(time_s, vx_mps, vy_mps, vz_mps))
+
+    def sample(
+        self, time_s: float, vx_mps: float, vy_mps: float, vz_mps: float
+    ) -> tuple[float, float, float, bool]:
+        """``step``'s output as a tuple (vx, vy, vz, fresh), without building the ``GpsFix``
+        (the sensor suite's path, every 50 Hz step)."""
+        if self._rng is None:
+            raise RuntimeError("GpsReceiver needs reset(rng) before step")
+        if time_s < self._next_fix_s - _TIME_EPS_S:
+            return (*self._last, False)
         p = self.params
         ex, ey, ez = earth_velocity(vx_mps, vy_mps, vz_mps)
         # Three normals per fix, drawn GPS_NOISE_BATCH fixes at a time: the generator's
@@ -125,7 +134,7 @@ class GpsReceiver:
         if self._next_fix_s == -math.inf:
             self._next_fix_s = time_s
         self._next_fix_s += p.period_s
-        return GpsFix(last[0], last[1], last[2], True)
+        return (*last, True)
 
 
 @dataclass(frozen=True, slots=True)
@@ -162,10 +171,16 @@ class GradeEstimator:
     def step(self, time_s: float, fix: GpsFix) -> tuple[float, bool]:
         """(grade angle [rad], valid). Invalid: no fresh fix, a NaN channel or too slow; the
         last valid estimate is then held (NaN before the first)."""
-        speed = math.hypot(fix.vx_mps, fix.vy_mps)
-        if not (fix.fresh and math.isfinite(fix.vz_mps) and speed >= self.params.min_speed_mps):
+        return self.update(time_s, fix.vx_mps, fix.vy_mps, fix.vz_mps, fix.fresh)
+
+    def update(
+        self, time_s: float, vx_mps: float, vy_mps: float, vz_mps: float, fresh: bool
+    ) -> tuple[float, bool]:
+        """``step`` on a fix given as its fields (``GpsReceiver.sample``)."""
+        speed = math.hypot(vx_mps, vy_mps)
+        if not (fresh and math.isfinite(vz_mps) and speed >= self.params.min_speed_mps):
             return self._estimate, False
-        raw = grade_angle_from_gps(fix.vx_mps, fix.vy_mps, fix.vz_mps)
+        raw = grade_angle_from_gps(vx_mps, vy_mps, vz_mps)
         tau = self.params.filter_tau_s
         if tau == 0.0 or math.isnan(self._estimate):
             self._estimate = raw

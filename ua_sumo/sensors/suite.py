@@ -115,10 +115,11 @@ _LO = tuple(lo for lo, _ in _RANGES)
 _HI = tuple(hi for _, hi in _RANGES)
 _ALL_VALID = np.ones(len(CHANNEL_NAMES), dtype=bool)
 _ALL_VALID.flags.writeable = False  # shared by every reading whose channels are all valid
-NOISE_BATCH = 50
+NOISE_BATCH = 250
 """Ticks of bus noise drawn from the generator at once. A generator's normals are one
 sequence however they are requested, so the readings are those of one draw per tick; one
-numpy call per 50 ticks instead of one per tick (tests/sensors: identical readings)."""
+numpy call per 250 ticks instead of one per tick (tests/sensors: identical readings). The bus
+channel's stream is its own, so what a batch draws past the episode's end is used by nothing."""
 _N_CHANNELS = len(CHANNEL_NAMES)
 _LAYOUT = (CHANNEL_INDEX["accel_pedal"], CHANNEL_INDEX["brake_pedal"], _N_BUS, _N_CHANNELS)
 if _LAYOUT != (0, 2, _k.N_BUS, _k.N_CHANNELS):  # the layout the bus kernel is compiled for
@@ -224,12 +225,13 @@ class SensorSuite:
         self._work = np.zeros(_k.work_size(self._n_os_ch, n_os))
         self._work[_k.W_LO : _k.W_LO + _N_CHANNELS] = _LO
         self._work[_k.W_HI : _k.W_HI + _N_CHANNELS] = _HI
+        self._work[_k.W_STD : _k.W_STD + _N_BUS] = self._std
         self._work[_k.W_FRAC : _k.W_FRAC + n_os] = (np.arange(n_os) + 1.0) / n_os
         self._work[_k.W_FRAC + n_os :] = self._os_index
         self._outputs = self._work[_k.W_CLEAN : _k.W_MEAS + _N_BUS]
         self._rng: np.random.Generator | None = None
         self._prev_time_s = math.nan
-        self._noise = np.empty((0, _N_BUS + self._n_os_ch * n_os))
+        self._z = np.empty((0, n_os, _N_BUS))
         self._batch_at = 0
 
     def reset(self, rng: np.random.Generator) -> None:
@@ -239,26 +241,8 @@ class SensorSuite:
         self.gps.reset(gps_rng)
         self.grade.reset()
         self._prev_time_s = math.nan
-        self._noise = self._noise[:0]
+        self._z = self._z[:0]
         self._batch_at = 0
-
-    def _noise_row(self) -> int:
-        """This tick's row of the noise terms sd z: the 50 Hz values' (the last oversample)
-        of the bus channels, then the oversampled channels' (channel by channel, oldest sample
-        first). The draw has the fixed shape (oversample_factor, bus channels) per tick, taken
-        ``NOISE_BATCH`` ticks at a time, so the stream does not depend on validity; numpy's
-        products are those of Python floats."""
-        if self._batch_at >= len(self._noise):
-            n_os = self.params.oversample_factor
-            z = self._rng.standard_normal((NOISE_BATCH, n_os, _N_BUS))
-            last = z[:, -1, :] * self._std
-            over = (z[:, :, self._os_index] * self._os_std).transpose(0, 2, 1)
-            over = over.reshape(NOISE_BATCH, over[0].size)
-            self._noise = np.concatenate([last, over], axis=1)
-            self._batch_at = 0
-        j = self._batch_at
-        self._batch_at = j + 1
-        return j
 
     def step(
         self, time_s: float, plant: PlantOutput, command: DriverCommand | None = None
@@ -273,23 +257,31 @@ class SensorSuite:
         if not math.isfinite(time_s):
             raise ValueError(f"time_s must be finite, got {time_s}")
         truth = tuple(map(float, _TRUTH(plant)))
-        j = self._noise_row()
+        # This tick's block of standard normals: the fixed shape (oversample_factor, bus
+        # channels) per tick, so the stream does not depend on validity; the kernel multiplies
+        # each by its channel's standard deviation, as numpy's products of Python floats.
+        j = self._batch_at
+        if j >= len(self._z):
+            n_os = self.params.oversample_factor
+            self._z = self._rng.standard_normal((NOISE_BATCH, n_os, _N_BUS))
+            j = 0
+        self._batch_at = j + 1
         if command is None:
             accel = brake = 0.0
         else:
             accel, brake = float(command.accel_pedal), float(command.brake_pedal)
         oversampled = np.empty(self._os_shape)
         _k.bus_step(truth, accel, brake, command is not None, time_s > self._prev_time_s, j,
-                    self._noise, self._work, oversampled)  # fmt: skip
+                    self._z, self._work, oversampled)  # fmt: skip
         self._prev_time_s = time_s
         out = self._outputs.tolist()
-        fix = self.gps.step(time_s, out[8], out[9], out[10])
-        grade_rad, grade_ok = self.grade.step(time_s, fix)
+        gx, gy, gz, fresh = self.gps.sample(time_s, out[8], out[9], out[10])
+        grade_rad, grade_ok = self.grade.update(time_s, gx, gy, gz, fresh)
         values = out[_N_CHANNELS:]
-        values += (fix.vx_mps, fix.vy_mps, fix.vz_mps)
+        values += (gx, gy, gz)
         # A finite sum has no NaN or infinity in it (these values are far from overflow).
         if math.isfinite(sum(values)):
             valid = _ALL_VALID
         else:
             valid = np.array([math.isfinite(v) for v in values])
-        return SensorReading(time_s, *values, valid, grade_rad, grade_ok, fix.fresh, oversampled)
+        return SensorReading(time_s, *values, valid, grade_rad, grade_ok, fresh, oversampled)
