@@ -9,6 +9,7 @@ smoothing unit (section 2.4.1).
 from __future__ import annotations
 
 import math
+import operator
 from collections.abc import Mapping, Sequence
 
 import numpy as np
@@ -39,14 +40,29 @@ _NO_SENSORS = tuple(False if k.endswith(("_valid", "_fresh")) else math.nan for 
 """The sensor columns of a tick without sensors: NaN, and False for the flags."""
 
 
+_OUTPUT_VALUES = operator.attrgetter(
+    "speed_mps", "vx_mps", "vy_mps", "vz_mps", "long_accel_mps2", "yaw_rate_radps",
+    "throttle", "engine_rpm", "gear", "engine_torque_nm", "brake_torque_nm",
+)  # fmt: skip
+"""The plant output's trace values, read in one call (the output itself is not kept: its
+per-wheel arrays would stay alive with it)."""
+
+
 class TraceRecorder:
     """One trace per ego: a row per tick with the columns of ``ua_sumo.trace.COLUMNS``, then
     the columns the ego's mitigation and detectors declare (``<detector>_warning``,
-    ``<detector>_score`` and their own)."""
+    ``<detector>_score`` and their own).
+
+    Per tick it keeps only what the row is made of: the tick's frozen records (pose, snapshot,
+    command, faulted input, fault label, sensor reading, contacts), the plant output's trace
+    values and the columns read from the components' state now (the driver's, the
+    responders', the mitigation's and the detectors'). The rows themselves are built when a
+    frame is asked for, outside the loop: the same values, as the records cannot change."""
 
     def __init__(self, n_steps: int) -> None:
         self.n_steps = n_steps
         self._buffers: dict[str, TraceBuffer] = {}
+        self._pending: dict[str, list[tuple]] = {}
         self._stacks: dict[str, EgoStack] = {}
         self._label = None
         self._label_values: tuple = ()
@@ -61,25 +77,45 @@ class TraceRecorder:
             if len(set(names)) != len(names) or set(names) & set(COLUMN_NAMES):
                 raise ValueError(f"ego {s.ego_id!r}: trace columns declared twice: {names}")
             self._buffers[s.ego_id] = TraceBuffer(self.n_steps, tuple(extra), FIXED_COLUMNS)
+            self._pending[s.ego_id] = []
             self._stacks[s.ego_id] = s
 
     def step(self, steps: Mapping[str, EgoStep]) -> None:
-        road = self._road
         for ego_id, e in steps.items():
-            pose, snap, cmd, inp, out = e.pose, e.snapshot, e.command, e.faulted, e.output
+            pending = self._pending[ego_id]
+            if len(pending) + len(self._buffers[ego_id]) >= self.n_steps:
+                raise IndexError("trace buffer is full")
+            rest: dict[str, object] = {}
+            for source in self._stacks[ego_id].sources:
+                rest.update(source.values())
+            rest.update(e.mitigation_values)
+            for name, det in e.detections.items():
+                keys = self._det_keys.get(name)
+                if keys is None:  # the column names, formatted once per detector
+                    keys = self._det_keys[name] = (f"{name}_warning", f"{name}_score")
+                rest[keys[0]] = det.warning
+                rest[keys[1]] = det.score
+                rest.update(det.values)
+            pending.append((
+                e.time_s, e.step, e.pose, e.snapshot, e.command, e.faulted,
+                _OUTPUT_VALUES(e.output), e.label, e.reading, e.collisions, rest,
+            ))  # fmt: skip
+
+    def _flush(self, ego_id: str) -> None:
+        """Build the rows of the ticks kept since the last frame."""
+        road, buffer, pending = self._road, self._buffers[ego_id], self._pending[ego_id]
+        nan = math.nan
+        for time_s, step, pose, snap, cmd, inp, out, label, reading, hits, rest in pending:
             x, y, z, _, _, _ = road.frame_at(pose.s_m, pose.lateral_m)
-            hits = e.collisions
-            lead, fol, nan = snap.leader, snap.follower, math.nan
+            lead, fol = snap.leader, snap.follower
             adj_lead, adj_fol = snap.adjacent_leader, snap.adjacent_follower
-            label = e.label
             if label is not self._label:
                 # Without a fault every tick carries the same label object.
                 row = label.as_row()
                 self._label, self._label_values = label, tuple(row[k] for k in _LABEL)
-            reading = e.reading
             fixed = (
-                e.time_s,
-                e.step,
+                time_s,
+                step,
                 pose.s_m,
                 pose.lateral_m,
                 pose.heading_rad,
@@ -89,22 +125,13 @@ class TraceRecorder:
                 road.lane_of(pose.lateral_m),
                 snap.grade,
                 snap.curvature_1pm,
-                out.speed_mps,
-                out.vx_mps,
-                out.vy_mps,
-                out.vz_mps,
-                out.long_accel_mps2,
-                out.yaw_rate_radps,
+                *out[:6],  # speed, vx, vy, vz, long_accel, yaw rate
                 cmd.accel_pedal,
                 cmd.brake_pedal,
                 cmd.steering_wheel_rad,
                 inp.accel_pedal,
                 inp.brake_pedal,
-                out.throttle,
-                out.engine_rpm,
-                out.gear,
-                out.engine_torque_nm,
-                out.brake_torque_nm,
+                *out[6:],  # throttle, engine rpm, gear, engine and brake torque
                 "" if lead is None else lead.vehicle_id,
                 nan if lead is None else lead.gap_m,
                 nan if lead is None else lead.speed_mps,
@@ -119,20 +146,11 @@ class TraceRecorder:
                 *self._label_values,
                 *(reading.trace_values() if reading is not None else _NO_SENSORS),
             )
-            rest: dict[str, object] = {}
-            for source in self._stacks[ego_id].sources:
-                rest.update(source.values())
-            rest.update(e.mitigation_values)
-            for name, det in e.detections.items():
-                keys = self._det_keys.get(name)
-                if keys is None:  # the column names, formatted once per detector
-                    keys = self._det_keys[name] = (f"{name}_warning", f"{name}_score")
-                rest[keys[0]] = det.warning
-                rest[keys[1]] = det.score
-                rest.update(det.values)
-            self._buffers[ego_id].append(rest, fixed)
+            buffer.append(rest, fixed)
+        pending.clear()
 
     def frame(self, ego_id: str) -> pd.DataFrame:
+        self._flush(ego_id)
         return self._buffers[ego_id].to_frame()
 
 
