@@ -29,6 +29,7 @@ KERNEL_MODULES = (
     "ua_sumo.drivers._human_kernel",
     "ua_sumo.drivers.steering",
     "ua_sumo.detect.rational",
+    "ua_sumo.detect._rational_kernel",
     "ua_sumo.detect._mlp_kernel",
 )
 """Every module that defines numba kernels (``njit`` from ``ua_sumo.vehicle._jit``)."""
@@ -65,6 +66,7 @@ def warm_all() -> None:
     * the lateral driver's steering step (``steering.steering_step_compiled``);
     * the human driver's numeric step (``drivers._human_kernel.warm``);
     * the model-based detector's copy of the car (``detect.rational``): one step;
+    * the model-based detector's compiled core (``detect._rational_kernel.warm``): one step;
     * the sequential detector's forward passes (``detect._mlp_kernel.warm``);
     * the surround sensor's noise block (``sensors.neighbours.warm``).
 
@@ -75,6 +77,7 @@ def warm_all() -> None:
     import numpy as np
 
     from ua_sumo.detect._mlp_kernel import warm as warm_mlp
+    from ua_sumo.detect._rational_kernel import warm as warm_model_based
     from ua_sumo.detect.rational import _copy_kernel, kernel_params
     from ua_sumo.drivers._human_kernel import warm as warm_human
     from ua_sumo.drivers.game import (
@@ -127,6 +130,7 @@ def warm_all() -> None:
 
     k = kernel_params(single_track)
     _copy_kernel(25.0, 0.0, 0.0, 500.0, 0.01, 0.02, k, 0.02, 100.0, 0.0, 0.0, 0.001)
+    warm_model_based()
     warm_mlp()
     warm_neighbours()
 

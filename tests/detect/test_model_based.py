@@ -77,8 +77,9 @@ def drive_core(s_of_t, lateral_of_t, seconds, core=None, speed_of_t=None, accel=
 
 def _follow_steadily(params, seconds=40.0, headway_s=1.5, v=25.0):
     """A car following a leader at ``headway_s`` at constant speed (the limit just above, so
-    the copy does not want to pass); the core's outputs."""
-    core = ModelBasedCore(params)
+    the copy does not want to pass); the core's outputs (the Python core, whose copy can be
+    read; the compiled one gives the same floats, tests/detect/test_rational_kernel.py)."""
+    core = ModelBasedCore(params, compiled=False)
     road = RoadInfo(0.0, 0.0, v + 1.0, 3.5)
     lead = SensedCar(1, headway_s * v, 0.0, 0.0, 4.5, 0, True)
     out = []
@@ -104,8 +105,9 @@ def test_the_copy_follows_at_the_drivers_own_headway():
 
 def _leader_appears(params, v=21.0, appears_s=4.0, seconds=6.0):
     """A car at 21 m/s, far below the desired-speed estimate (the limit, 30 m/s), with no
-    leader until ``appears_s``, then one at 2 s at its own speed; the copy's accelerations."""
-    core = ModelBasedCore(params)
+    leader until ``appears_s``, then one at 2 s at its own speed; the copy's accelerations
+    (the Python core's, whose copy can be read)."""
+    core = ModelBasedCore(params, compiled=False)
     road = RoadInfo(0.0, 0.0, 30.0, 3.5)
     out = []
     for k in range(round(seconds / STEP_S)):
@@ -376,6 +378,7 @@ start_egos(world, [stack])
 run_loop(world, [stack], 1000, (), stop_on_collision=False)
 
 core = ModelBasedCore(ModelBasedParams())
+ref = ModelBasedCore(ModelBasedParams(), compiled=False)
 road = RoadInfo(0.01, 0.0005, 30.0, 3.5)
 for k in range(400):
     b = SensedCar(1, 30.0 - 0.02 * k, -6.0, 0.0, 4.5, 0, True)
@@ -383,6 +386,7 @@ for k in range(400):
     c = SensedCar(3, 30.0 + 0.01 * k, -1.0 + 0.3 * (k % 7), 0.5 * (k % 3) - 0.5, 4.5, 1, True)
     nb = NeighbourReading(k * 0.02, 100.0 + 28.0 * k * 0.02, -1.75, 0.0, 0, b, MISSING, a, c)
     core.step(StepInput(k * 0.02, nb, road, 28.0, 28.0, 0.0, 0.0, 0.0))
+    ref.step(StepInput(k * 0.02, nb, road, 28.0, 28.0, 0.0, 0.0, 0.0))
 """
 
 
@@ -415,8 +419,8 @@ def test_the_detector_compiles_nothing_after_warm_all():
     assert _signatures_added(_DETECTOR_RUN, warm=True) == {}
     # The check can fail: without warming, the same run adds the copy's and the game's kernels.
     cold = _signatures_added(_DETECTOR_RUN, warm=False)
-    for name in ("rational._copy_kernel", "_game_kernel.solve", "_game_kernel.competitor_best",
-                 "_game_kernel.follower_cell"):  # fmt: skip
+    for name in ("_rational_kernel.core_step", "rational._copy_kernel", "_game_kernel.solve",
+                 "_game_kernel.competitor_best", "_game_kernel.follower_cell"):  # fmt: skip
         assert any(k.endswith(name) for k in cold), name
 
 

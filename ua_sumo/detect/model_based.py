@@ -63,6 +63,7 @@ import numpy as np
 import pandas as pd
 
 from ua_sumo.components import Detection
+from ua_sumo.detect import _rational_kernel as _K
 from ua_sumo.detect.rational import MeasuredState, RationalCopy, RationalParams, RoadInfo
 from ua_sumo.sensors.neighbours import (
     LocaliserParams,
@@ -73,6 +74,7 @@ from ua_sumo.sensors.neighbours import (
     row_keys,
 )
 from ua_sumo.trace import Column
+from ua_sumo.vehicle._jit import HAVE_NUMBA
 
 if TYPE_CHECKING:
     from ua_sumo.sensors.suite import SensorReading
@@ -241,14 +243,37 @@ OUTPUT_FIELDS = (
 
 
 class ModelBasedCore:
-    """The detector's maths with its explicit state; the same for the online and offline paths."""
+    """The detector's maths with its explicit state; the same for the online and offline paths.
 
-    def __init__(self, params: ModelBasedParams) -> None:
+    ``compiled`` (default: when numba is installed) runs each step as one compiled kernel
+    (``detect._rational_kernel``: the copy's whole step with eq. 3.32-3.35), the same floats
+    as this class's Python (``compiled=False``, the reference; tested in lockstep). The
+    compiled core keeps its state in arrays: ``q`` is read and set through them, the Python
+    copy (``copy``) exists only in the reference."""
+
+    def __init__(self, params: ModelBasedParams, compiled: bool | None = None) -> None:
         self.params = params
+        self.compiled = HAVE_NUMBA if compiled is None else bool(compiled)
+        self._kernel = _K.CoreKernel(params) if self.compiled else None
         self.copy = RationalCopy(params.rational)
         self.reset()
 
+    @property
+    def q(self) -> float:
+        """The estimated aggressiveness of eq. 3.34."""
+        return float(self._kernel.st[_K.S_Q]) if self._kernel is not None else self._q
+
+    @q.setter
+    def q(self, value: float) -> None:
+        if self._kernel is not None:
+            self._kernel.st[_K.S_Q] = value
+        else:
+            self._q = value
+
     def reset(self) -> None:
+        if self._kernel is not None:
+            self._kernel.reset()
+            return
         self.copy = RationalCopy(self.params.rational)
         self.q = 0.0
         self.ex_hist = (0.0, 0.0, 0.0)
@@ -297,11 +322,22 @@ class ModelBasedCore:
             x.accel_mps2,
         )  # fmt: skip
 
+    def step_row(self, time_s: float, row: tuple, nb: NeighbourReading, road: RoadInfo,
+                 motion: Motion) -> tuple:  # fmt: skip
+        """``step_values`` with the reading's ``row_values()`` already made (the online
+        detector writes them to its row too) and the motion as one tuple."""
+        if self._kernel is not None:
+            return self._kernel.step(time_s, row, road, motion)
+        return self.step_values(time_s, nb, road, *motion)
+
     def step_values(
         self, time_s: float, nb: NeighbourReading, road: RoadInfo, speed_mps: float,
         vx_mps: float, vy_mps: float, yaw_rate_radps: float, accel_mps2: float = math.nan,
     ) -> tuple:  # fmt: skip
         """``step`` on the fields of a ``StepInput`` (the online path builds none)."""
+        if self._kernel is not None:
+            motion = (speed_mps, vx_mps, vy_mps, yaw_rate_radps, accel_mps2)
+            return self._kernel.step(time_s, nb.row_values(), road, motion)
         p = self.params
         if math.isfinite(accel_mps2):
             self.accels[self.n_accel % len(self.accels)] = accel_mps2
@@ -368,7 +404,11 @@ def model_based_columns(name: str) -> tuple[Column, ...]:
 class ModelBasedDetector:
     """The model-based detector in the loop's detector slot (``Detector`` protocol)."""
 
-    def __init__(self, params: ModelBasedParams | None = None, name: str = "mbdet") -> None:
+    def __init__(
+        self, params: ModelBasedParams | None = None, name: str = "mbdet",
+        compiled: bool | None = None,
+    ) -> None:  # fmt: skip
+        """``compiled``: the core's kernel or its Python reference (``ModelBasedCore``)."""
         self.params = params or ModelBasedParams()
         self.name = name
         self.columns = model_based_columns(name)
@@ -380,7 +420,7 @@ class ModelBasedDetector:
         )  # fmt: skip
         self._crc = params_fingerprint(self.params)
         self.sensor = NeighbourSensor(self.params.sensing, self.params.localiser)
-        self.core = ModelBasedCore(self.params)
+        self.core = ModelBasedCore(self.params, compiled)
         self._prev: tuple[float, float, float, float, float] | None = None
         self._dt = self.params.rational.dt_s
         self._road: RoadInfo | None = None
@@ -417,9 +457,10 @@ class ModelBasedDetector:
         )  # fmt: skip
         prev = self._prev if self._prev is not None else _back_one_tick(now, self._dt)
         self._prev = now
-        out = self.core.step_values(snapshot.time_s, nb, road, *prev)
+        sensed = nb.row_values()
+        out = self.core.step_row(snapshot.time_s, sensed, nb, road, prev)
         row = (*out, self._crc, snapshot.time_s, road.grade, road.curvature_1pm,
-               road.speed_limit_mps, road.lane_width_m, *nb.row_values())  # fmt: skip
+               road.speed_limit_mps, road.lane_width_m, *sensed)  # fmt: skip
         return Detection(bool(out[0]), float(out[1]), dict(zip(self._keys, row, strict=True)))
 
 
@@ -447,15 +488,18 @@ def _back_one_tick(now: Motion, dt_s: float) -> Motion:
 
 
 def detect_trace(
-    frame: pd.DataFrame, params: ModelBasedParams | None = None, name: str = "mbdet"
-) -> pd.DataFrame:
+    frame: pd.DataFrame, params: ModelBasedParams | None = None, name: str = "mbdet",
+    compiled: bool | None = None,
+) -> pd.DataFrame:  # fmt: skip
     """The detector's output columns over a recorded trace, offline (same decisions as
     ``ModelBasedDetector`` stepping through the same readings). Needs the trace's
     ``meas_speed_mps``, ``meas_vx_mps``, ``meas_vy_mps``, ``meas_yaw_rate_radps`` columns and the
     detector's own ``<name>_sense_*`` and ``<name>_map_*`` columns (recorded online), so it can
     also rerun with other parameters (weights, gains, threshold) on the same sensed inputs.
     ``params=None`` means the defaults and is refused on a trace whose ``<name>_params_crc``
-    says it was recorded with others (pass those to replay it; older traces lack the column)."""
+    says it was recorded with others (pass those to replay it; older traces lack the column).
+    ``compiled``: the core's kernel or its Python reference (``ModelBasedCore``), the same
+    columns."""
     p = params or ModelBasedParams()
     crc = f"{name}_{PARAMS_CRC}"
     if params is None and crc in frame.columns:
@@ -471,7 +515,7 @@ def detect_trace(
     missing = [c for c in need if c not in frame.columns]
     if missing:
         raise ValueError(f"detect_trace: the trace lacks columns {missing[:5]} (and others?)")
-    core = ModelBasedCore(p)
+    core = ModelBasedCore(p, compiled)
     cols = {c: frame[c].to_numpy() for c in need}
     rows = [dict(zip(need, vals, strict=True)) for vals in zip(*cols.values(), strict=True)]
     out = []
