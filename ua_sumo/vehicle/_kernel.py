@@ -167,29 +167,39 @@ def full_load_reserve_mps2(p, map_rpm, map_tq, ratios, gear, v, grade):
 
     The engine turns with the wheels (converter coupled, no torque multiplication) and gives
     its full-load torque at that speed, none above the rev limiter."""
+    gamma = math.atan(grade)
+    return _full_load_reserve(p, map_rpm, map_tq, ratios, gear, v, math.sin(gamma),
+                              math.cos(gamma))  # fmt: skip
+
+
+@njit
+def _full_load_reserve(p, map_rpm, map_tq, ratios, gear, v, sin_g, cos_g):
+    """``full_load_reserve_mps2`` with the grade angle's sine and cosine given: ``advance``
+    has them for its call (the grade is one input of the call), so the sub-steps that ask the
+    grade logic take no trigonometry."""
     ratio = ratios[gear - 1] * p[P_FD]
     rpm = max(v, 0.0) / p[P_RAD] * ratio / RPM
     te = 0.0
     if rpm <= p[P_RED]:
         te = interp1(map_rpm, map_tq[map_tq.shape[0] - 1], rpm)
-    gamma = math.atan(grade)
     m = p[P_MASS]
-    road = m * p[P_G] * (math.sin(gamma) + p[P_FRR] * math.cos(gamma)) + p[P_DRAG] * v * abs(v)
+    road = m * p[P_G] * (sin_g + p[P_FRR] * cos_g) + p[P_DRAG] * v * abs(v)
     return (te * ratio * p[P_ETA] / p[P_RAD] - road) / m
 
 
 @njit
-def upshift_allowed(p, map_rpm, map_tq, ratios, gear, v, grade):
+def upshift_allowed(p, map_rpm, map_tq, ratios, gear, v, sin_g, cos_g):
     """Grade logic: the upshift from ``gear`` is refused while the next gear at full load would
     leave less than the reserve (``GearboxParams.grade_reserve_mps2``) over the road load and
-    the current gear pulls better; a reserve of 0 switches the rule off."""
+    the current gear pulls better; a reserve of 0 switches the rule off. ``sin_g``, ``cos_g``:
+    sine and cosine of the grade angle atan(grade)."""
     reserve = p[P_GRADERES]
     if reserve <= 0.0:
         return True
-    nxt = full_load_reserve_mps2(p, map_rpm, map_tq, ratios, gear + 1, v, grade)
+    nxt = _full_load_reserve(p, map_rpm, map_tq, ratios, gear + 1, v, sin_g, cos_g)
     if nxt >= reserve:
         return True
-    return nxt >= full_load_reserve_mps2(p, map_rpm, map_tq, ratios, gear, v, grade)
+    return nxt >= _full_load_reserve(p, map_rpm, map_tq, ratios, gear, v, sin_g, cos_g)
 
 
 @njit
@@ -200,7 +210,9 @@ def initial_gear(p, map_rpm, map_tq, ratios, up_lo, up_hi, v, grade):
     for i in range(up_lo.shape[0]):
         if v > up_lo[i] + 0.2 * (up_hi[i] - up_lo[i]):
             gear += 1
-    while gear > 1 and not upshift_allowed(p, map_rpm, map_tq, ratios, gear - 1, v, grade):
+    gamma = math.atan(grade)
+    sin_g, cos_g = math.sin(gamma), math.cos(gamma)
+    while gear > 1 and not upshift_allowed(p, map_rpm, map_tq, ratios, gear - 1, v, sin_g, cos_g):
         gear -= 1
     return gear
 
@@ -306,47 +318,86 @@ def advance(work, model, n_sub, h, accel_pedal, brake_pedal, steering_wheel_rad,
     sum_mh = mc * p[P_H] + p[P_MUF] * p[P_HUF] + p[P_MUR] * p[P_HUR]
     k_roll = p[P_KRF] + p[P_KRR]
     n_gears = int(p[P_NG])
+    # The parameters the sub-steps read, as locals, and what the sub-steps compute from the
+    # parameters and this call's inputs alone, once. Each hoisted term is a whole
+    # sub-expression of the formula it came from, evaluated in the same order, so every result
+    # keeps its bits (tests/vehicle/test_kernel_reference.py). The time goes elsewhere (half
+    # of it in the tyres' arctangents and sines), so this bought little: it keeps what varies
+    # per sub-step apart from what does not.
+    lf, lr, twf, twr = p[P_LF], p[P_LR], p[P_TWF], p[P_TWR]
+    kb_f, kb_r, iw_f, iw_r = p[P_KBF], p[P_KBR], p[P_IWF], p[P_IWR]
+    v_th, abs_vmin, c_slip = p[P_VTH], p[P_ABSVMIN], p[P_CSLIP]
+    c_carc, d_carc = p[P_CCARC], p[P_DCARC]
+    f_rr, drag, iz, pmax = p[P_FRR], p[P_DRAG], p[P_IZ], p[P_PMAX]
+    fc_on, fc_off, redline = p[P_FCON], p[P_FCOFF], p[P_RED]
+    idle0, idlek, idle_rpm, idle_max = p[P_IDLE0], p[P_IDLEK], p[P_IDLE], p[P_IDLEMAX]
+    fk0, vac_max, diaph, amc = p[P_FK0], p[P_VACMAX], p[P_DIAPH], p[P_AMC]
+    fd, shift_t, shift_dip, eta, je = p[P_FD], p[P_SHIFTT], p[P_SHIFTDIP], p[P_ETA], p[P_JE]
+    lock_max, lock_slip, hyst = p[P_LOCKMAX], p[P_LOCKSLIP], p[P_HYST]
+    lock_gear, lock_v, lock_thr = p[P_LOCKGEAR], p[P_LOCKV], p[P_LOCKTHR]
+    huf, hur, muf, mur, droll = p[P_HUF], p[P_HUR], p[P_MUF], p[P_MUR], p[P_DROLL]
+    cp, kp, krf, krr = p[P_CP], p[P_KP], p[P_KRF], p[P_KRR]
+    tpc = (tp[0], tp[1], tp[2], tp[3], tp[4], tp[5], tp[6], tp[7], tp[8], tp[9], tp[10],
+           tp[11], tp[12], tp[13], tp[14], tp[15])  # fmt: skip
+    f_in = f_pedal * p[P_PRATIO]
+    boost_f = (p[P_BOOST] - 1.0) * f_in
+    p_assist = min(max(u[U_ASSIST], 0.0), 1.0) * pmax
+    fk1k = p[P_FK1] * 1000.0
+    neg_h = -p[P_H]
+    two_wb = 2.0 * wb
+    grade_mh = sum_mh * g * sing
+    stat_f = m * g * lr * cosg / two_wb
+    stat_r = m * g * lf * cosg / two_wb
+    twf_k = twf * k_roll
+    twr_k = twr * k_roll
+    half_f = 0.5 * twf
+    half_r = 0.5 * twr
+    fslope = m * g * sing
+    mc_droll = mc * droll
+    roll_c = p[P_CRF] + p[P_CRR]
+    roll_i = p[P_IX] + mc * p[P_DROLL] ** 2
+    mc_dpitch = mc * p[P_DPITCH]
+    pitch_i = p[P_IY] + mc * p[P_DPITCH] ** 2
     for _ in range(n_sub):
         vx = x[X_VX]
         vy = x[X_VY]
         r = x[X_R]
         # ---- throttle (tau_e) and brake pressure (tau_b) lags, vacuum booster (section 1.3.2)
         x[X_THR] += (thr_cmd - x[X_THR]) * a_e
-        f_in = f_pedal * p[P_PRATIO]
-        f_assist = min((p[P_BOOST] - 1.0) * f_in, x[X_VAC] * p[P_DIAPH])
-        p_cmd = (f_in + f_assist) / p[P_AMC] + min(max(u[U_ASSIST], 0.0), 1.0) * p[P_PMAX]
-        p_cmd = min(p_cmd, p[P_PMAX])
+        f_assist = min(boost_f, x[X_VAC] * diaph)
+        p_cmd = (f_in + f_assist) / amc + p_assist
+        p_cmd = min(p_cmd, pmax)
         x[X_PRESS] += (p_cmd - x[X_PRESS]) * a_b
         # ---- engine: fuel cut, idle control, torque map (eq. 2.17 offset)
         we = x[X_WE]
         rpm = we / RPM
-        if accel < 0.01 and rpm > p[P_FCON]:
+        if accel < 0.01 and rpm > fc_on:
             x[X_FUEL_CUT] = 1.0
-        elif accel >= 0.01 or rpm < p[P_FCOFF]:
+        elif accel >= 0.01 or rpm < fc_off:
             x[X_FUEL_CUT] = 0.0
         thr_eff = x[X_THR]
-        if x[X_FUEL_CUT] > 0.5 or rpm > p[P_RED]:
+        if x[X_FUEL_CUT] > 0.5 or rpm > redline:
             thr_eff = 0.0
         else:
-            idle = p[P_IDLE0] + p[P_IDLEK] * (p[P_IDLE] - rpm) / p[P_IDLE]
-            idle = min(max(idle, 0.0), p[P_IDLEMAX])
+            idle = idle0 + idlek * (idle_rpm - rpm) / idle_rpm
+            idle = min(max(idle, 0.0), idle_max)
             thr_eff = max(thr_eff, idle)
         te = engine_map(map_thr, map_rpm, map_tq, thr_eff, rpm) + te_error
-        kf = p[P_FK0] + p[P_FK1] * 1000.0 / max(rpm, 300.0)
+        kf = fk0 + fk1k / max(rpm, 300.0)
         load = (1.0 - math.exp(-kf * thr_eff)) / (1.0 - math.exp(-kf))
-        vac_man = p[P_VACMAX] * (1.0 - load)
+        vac_man = vac_max * (1.0 - load)
         if vac_man > x[X_VAC]:  # the check valve only lets the booster gain vacuum
             x[X_VAC] += (vac_man - x[X_VAC]) * a_fill
         # ---- torque converter, lock-up clutch, gearbox with shift dip, differential
         gear = int(x[X_GEAR])
-        ratio = ratios[gear - 1] * p[P_FD] if gear > 0 else 0.0
+        ratio = ratios[gear - 1] * fd if gear > 0 else 0.0
         if gear > 0 and x[X_SHIFT_T] >= 0.0:
             # The ratio moves smoothly from the old gear to the new over the shift (the
             # clutches hand over while slipping), so the converter takes the speed change; a
             # step in the ratio made the driveline jolt the car at every downshift.
-            f = x[X_SHIFT_T] / p[P_SHIFTT]
+            f = x[X_SHIFT_T] / shift_t
             f = f * f * (3.0 - 2.0 * f)
-            ratio += f * (ratios[int(x[X_GEAR_TARGET]) - 1] * p[P_FD] - ratio)
+            ratio += f * (ratios[int(x[X_GEAR_TARGET]) - 1] * fd - ratio)
         wt = ratio * 0.5 * (x[X_W0] + x[X_W0 + 1])
         tpump = 0.0
         tturb = 0.0
@@ -365,16 +416,16 @@ def advance(work, model, n_sub, h, accel_pedal, brake_pedal, steering_wheel_rad,
                 cap = interp1(tc_sr, tc_cap, we / wt)
                 tturb = -cap * wt * wt
                 tpump = tturb
-            tcap = x[X_LOCK] * p[P_LOCKMAX]
-            th = math.tanh((we - wt) / p[P_LOCKSLIP])
+            tcap = x[X_LOCK] * lock_max
+            th = math.tanh((we - wt) / lock_slip)
             tclutch = tcap * th
-            dtc = tcap / p[P_LOCKSLIP] * (1.0 - th * th)
+            dtc = tcap / lock_slip * (1.0 - th * th)
             if x[X_SHIFT_T] >= 0.0:
-                scale = 1.0 - p[P_SHIFTDIP] * math.sin(math.pi * x[X_SHIFT_T] / p[P_SHIFTT])
-        t_drive = 0.5 * (tturb + tclutch) * ratio * scale * p[P_ETA]
-        dtd = -0.25 * dtc * ratio * ratio * scale * p[P_ETA]
-        fe = (te - tpump - tclutch) / p[P_JE]
-        dfe = -(dtp + dtc) / p[P_JE]
+                scale = 1.0 - shift_dip * math.sin(math.pi * x[X_SHIFT_T] / shift_t)
+        t_drive = 0.5 * (tturb + tclutch) * ratio * scale * eta
+        dtd = -0.25 * dtc * ratio * ratio * scale * eta
+        fe = (te - tpump - tclutch) / je
+        dfe = -(dtp + dtc) / je
         we_new = max(we + h * fe / (1.0 - h * min(dfe, 0.0)), 0.0)
         # ---- normal loads (Appendix A), accelerations of the previous sub-step
         ax_prev = x[X_AX]
@@ -383,19 +434,11 @@ def advance(work, model, n_sub, h, accel_pedal, brake_pedal, steering_wheel_rad,
         cos_phi = math.cos(phi)  # twice below, at the same roll angle
         sin_phi = math.sin(phi)
         vmag = math.sqrt(vx * vx + vy * vy)
-        fdrag = p[P_DRAG] * vx * vmag
-        long_f = (-p[P_H] * fdrag - sum_mh * g * sing - sum_mh * ax_prev) / (2.0 * wb)
-        stat_f = m * g * p[P_LR] * cosg / (2.0 * wb)
-        stat_r = m * g * p[P_LF] * cosg / (2.0 * wb)
-        roll_m = (ay_prev * cos_phi + g * sin_phi) * mc * p[P_DROLL]
-        lat_f = (
-            roll_m * p[P_KRF] / (p[P_TWF] * k_roll)
-            + (mc * ay_prev * p[P_HUF] * p[P_LR] / wb + p[P_MUF] * ay_prev * p[P_HUF]) / p[P_TWF]
-        )
-        lat_r = (
-            roll_m * p[P_KRR] / (p[P_TWR] * k_roll)
-            + (mc * ay_prev * p[P_HUR] * p[P_LF] / wb + p[P_MUR] * ay_prev * p[P_HUR]) / p[P_TWR]
-        )
+        fdrag = drag * vx * vmag
+        long_f = (neg_h * fdrag - grade_mh - sum_mh * ax_prev) / two_wb
+        roll_m = (ay_prev * cos_phi + g * sin_phi) * mc * droll
+        lat_f = roll_m * krf / twf_k + (mc * ay_prev * huf * lr / wb + muf * ay_prev * huf) / twf
+        lat_r = roll_m * krr / twr_k + (mc * ay_prev * hur * lf / wb + mur * ay_prev * hur) / twr
         # ISO: a positive (leftward) lateral acceleration unloads the left wheels.
         fz_fl = max(stat_f + long_f - lat_f, 0.0)
         fz_fr = max(stat_f + long_f + lat_f, 0.0)
@@ -403,12 +446,12 @@ def advance(work, model, n_sub, h, accel_pedal, brake_pedal, steering_wheel_rad,
         fz_rr = max(stat_r - long_f + lat_r, 0.0)
         # ---- wheel-centre velocities (A.2-A.9, ISO signs), slips (2.9, A.1), tyres, wheels
         # (scalars, not arrays: numba would allocate an array at every call)
-        wx_l = vx - r * 0.5 * p[P_TWF]
-        wx_r = vx + r * 0.5 * p[P_TWF]
-        wx_rl = vx - r * 0.5 * p[P_TWR]
-        wx_rr = vx + r * 0.5 * p[P_TWR]
-        wy_f = vy + r * p[P_LF]
-        wy_r = vy - r * p[P_LR]
+        wx_l = vx - r * 0.5 * twf
+        wx_r = vx + r * 0.5 * twf
+        wx_rl = vx - r * 0.5 * twr
+        wx_rr = vx + r * 0.5 * twr
+        wy_f = vy + r * lf
+        wy_r = vy - r * lr
         sum_fx = 0.0
         sum_fy = 0.0
         yaw_m = 0.0
@@ -426,27 +469,27 @@ def advance(work, model, n_sub, h, accel_pedal, brake_pedal, steering_wheel_rad,
             if front:
                 vlong = wxi * cd + wyi * sd
                 vlat = -wxi * sd + wyi * cd
-                iw = p[P_IWF]
-                bcap = p[P_KBF] * press * eff
+                iw = iw_f
+                bcap = kb_f * press * eff
                 td = t_drive
                 dtdi = dtd
             else:
                 vlong = wxi
                 vlat = wyi
-                iw = p[P_IWR]
-                bcap = p[P_KBR] * press * eff
+                iw = iw_r
+                bcap = kb_r * press * eff
                 td = 0.0
                 dtdi = 0.0
             w = x[X_W0 + i]
             kap = x[X_KAP0 + i]
             vabs = abs(vlong)
-            den = max(vabs, p[P_VTH])
+            den = max(vabs, v_th)
             vs = w * radius - vlong  # slip velocity, the numerator of eq. 2.9
             alpha = -math.atan(vlat / den)
             # ABS: per-wheel pressure factor from the kinematic slip of eq. 2.9 (dump beyond
             # the peak, hold near it, re-apply below it).
             a_abs = x[X_ABS0 + i]
-            if abs_on and press > 0.0 and vabs > p[P_ABSVMIN]:
+            if abs_on and press > 0.0 and vabs > abs_vmin:
                 kin = vs / den
                 if kin < kap_dump:
                     a_abs *= abs_keep
@@ -456,19 +499,19 @@ def advance(work, model, n_sub, h, accel_pedal, brake_pedal, steering_wheel_rad,
                 a_abs = min(a_abs + abs_rise, 1.0)
             x[X_ABS0 + i] = a_abs
             bcap *= a_abs
-            fx, fy, mz, dfx = tyre_forces(fzi, kap, alpha, tp)
+            fx, fy, mz, dfx = tyre_forces(fzi, kap, alpha, tpc)
             # Transient slip: relaxation length from the local slope of the force curve over
             # the carcass stiffness; carcass damping below V_threshold (faded in by a cosine).
-            c0 = p[P_CSLIP] * fzi
+            c0 = c_slip * fzi
             slope = max(dfx, 0.0)
-            sig_r = max(max(slope, 0.02 * c0) / p[P_CCARC], 1e-3)
+            sig_r = max(max(slope, 0.02 * c0) / c_carc, 1e-3)
             udot = vs - vabs * kap  # carcass deflection rate sigma dkappa'/dt [m/s]
             dmp = 0.0
-            if vabs < p[P_VTH] and c0 > 0.0:
+            if vabs < v_th and c0 > 0.0:
                 # Damping of the carcass deflection, independent of the slope: a tyre that slid
                 # into the stop (slope about 0) must still be damped when its carcass releases.
-                wlow = 0.5 * (1.0 + math.cos(math.pi * vabs / p[P_VTH]))
-                dmp = wlow * p[P_DCARC]
+                wlow = 0.5 * (1.0 + math.cos(math.pi * vabs / v_th))
+                dmp = wlow * d_carc
             fw = fx + dmp * udot  # force of the road on this tyre, felt by the wheel
             fbody = fw
             if front and (dv_fault != 0.0 or x[X_DEL0 + i] != 0.0):
@@ -476,9 +519,9 @@ def advance(work, model, n_sub, h, accel_pedal, brake_pedal, steering_wheel_rad,
                 # extra slip dl follows dv_fault / max(|V_x|, V_threshold) (eq. 2.9) with the
                 # zero-slip relaxation length; the fault supplies the reaction torque.
                 dl = x[X_DEL0 + i]
-                fx2, fy, mz, _ = tyre_forces(fzi, kap + dl, alpha, tp)
+                fx2, fy, mz, _ = tyre_forces(fzi, kap + dl, alpha, tpc)
                 fbody = fx2 + dmp * udot
-                sig0 = max(c0 / p[P_CCARC], 1e-3)
+                sig0 = max(c0 / c_carc, 1e-3)
                 dl = (dl + h * dv_fault / sig0) / (1.0 + h * den / sig0)
                 if dv_fault == 0.0 and abs(dl) < 1e-9:
                     dl = 0.0
@@ -486,8 +529,8 @@ def advance(work, model, n_sub, h, accel_pedal, brake_pedal, steering_wheel_rad,
                 x[X_E_FAULT] += (fbody - fw) * vlong * h
             fx = fbody
             rr_th = math.tanh(w / 0.5)
-            trr = p[P_FRR] * fzi * radius * rr_th
-            dtrr = p[P_FRR] * fzi * radius * 2.0 * (1.0 - rr_th * rr_th)
+            trr = f_rr * fzi * radius * rr_th
+            dtrr = f_rr * fzi * radius * 2.0 * (1.0 - rr_th * rr_th)
             # Wheel speed and kappa' linearly implicit in their 2x2 Jacobian; the brake is
             # Coulomb friction solved with the step: the torque that stops the wheel within
             # this sub-step if the capacity suffices (then it sticks at 0), else the capacity.
@@ -515,13 +558,13 @@ def advance(work, model, n_sub, h, accel_pedal, brake_pedal, steering_wheel_rad,
             if front:
                 fxb = fx * cd - fy * sd
                 fyb = fx * sd + fy * cd
-                yaw_m += fyb * p[P_LF]
-                half = 0.5 * p[P_TWF]
+                yaw_m += fyb * lf
+                half = half_f
             else:
                 fxb = fx
                 fyb = fy
-                yaw_m -= fyb * p[P_LR]
-                half = 0.5 * p[P_TWR]
+                yaw_m -= fyb * lr
+                half = half_r
             # (2.3) in ISO: the right wheel's force turns the car left.
             yaw_m += fxb * half if (i == 1 or i == 3) else -fxb * half
             yaw_m += mz
@@ -540,7 +583,6 @@ def advance(work, model, n_sub, h, accel_pedal, brake_pedal, steering_wheel_rad,
             aux[A_SIG0 + i] = kap
             aux[A_ALP0 + i] = alpha
         # ---- body: (2.1)-(2.3) with drag (2.22) and grade; roll (2.6) and pitch (2.7)
-        fslope = m * g * sing
         ax = (sum_fx - fdrag - fslope) / m
         ay = sum_fy / m
         dvx = ax + vy * r
@@ -554,22 +596,20 @@ def advance(work, model, n_sub, h, accel_pedal, brake_pedal, steering_wheel_rad,
             # threw the car backwards at the full sliding force after every locked stop.
             for i in range(4):
                 x[X_KAP0 + i] = rising_branch_slip(aux[A_FZ0 + i], x[X_KAP0 + i],
-                                                   aux[A_ALP0 + i], tp)  # fmt: skip
+                                                   aux[A_ALP0 + i], tpc)  # fmt: skip
         x[X_VY] = vy + h * (ay - vx * r)
-        x[X_R] = r + h * yaw_m / p[P_IZ]
+        x[X_R] = r + h * yaw_m / iz
         roll_acc = (
-            mc * p[P_DROLL] * (ay * cos_phi + g * sin_phi)
-            - (p[P_CRF] + p[P_CRR]) * x[X_ROLL_RATE]
-            - k_roll * phi
-        ) / (p[P_IX] + mc * p[P_DROLL] ** 2)
+            mc_droll * (ay * cos_phi + g * sin_phi) - roll_c * x[X_ROLL_RATE] - k_roll * phi
+        ) / roll_i
         x[X_ROLL_RATE] += h * roll_acc
         x[X_ROLL] += h * x[X_ROLL_RATE]
         th_p = x[X_PITCH]
         pitch_acc = (
-            mc * p[P_DPITCH] * (g * math.sin(th_p) - ax * math.cos(th_p))
-            - p[P_CP] * x[X_PITCH_RATE]
-            - p[P_KP] * th_p
-        ) / (p[P_IY] + mc * p[P_DPITCH] ** 2)
+            mc_dpitch * (g * math.sin(th_p) - ax * math.cos(th_p))
+            - cp * x[X_PITCH_RATE]
+            - kp * th_p
+        ) / pitch_i
         x[X_PITCH_RATE] += h * pitch_acc
         x[X_PITCH] += h * x[X_PITCH_RATE]
         x[X_AX] = ax
@@ -590,7 +630,7 @@ def advance(work, model, n_sub, h, accel_pedal, brake_pedal, steering_wheel_rad,
             x[X_SHIFT_T] = -1.0
         elif x[X_SHIFT_T] >= 0.0:
             x[X_SHIFT_T] += h
-            if x[X_SHIFT_T] >= p[P_SHIFTT]:
+            if x[X_SHIFT_T] >= shift_t:
                 x[X_GEAR] = x[X_GEAR_TARGET]
                 x[X_SHIFT_T] = -1.0
         else:
@@ -603,18 +643,18 @@ def advance(work, model, n_sub, h, accel_pedal, brake_pedal, steering_wheel_rad,
                 if (
                     gear < n_gears
                     and v > upshift_speed(up_lo, up_hi, gear, x[X_THR])
-                    and upshift_allowed(p, map_rpm, map_tq, ratios, gear, v, u[U_GRADE])
+                    and upshift_allowed(p, map_rpm, map_tq, ratios, gear, v, sing, cosg)
                 ):
                     x[X_GEAR_TARGET] = gear + 1.0
                     x[X_SHIFT_T] = 0.0
-                elif gear > 1 and v < upshift_speed(up_lo, up_hi, gear - 1, x[X_THR]) - p[P_HYST]:
+                elif gear > 1 and v < upshift_speed(up_lo, up_hi, gear - 1, x[X_THR]) - hyst:
                     x[X_GEAR_TARGET] = gear - 1.0
                     x[X_SHIFT_T] = 0.0
         lock_on = (
-            x[X_GEAR] >= p[P_LOCKGEAR]
+            x[X_GEAR] >= lock_gear
             and x[X_SHIFT_T] < 0.0
-            and x[X_VX] > p[P_LOCKV]
-            and x[X_THR] < p[P_LOCKTHR]
+            and x[X_VX] > lock_v
+            and x[X_THR] < lock_thr
         )
         # The lock-up clutch lets go fast (before a shift changes the ratio), applies slowly.
         x[X_LOCK] += ((1.0 if lock_on else 0.0) - x[X_LOCK]) * (a_lock if lock_on else a_unlock)
