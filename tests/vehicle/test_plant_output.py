@@ -141,3 +141,36 @@ def test_a_new_step_length_takes_its_own_sub_steps():
     assert np.array_equal(halves._x, whole._x)
     with np.testing.assert_raises(ValueError):
         halves.step(inp, 0.0105)
+
+
+def test_step_is_the_kernel_called_with_the_inputs_in_order():
+    # The step calls the kernel's compiled entry directly (no type dispatch): it must be the
+    # dispatcher's call with PlantInput's fields in their order, on every hard script.
+    car = Vehicle()
+    h = car.params.substep_s
+    for v0, grade, inputs in _hard_scripts():
+        car.reset(v0, grade)
+        twin = car._work.copy()
+        for inp in inputs:
+            car.step(inp, STEP_S)
+            k.advance(twin, car._model, round(STEP_S / h), h, *map(float, (
+                inp.accel_pedal, inp.brake_pedal, inp.steering_wheel_rad, inp.grade,
+                inp.engine_torque_offset_nm, inp.drive_wheel_speed_offset_mps,
+                inp.brake_effectiveness, inp.assist_brake, inp.throttle_limit)))  # fmt: skip
+            assert np.array_equal(car._work, twin)
+
+
+def test_a_copied_or_pickled_car_steps_as_the_original():
+    import copy
+    import pickle
+
+    car = Vehicle()
+    car.reset(12.0, 0.03)
+    twins = (copy.deepcopy(car), pickle.loads(pickle.dumps(car)))
+    inp = PlantInput(0.5, 0.0, 0.2, 0.03)
+    for _ in range(30):
+        car.step(inp, STEP_S)
+        for twin in twins:
+            twin.step(inp, STEP_S)
+    for twin in twins:
+        assert np.array_equal(twin._work, car._work) and twin._work is not car._work

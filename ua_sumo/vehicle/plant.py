@@ -170,6 +170,22 @@ def _check_input(inp: PlantInput) -> None:
             raise ValueError(f"PlantInput.{name} must be in [0, 1], got {v}")
 
 
+def _compiled_entry(kernel, work: np.ndarray, model: np.ndarray, h: float):
+    """The machine-code entry of ``kernel`` for ``Vehicle.step``'s argument types (two float64
+    arrays, an int, floats), compiled or loaded from numba's cache now; ``kernel`` itself
+    without numba.
+
+    The entry unboxes the arguments for that one signature, where the dispatcher would first
+    work out their types and pick the overload: about 0.9 us of the step. It trusts the types,
+    which the step guarantees (its own arrays, an int, ``float()`` on every input)."""
+    if not hasattr(kernel, "compile"):  # plain Python (no numba)
+        return kernel
+    from numba import typeof
+
+    return kernel.compile((typeof(work), typeof(model), typeof(0),
+                           *(typeof(float(h)),) * (1 + k.N_INPUT)))  # fmt: skip
+
+
 class Vehicle:
     """Full FWD sedan: engine, converter, 5-speed automatic, brakes with booster, Pacejka tyres,
     body with roll, pitch and load transfer. Satisfies ``ua_sumo.components.Plant``."""
@@ -195,7 +211,16 @@ class Vehicle:
         self._grade = 0.0
         self._last = PlantInput(0.0, 0.0, 0.0, 0.0)
         self._dt_s, self._n_sub = math.nan, 0  # the last step length and its sub-steps
+        self._advance = _compiled_entry(k.advance, self._work, self._model, self.params.substep_s)
         self.reset(0.0, 0.0)
+
+    def __getstate__(self) -> dict:
+        # The compiled entry is machine code, which pickles not: found again on load.
+        return {key: v for key, v in self.__dict__.items() if key != "_advance"}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._advance = _compiled_entry(k.advance, self._work, self._model, self.params.substep_s)
 
     # ------------------------------------------------------------------ Plant interface
     def reset(
@@ -281,11 +306,12 @@ class Vehicle:
                 raise ValueError(f"dt_s={dt_s} is not a whole number of sub-steps of {h} s")
             self._dt_s, self._n_sub = dt_s, n_sub
         # Floats always (an int would make numba compile another signature in the episode).
-        k.advance(self._work, self._model, self._n_sub, self.params.substep_s,
-                  float(inp.accel_pedal), float(inp.brake_pedal), float(inp.steering_wheel_rad),
-                  float(inp.grade), float(inp.engine_torque_offset_nm),
-                  float(inp.drive_wheel_speed_offset_mps), float(inp.brake_effectiveness),
-                  float(inp.assist_brake), float(inp.throttle_limit))  # fmt: skip
+        self._advance(self._work, self._model, self._n_sub, self.params.substep_s,
+                      float(inp.accel_pedal), float(inp.brake_pedal),
+                      float(inp.steering_wheel_rad), float(inp.grade),
+                      float(inp.engine_torque_offset_nm), float(inp.drive_wheel_speed_offset_mps),
+                      float(inp.brake_effectiveness), float(inp.assist_brake),
+                      float(inp.throttle_limit))  # fmt: skip
         self._grade = inp.grade
         self._last = inp
         return self._output(inp)
@@ -347,12 +373,13 @@ class Vehicle:
         # The scalars read as Python floats in one call (indexing numpy scalars one by one
         # costs more than the rest) and the per-wheel arrays as the rows of one new array: the
         # values of PlantOutput's fields as it defines them.
+        # Rows taken by index: unpacking the array by iteration costs twice as much.
         thr, we, r, ax, vx, vy, gear, te, b0, b1, b2, b3 = self._work[_OUT_AT].tolist()
-        fx, fy, fz, tw = self._aux[_WHEEL_AT]
+        wheels = self._aux[_WHEEL_AT]
         return PlantOutput(
             inp.accel_pedal, thr, inp.brake_pedal, inp.steering_wheel_rad, we / RPM_TO_RADPS,
             math.hypot(vx, vy), r, ax, vx, vy, vx * math.sin(math.atan(inp.grade)), int(gear),
-            te, tw, fx, fy, fz,
+            te, wheels[3], wheels[0], wheels[1], wheels[2],
             # magnitude: a holding brake resists roll-back with a negative wheel torque (summed
             # in order, as numpy sums four values)
             abs(b0) + abs(b1) + abs(b2) + abs(b3),
