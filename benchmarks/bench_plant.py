@@ -8,6 +8,12 @@ calling it: numba's argument unboxing and the per-step set-up), and the Python a
 (input check and copy, ``PlantOutput``). The first call compiles the numba kernel (cached on
 disk).
 
+``--against TREE`` (an earlier checkout, e.g. ``git worktree add``) compares code: each round
+runs this script once on TREE's package and once on this one's (``PYTHONPATH``, one process
+each, the order alternating, CPU time of the thread), and prints each part of the full
+vehicle's step before -> after with the median and range over rounds of after / before; it also
+checks that both trees' steps gave the same state and outputs bit for bit over the drive.
+
 ``--substep-error 0.002,0.004`` instead measures what a longer sub-step would cost in accuracy:
 each hard case (``hard_cases``: launches, an ABS stop, stop-and-go, a slalom, the wheel-speed
 fault, a random drive) is driven with the default sub-step (the reference) and each longer one,
@@ -20,10 +26,16 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import hashlib
+import json
 import math
+import os
 import statistics
+import subprocess
+import sys
 import time
 from collections.abc import Sequence
+from pathlib import Path
 
 import numpy as np
 
@@ -142,6 +154,50 @@ def substep_error(substeps_s: Sequence[float]) -> None:
             print(f"{h * 1e3:6.2g}ms {name:24s}{cells}  {int(np.sum(e[:, 9] != 0))}")
 
 
+def digest(steps: int) -> str:
+    """Hash of the full vehicle's state and outputs at every step of the benchmark's drive."""
+    car = Vehicle()
+    car.reset(15.0, 0.02)
+    inputs = _inputs()
+    h = hashlib.sha256()
+    for i in range(steps):
+        o = car.step(inputs[i % 1000], STEP_S)
+        h.update(car._work.tobytes())
+        h.update(np.array([o.engine_rpm, o.speed_mps, o.vz_mps, o.brake_torque_nm, *o.tyre_fx_n,
+                           *o.tyre_fy_n, *o.tyre_fz_n, *o.wheel_torque_nm]).tobytes())  # fmt: skip
+    return h.hexdigest()
+
+
+def against(tree: Path, steps: int, rounds: int) -> int:
+    """Paired rounds: one process per tree and round, the order alternating (module notes)."""
+    here = Path(__file__).resolve().parents[1]
+    runs: dict[str, list[dict]] = {"before": [], "after": []}
+    for r in range(rounds):
+        order = (("before", tree), ("after", here))
+        for label, root in order if r % 2 == 0 else order[::-1]:
+            cmd = [sys.executable, str(Path(__file__).resolve()), "--json", "--steps", str(steps)]
+            env = {**os.environ, "PYTHONPATH": str(root)}
+            out = subprocess.run(cmd, cwd=root, env=env, capture_output=True, text=True)
+            if out.returncode != 0:
+                raise SystemExit(f"{label} ({root}) failed:\n{out.stderr[-3000:]}")
+            runs[label].append(json.loads(out.stdout.strip().splitlines()[-1]))
+    print(f"before: {runs['before'][0]['package']}\nafter:  {runs['after'][0]['package']}")
+    print(f"full vehicle, CPU time per 50 Hz step, {steps} steps a process, median of {rounds} "
+          "rounds (one process per tree and round, alternating); ratio = median over rounds of "
+          "after / before (range)")  # fmt: skip
+    for name in runs["after"][0]["times"]:
+        b = [run["times"][name] * 1e6 for run in runs["before"]]
+        a = [run["times"][name] * 1e6 for run in runs["after"]]
+        ratios = [x / y for x, y in zip(a, b, strict=True)]
+        print(
+            f"  {name:12s} {statistics.median(b):7.1f} -> {statistics.median(a):7.1f} us, "
+            f"ratio {statistics.median(ratios):.2f} ({min(ratios):.2f}-{max(ratios):.2f})"
+        )
+    same = len({run["digest"] for run in runs["before"] + runs["after"]}) == 1
+    print(f"  state and outputs over the drive: {'identical' if same else 'DIFFERENT'}")
+    return 0 if same else 1
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=20000)
@@ -152,9 +208,25 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--substep-error", default="",
                         help="comma-separated sub-steps [s]: print their error against the "
                              "default sub-step on the hard cases instead of timing")  # fmt: skip
+    parser.add_argument(
+        "--against", type=Path, default=None, help="an earlier checkout: paired rounds, CPU time"
+    )
+    parser.add_argument("--json", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.substep_error:
         substep_error([float(h) for h in args.substep_error.split(",")])
+        return 0
+    if args.against is not None:
+        if not (args.against / "ua_sumo" / "vehicle" / "_kernel.py").is_file():
+            raise SystemExit(f"--against {args.against}: no ua_sumo package there")
+        return against(args.against.resolve(), args.steps, args.rounds)
+    if args.json:  # one round of the full vehicle's split in CPU time, for ``against``
+        import ua_sumo
+
+        kernel_parts(200, time.thread_time)  # warm-up: compile or load, first touches
+        parts = kernel_parts(args.steps, time.thread_time)
+        print(json.dumps({"package": str(Path(ua_sumo.__file__).parent), "times": parts,
+                          "digest": digest(1000)}))  # fmt: skip
         return 0
     clock = time.thread_time if args.clock == "cpu" else time.perf_counter
     plants = (("full", Vehicle()), ("single-track", SingleTrackPlant()))
