@@ -127,12 +127,14 @@ def python_copy_step():
         RationalCopy.step = fast
 
 
-def replay(inputs, everything: bool = False) -> tuple[float, list[tuple]]:
+def replay(inputs, everything: bool = False, compiled: bool | None = None):
     """CPU seconds per step of a fresh detector over ``inputs``, and its outputs (with
-    ``everything``, each step's warning, score and all its values)."""
+    ``everything``, each step's warning, score and all its values); ``compiled``: the core's
+    kernel or its Python reference (None: the default, also for a tree without the choice)."""
     from ua_sumo.detect.model_based import ModelBasedDetector, ModelBasedParams
 
-    det = ModelBasedDetector(ModelBasedParams())
+    kw = {} if compiled is None else {"compiled": compiled}
+    det = ModelBasedDetector(ModelBasedParams(), **kw)
     det.reset(np.random.default_rng(1))
     out = []
     t0 = time.process_time()
@@ -153,11 +155,11 @@ def digest(rows) -> str:
     return h.hexdigest()
 
 
-def core_replay(inputs) -> tuple[float, list[tuple]]:
+def core_replay(inputs, compiled: bool | None = None) -> tuple[float, list[tuple]]:
     """CPU seconds per step of a fresh ``ModelBasedCore`` over recorded ``StepInput``s."""
     from ua_sumo.detect.model_based import ModelBasedCore, ModelBasedParams
 
-    core = ModelBasedCore(ModelBasedParams())
+    core = ModelBasedCore(ModelBasedParams(), *(() if compiled is None else (compiled,)))
     t0 = time.process_time()
     out = [core.step(x) for x in inputs]
     return (time.process_time() - t0) / len(inputs), out
@@ -283,6 +285,8 @@ def stubbed(cls, name: str, log: list | None):
 
 
 def breakdown(path: str, rounds: int) -> int:
+    """The compiled core against the Python core on an episode, and the Python core's parts
+    (each replaced by a stub replaying its returns; the difference is its cost)."""
     from ua_sumo.detect.model_based import ModelBasedCore, ModelBasedParams
     from ua_sumo.detect.rational import RationalCopy, RationalModel
     from ua_sumo.drivers.lane_change import LateralDriver
@@ -291,8 +295,8 @@ def breakdown(path: str, rounds: int) -> int:
     parts = (("lateral driver", LateralDriver, "step"), ("rational decision", RationalModel,
              "decide"), ("copy step", RationalCopy, "step"))  # fmt: skip
 
-    def run(stub=None) -> float:
-        core = ModelBasedCore(ModelBasedParams())
+    def run(compiled=False) -> float:
+        core = ModelBasedCore(ModelBasedParams(), compiled)
         t0 = time.process_time()
         for x in inputs:
             core.step(x)
@@ -303,16 +307,20 @@ def breakdown(path: str, rounds: int) -> int:
         with stubbed(cls, name, None) as log:
             run()
         logs[label] = log
-    times: dict[str, list[float]] = {"full": [], **{p[0]: [] for p in parts}}
+    run(True)  # the kernel loaded
+    times: dict[str, list[float]] = {"compiled": [], "full": [], **{p[0]: [] for p in parts}}
     for _ in range(rounds):
+        times["compiled"].append(run(True))
         times["full"].append(run())
         for label, cls, name in parts:
             with stubbed(cls, name, logs[label]):
                 times[label].append(run())
     full = statistics.median(times["full"]) * 1e6
+    fast = statistics.median(times["compiled"]) * 1e6
     print(f"model-based core over {path}: {len(inputs)} steps, {rounds} interleaved rounds, "
           "CPU time per step (median):")  # fmt: skip
-    print(f"  whole core step             : {full:8.1f} us")
+    print(f"  compiled core step          : {fast:8.1f} us  ({fast / full:.2f} of Python's)")
+    print(f"  Python core step            : {full:8.1f} us")
     for label, *_ in parts:
         rest = statistics.median(times[label]) * 1e6
         print(f"  {label + ' (its cost)':28s}: {full - rest:8.1f} us  ({(full - rest) / full:.0%})")
@@ -342,24 +350,28 @@ def main() -> int:
     if args.episode:
         return breakdown(args.episode, args.rounds)
     inputs = record(args.seconds)
-    replay(inputs[:100])  # compile and warm up
-    fast, slow = [], []
+    for compiled in (True, False):
+        replay(inputs[:100], compiled=compiled)  # compile and warm up
+    cases = {"compiled core": [], "Python core": [], "Python core, Python car step": []}
+    outs = {}
     for _ in range(args.rounds):
-        dt, out_fast = replay(inputs)
-        fast.append(dt)
-        with python_copy_step():
-            dt, out_slow = replay(inputs)
-        slow.append(dt)
-        same = all(a == b for a, b in zip(out_fast, out_slow, strict=True))
-        if not same:
-            raise SystemExit("the compiled and the Python copy gave different outputs")
-    f, s = statistics.median(fast) * 1e6, statistics.median(slow) * 1e6
+        for label in cases:
+            if label.endswith("car step"):
+                with python_copy_step():
+                    dt, outs[label] = replay(inputs, everything=True, compiled=False)
+            else:
+                dt, outs[label] = replay(inputs, everything=True, compiled=label[0] == "c")
+            cases[label].append(dt)
+        first = outs["compiled core"]
+        if any(repr(o) != repr(first) for o in outs.values()):
+            raise SystemExit("the compiled and the Python cores gave different outputs")
     print(f"model-based detector, {len(inputs)} steps, {args.rounds} interleaved rounds, "
-          f"CPU time per step (median):")  # fmt: skip
-    print(f"  compiled copy step : {f:8.1f} us")
-    print(f"  Python copy step   : {s:8.1f} us")
-    print(f"  ratio              : {f / s:8.3f} (identical outputs: yes)")
-    print("  target             :     50.0 us")
+          f"CPU time per step (median), identical outputs:")  # fmt: skip
+    base = statistics.median(cases["Python core"])
+    for label, dts in cases.items():
+        t = statistics.median(dts)
+        print(f"  {label:30s}: {t * 1e6:8.1f} us  ({t / base:.2f})")
+    print("  target                        :     50.0 us")
     return 0
 
 

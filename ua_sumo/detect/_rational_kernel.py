@@ -1354,15 +1354,14 @@ class CoreKernel:
         self.cache[0, kind, slot] = key
         self.cache[1, kind, slot] = value
 
-    def step(self, time_s: float, row: tuple, road, motion: tuple) -> tuple:
-        """One core step on ``NeighbourReading.row_values()``, a ``RoadInfo`` and the car's
-        (speed, vx, vy, yaw rate, acceleration) at the start of the tick: the values of
-        ``OUTPUT_FIELDS``."""
+    def step(self, time_s: float, row: tuple, geometry: tuple, motion: tuple) -> tuple:
+        """One core step on ``NeighbourReading.row_values()``, the map's (grade, curvature,
+        speed limit, lane width) and the car's (speed, vx, vy, yaw rate, acceleration) at the
+        start of the tick: the values of ``OUTPUT_FIELDS``."""
         while True:
             out = core_step(
                 self.p, self.mem, self.cache, self.ego_b, self.comp_b, self.sc_b, self.grid,
-                time_s, *row, road.grade, road.curvature_1pm, road.speed_limit_mps,
-                road.lane_width_m, *motion,
+                time_s, *row, *geometry, *motion,
             )  # fmt: skip
             status = out[0]
             if status == OK:
@@ -1376,10 +1375,9 @@ def warm() -> None:
     """Compile, or load from numba's cache, the core's kernel with the argument types of the
     loop (``kernels.warm_all``): one step with a sensed leader and three missing targets."""
     from ua_sumo.detect.model_based import ModelBasedParams
-    from ua_sumo.detect.rational import RoadInfo
     from ua_sumo.sensors.neighbours import MISSING, SensedCar
 
     kernel = CoreKernel(ModelBasedParams())
     lead = SensedCar(1, 30.0, -6.0, 0.0, 4.5, 0, True)
     row = (100.0, -1.75, 0.0, 0, *lead, *MISSING, *MISSING, *MISSING)
-    kernel.step(0.0, row, RoadInfo(0.0, 0.0, 30.0, 3.5), (28.0, 28.0, 0.0, 0.0, math.nan))
+    kernel.step(0.0, row, (0.0, 0.0, 30.0, 3.5), (28.0, 28.0, 0.0, 0.0, math.nan))

@@ -322,14 +322,6 @@ class ModelBasedCore:
             x.accel_mps2,
         )  # fmt: skip
 
-    def step_row(self, time_s: float, row: tuple, nb: NeighbourReading, road: RoadInfo,
-                 motion: Motion) -> tuple:  # fmt: skip
-        """``step_values`` with the reading's ``row_values()`` already made (the online
-        detector writes them to its row too) and the motion as one tuple."""
-        if self._kernel is not None:
-            return self._kernel.step(time_s, row, road, motion)
-        return self.step_values(time_s, nb, road, *motion)
-
     def step_values(
         self, time_s: float, nb: NeighbourReading, road: RoadInfo, speed_mps: float,
         vx_mps: float, vy_mps: float, yaw_rate_radps: float, accel_mps2: float = math.nan,
@@ -337,7 +329,8 @@ class ModelBasedCore:
         """``step`` on the fields of a ``StepInput`` (the online path builds none)."""
         if self._kernel is not None:
             motion = (speed_mps, vx_mps, vy_mps, yaw_rate_radps, accel_mps2)
-            return self._kernel.step(time_s, nb.row_values(), road, motion)
+            geometry = (road.grade, road.curvature_1pm, road.speed_limit_mps, road.lane_width_m)
+            return self._kernel.step(time_s, nb.row_values(), geometry, motion)
         p = self.params
         if math.isfinite(accel_mps2):
             self.accels[self.n_accel % len(self.accels)] = accel_mps2
@@ -425,6 +418,8 @@ class ModelBasedDetector:
         self._dt = self.params.rational.dt_s
         self._road: RoadInfo | None = None
         """The last step's map data, kept while the road's values do not change."""
+        self._geometry: tuple[float, float, float, float] = (math.nan,) * 4
+        """``_road``'s values in its field order (the kernel's arguments and the row's)."""
 
     def reset(self, rng: np.random.Generator) -> None:
         self.sensor.reset(rng)
@@ -443,6 +438,7 @@ class ModelBasedDetector:
             or r.lane_width_m != s.lane_width_m
         ):
             r = self._road = RoadInfo.of(s)
+            self._geometry = (r.grade, r.curvature_1pm, r.speed_limit_mps, r.lane_width_m)
         return r
 
     def step(
@@ -458,9 +454,14 @@ class ModelBasedDetector:
         prev = self._prev if self._prev is not None else _back_one_tick(now, self._dt)
         self._prev = now
         sensed = nb.row_values()
-        out = self.core.step_row(snapshot.time_s, sensed, nb, road, prev)
-        row = (*out, self._crc, snapshot.time_s, road.grade, road.curvature_1pm,
-               road.speed_limit_mps, road.lane_width_m, *sensed)  # fmt: skip
+        t = snapshot.time_s
+        kernel = self.core._kernel
+        # The compiled core straight on the row's values (its own values, no tuple built).
+        if kernel is not None:
+            out = kernel.step(t, sensed, self._geometry, prev)
+        else:
+            out = self.core.step_values(t, nb, road, *prev)
+        row = (*out, self._crc, t, *self._geometry, *sensed)
         return Detection(bool(out[0]), float(out[1]), dict(zip(self._keys, row, strict=True)))
 
 

@@ -38,6 +38,12 @@ Readings and choices (the dissertation does not give them):
 
 ``RationalDriver`` is the same model as a ``Driver`` of the loop on a ``SingleTrackPlant``, with the
 plant's pedal map inverted so that the plant gets the copy's F_x: the faithful driver of the tests.
+
+The detector runs the copy's step compiled (``detect._rational_kernel``, with
+``ModelBasedCore``): this module's Python, with ``drivers.lane_change``, ``drivers.acc`` and
+``drivers.desired_speed``, is its reference, written out there operation for operation. A change
+here must be made there too (``tests/detect/test_rational_kernel.py`` runs both in lockstep and
+fails on any difference).
 """
 
 from __future__ import annotations

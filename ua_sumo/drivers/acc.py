@@ -17,6 +17,10 @@ TH at 3 s keeps eq. 3.9's TH above 3 s.
 Lower controller (Fig. 3.5): a discrete PID on the speed error that sets the longitudinal tyre
 force ``F_x = m a`` (the input of the vehicle model 3.1-3.8), mapped to pedals by the force the
 car can give at full accelerator and full brake.
+
+``acc_step`` is written out in two kernels, operation for operation: the human driver's
+(``drivers._human_kernel``) and the model-based detector's copy (``detect._rational_kernel``);
+their lockstep tests fail when this one changes alone.
 """
 
 from __future__ import annotations

@@ -15,6 +15,9 @@ The driver's following headway is estimated the same way (our addition; the diss
 model follows at eq. 3.9's fixed t0 = 3 s): a queue of the car's measured time headways to its
 own-lane leader, sampled while the car follows steadily, its mean the estimate
 (``HeadwayParams``, ``update_headway``).
+
+The model-based detector's copy runs both updates compiled (``detect._rational_kernel``, the
+queues as arrays, the means as Python's ``sum``); its lockstep tests fail when these change alone.
 """
 
 from __future__ import annotations

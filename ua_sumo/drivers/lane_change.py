@@ -18,6 +18,11 @@ Flow of Fig. 3.6, one call per 50 Hz step:
    compared with the answer the game predicted for it; differences above 0.3 m/s^2 update the
    estimated aggressiveness. A new competitor starts at the population mean (a normal driver).
 4. Steering: PID to the target lane centre (see ``steering``).
+
+The model-based detector's copy runs this driver compiled (``detect._rational_kernel``, written
+out operation for operation from ``LateralDriver.step``; the human driver runs it here). A
+change here must be made there too (``tests/detect/test_rational_kernel.py`` runs both in
+lockstep and fails on any difference).
 """
 
 from __future__ import annotations
