@@ -35,11 +35,11 @@ def advance_pose(
     s_dot = (vx_mps * c - vy_mps * s) / (1.0 - curvature_1pm * pose.lateral_m)
     d_dot = vx_mps * s + vy_mps * c
     psi_dot = yaw_rate_radps - curvature_1pm * s_dot
-    return EgoPose(
-        s_m=pose.s_m + s_dot * dt_s,
-        lateral_m=pose.lateral_m + d_dot * dt_s,
-        heading_rad=pose.heading_rad + psi_dot * dt_s,
-        speed_mps=math.hypot(vx_mps, vy_mps),
+    return EgoPose(  # s, lateral, heading, speed (positional: cheaper at 50 Hz)
+        pose.s_m + s_dot * dt_s,
+        pose.lateral_m + d_dot * dt_s,
+        pose.heading_rad + psi_dot * dt_s,
+        math.hypot(vx_mps, vy_mps),
     )
 
 

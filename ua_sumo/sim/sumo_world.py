@@ -820,10 +820,10 @@ class SumoWorld:
             if self._fresh:
                 r = c.subscription(vid)
                 if r:
+                    size = self._types.get(vid) or self._type_of(vid)
                     return Neighbour(
-                        vid, gap, r[_VAR_SPEED], r[_VAR_ACCELERATION], r[_VAR_LANE_INDEX],
-                        self._type_of(vid)[0],
-                    )  # fmt: skip
+                        vid, gap, r[_VAR_SPEED], r[_VAR_ACCELERATION], r[_VAR_LANE_INDEX], size[0]
+                    )
         elif vid not in self.egos:  # an ego's own subscription holds other variables
             c.subscribe(vid, _NEIGHBOUR_VARIABLES)
             subs[vid] = self._time_ms
@@ -861,22 +861,24 @@ class SumoWorld:
             fol = (fol,) if fol[0] else ()
         elif lane > sumo_lane:
             lead = c.neighbors(ego_id, _LEFT_LEADERS)
-            fol = c.neighbors(ego_id, _LEFT_FOLLOWERS)
+            fol = [t for t in c.neighbors(ego_id, _LEFT_FOLLOWERS) if t[0]]
         else:
             lead = c.neighbors(ego_id, _RIGHT_LEADERS)
-            fol = c.neighbors(ego_id, _RIGHT_FOLLOWERS)
-        fol = [t for t in fol if t[0]]
+            fol = [t for t in c.neighbors(ego_id, _RIGHT_FOLLOWERS) if t[0]]
         if not fol:
             fol = self._far_follower(ego_id, values, lane, rng, lanes)
         leader = follower = None
+        types = self._types  # every id here was sized before (_type_of), but ask if not
         if lead:
-            vid, gap = _nearest(lead)
+            vid, gap = lead[0] if len(lead) == 1 else _nearest(lead)
             if gap < rng:  # SUMO subtracts the ego's minGap
-                leader = self._neighbour(vid, gap + self._type_of(ego_id)[1])
+                size = types.get(ego_id) or self._type_of(ego_id)
+                leader = self._neighbour(vid, gap + size[1])
         if fol:
-            vid, gap = _nearest(fol)
+            vid, gap = fol[0] if len(fol) == 1 else _nearest(fol)
             if gap < rng:
-                follower = self._neighbour(vid, gap + self._type_of(vid)[1])
+                size = types.get(vid) or self._type_of(vid)
+                follower = self._neighbour(vid, gap + size[1])
         return leader, follower
 
     def _far_follower(
