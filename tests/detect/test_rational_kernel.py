@@ -388,3 +388,16 @@ def test_the_c_library_functions_of_the_kernel_are_pythons():
     for x, y in ((0.0, 0.0), (-0.0, 3.0), (math.inf, math.nan), (math.nan, 1.0),
                  (1e-310, 3e-310), (1e300, 1e300), (5e-324, 0.0)):  # fmt: skip
         assert repr(K._py_hypot(x, y)) == repr(math.hypot(x, y)), (x, y)
+
+
+def test_a_pickled_compiled_core_steps_as_the_original():
+    # The compiled entry is machine code: pickling leaves it out and finds it again.
+    import pickle
+
+    inputs = hard_inputs(1, 8.0)
+    core = ModelBasedCore(ModelBasedParams(), compiled=True)
+    for x in inputs[:200]:
+        core.step(x)
+    twin = pickle.loads(pickle.dumps(core))
+    for x in inputs[200:]:
+        assert repr(core.step(x)) == repr(twin.step(x))

@@ -1325,7 +1325,16 @@ class CoreKernel:
         """[0]: keys, [1]: values; row 0 beta by q, row 1 q by beta."""
         self._filled = [0, 0]
         self.mem = np.zeros(2 * self.n_st + W_SIZE)
+        self._entry = _compiled_entry(self)
         self.reset()
+
+    def __getstate__(self) -> dict:
+        # The compiled entry is machine code, which pickles not: found again on load.
+        return {key: v for key, v in self.__dict__.items() if key != "_entry"}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._entry = _compiled_entry(self)
 
     @property
     def st(self) -> np.ndarray:
@@ -1359,7 +1368,7 @@ class CoreKernel:
         speed limit, lane width) and the car's (speed, vx, vy, yaw rate, acceleration) at the
         start of the tick: the values of ``OUTPUT_FIELDS``."""
         while True:
-            out = core_step(
+            out = self._entry(
                 self.p, self.mem, self.cache, self.ego_b, self.comp_b, self.sc_b, self.grid,
                 time_s, *row, *geometry, *motion,
             )  # fmt: skip
@@ -1369,6 +1378,26 @@ class CoreKernel:
             if status >= 10:
                 raise ValueError(f"ModelBasedCore: {ERRORS[status]}")
             self.fill(status)
+
+
+def _compiled_entry(kernel: CoreKernel):
+    """The machine-code entry of ``core_step`` for the loop's argument types (the kernel's
+    arrays; a float time; the row's floats, ints for lanes and tracks, bools for validity; the
+    map's and the motion's floats), compiled or loaded from numba's cache now; ``core_step``
+    itself without numba. The entry unboxes the arguments for that one signature, where the
+    dispatcher would first work out the types of its 60 arguments and pick the overload
+    (about 2 us a step). It trusts the types: every caller passes ``NeighbourReading``'s
+    (``int`` track and lane, ``bool`` valid) and floats."""
+    if not hasattr(core_step, "compile"):  # plain Python (no numba)
+        return core_step
+    from numba import typeof
+
+    f, i, b = typeof(0.0), typeof(0), typeof(True)
+    car = (i, f, f, f, f, i, b)
+    arrays = (kernel.p, kernel.mem, kernel.cache, kernel.ego_b, kernel.comp_b, kernel.sc_b,
+              kernel.grid)  # fmt: skip
+    sig = (*map(typeof, arrays), f, f, f, f, i, *car * 4, *(f,) * 9)
+    return core_step.compile(sig)
 
 
 def warm() -> None:
