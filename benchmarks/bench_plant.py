@@ -67,7 +67,7 @@ def bench(plant, steps: int, clock=time.perf_counter) -> float:
 
 def kernel_parts(steps: int, clock=time.perf_counter) -> dict[str, float]:
     """The full vehicle's step split: the kernel alone, the kernel with no sub-step (the call
-    itself), and the rest of ``Vehicle.step`` (Python) [s per step]."""
+    itself and the per-call set-up), and the rest of ``Vehicle.step`` (Python) [s per step]."""
     car = Vehicle()
     car.reset(15.0, 0.02)
     inputs = _inputs()
@@ -75,15 +75,18 @@ def kernel_parts(steps: int, clock=time.perf_counter) -> dict[str, float]:
     n_sub = round(STEP_S / car.params.substep_s)
     h = car.params.substep_s
     u = (0.3, 0.0, 0.2, 0.02, 0.0, 0.0, 1.0, 0.0, 1.0)  # the PlantInput fields, in order
+    # The kernel as the step calls it: its compiled entry where the plant keeps one (no type
+    # dispatch), the dispatcher in older trees.
+    advance = getattr(car, "_advance", k.advance)
     t0 = clock()
     for i in range(steps):
         car.step(inputs[i % 1000], STEP_S)
     t1 = clock()
     for _ in range(steps):
-        k.advance(car._work, car._model, n_sub, h, *u)
+        advance(car._work, car._model, n_sub, h, *u)
     t2 = clock()
     for _ in range(steps):
-        k.advance(car._work, car._model, 0, h, *u)
+        advance(car._work, car._model, 0, h, *u)
     t3 = clock()
     whole, kernel, call = (t1 - t0) / steps, (t2 - t1) / steps, (t3 - t2) / steps
     return {"step": whole, "kernel": kernel, "kernel call": call, "python": whole - kernel}
