@@ -6,6 +6,7 @@ process can stand in for one that ``warm_all`` missed.
 """
 
 import json
+import os
 import re
 import subprocess
 import sys
@@ -113,12 +114,13 @@ run_episode(EpisodeParams(duration_s=4.0, stop_on_collision=False),
 """
 
 
-def _new_signatures(body: str, warm: bool = True) -> dict:
-    """In a fresh interpreter: warm (or not), then run ``body``; the signatures it added."""
+def _new_signatures(body: str, warm: bool | str = True) -> dict:
+    """In a fresh interpreter: warm (or not, or by the statement ``warm``), then run ``body``;
+    the signatures it added."""
     script = (
         "import json\n"
         "from ua_sumo import kernels\n"
-        + ("kernels.warm_all()\n" if warm else "")
+        + (warm if isinstance(warm, str) else "kernels.warm_all()\n" if warm else "")
         + "before = kernels.signatures()\n"
         + body
         + "\nafter = kernels.signatures()\n"
@@ -156,6 +158,61 @@ def test_without_warm_all_the_components_do_compile():
 @pytest.mark.slow  # about 10 s of CPU, most of it the human driver learning its car at start
 def test_sumo_episode_compiles_nothing_after_warm_all():
     assert _new_signatures(_EPISODE) == {}
+
+
+@pytest.mark.sumo
+@pytest.mark.slow  # as the test above
+def test_the_default_configs_groups_cover_its_episode():
+    # prepare() warms only the groups a config's episodes call (kernel_groups), two at once.
+    warm = (
+        "from ua_sumo.experiment import resolve_config\n"
+        "from ua_sumo.experiment.executors import kernel_groups\n"
+        "kernels.warm_all(kernel_groups(resolve_config(None)), workers=2)\n"
+    )
+    assert _new_signatures(_EPISODE, warm) == {}
+
+
+def test_kernel_groups_of_configs():
+    from ua_sumo.experiment import resolve_config
+    from ua_sumo.experiment.executors import kernel_groups
+
+    every = tuple(kernels.WARMERS)
+    assert "model_based" in every
+    assert kernel_groups(resolve_config(None)) == tuple(g for g in every if g != "model_based")
+    for kinds in ('["model_based"]', '["sequential", "fused"]'):
+        assert kernel_groups(resolve_config(None, [f"detector.kinds={kinds}"])) == every
+    with pytest.raises(ValueError, match="unknown kernel groups"):
+        kernels.warm_all(("vehicle", "tyres"))
+
+
+def test_forked_warming_compiles_a_share_that_the_caller_then_loads(tmp_path):
+    # On a cold cache, warm_all(workers=2) gives the lighter group to a forked process: the
+    # caller's own pass then finds that group's kernel on disk (a cache hit, no compile).
+    (tmp_path / "tiny_kernel.py").write_text(
+        "from ua_sumo.vehicle._jit import njit\n\n@njit\ndef tiny(x):\n    return 2.0 * x\n"
+    )
+    script = (
+        "import sys, json\n"
+        f"sys.path.insert(0, {str(tmp_path)!r})\n"
+        "from ua_sumo import kernels\n"
+        "import tiny_kernel\n"
+        "kernels.WARMERS['tiny'] = lambda: tiny_kernel.tiny(1.0)\n"
+        "kernels.warm_all(('detector_and_surround', 'tiny'), workers=WORKERS)\n"
+        "st = tiny_kernel.tiny.stats\n"
+        "print(json.dumps([sum(st.cache_hits.values()), sum(st.cache_misses.values())]))\n"
+    )
+
+    def hits_misses(workers: int, cache: str) -> list[int]:
+        out = subprocess.run(
+            [sys.executable, "-c", script.replace("WORKERS", str(workers))],
+            cwd=ROOT, capture_output=True, text=True, timeout=600, check=False,
+            env={**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / cache)},
+        )  # fmt: skip
+        assert out.returncode == 0, out.stderr[-3000:]
+        return json.loads(out.stdout.strip().splitlines()[-1])
+
+    assert hits_misses(2, "cold2") == [1, 0]
+    assert hits_misses(1, "cold1") == [0, 1]  # one process: the caller compiles it itself
 
 
 def test_every_kernel_module_is_listed():

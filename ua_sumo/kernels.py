@@ -16,6 +16,8 @@ Without numba the kernels are plain Python and there is nothing to warm.
 from __future__ import annotations
 
 import importlib
+import multiprocessing
+from collections.abc import Sequence
 
 from ua_sumo.vehicle._jit import HAVE_NUMBA
 
@@ -51,49 +53,12 @@ def signatures() -> dict[str, tuple[str, ...]]:
     return {name: tuple(map(str, d.signatures)) for name, d in dispatchers().items()}
 
 
-def warm_all() -> None:
-    """Compile, or load from numba's disk cache, every kernel with every signature that the
-    episode loop uses, by making the loop's own calls on small inputs:
-
-    * the full vehicle (``make_plant("vehicle")``): construction settles it, then one step;
-    * the sensors' bus kernel (``sensors._kernel``): a step with the driver's pedals and one
-      without;
-    * the single-track model's axle stiffness from the tyre (``SingleTrackParams.from_vehicle``)
-      and the brake pedal's force characteristic (``pedal_force_n``);
-    * the lane-change game: the matrices of a situation with and without a competitor, the
-      solve (with C choosing, and under constant velocity), C's answer from a situation (one
-      call) and from matrices, and C's payoff terms from both (eq. 3.29);
-    * the lateral driver's steering step (``steering.steering_step_compiled``);
-    * the human driver's numeric step (``drivers._human_kernel.warm``);
-    * the model-based detector's copy of the car (``detect.rational``): one step;
-    * the model-based detector's compiled core (``detect._rational_kernel.warm``): one step;
-    * the sequential detector's forward passes (``detect._mlp_kernel.warm``);
-    * the surround sensor's noise block (``sensors.neighbours.warm``).
-
-    Idempotent and cheap once the cache exists (loading, about 0.1-0.5 s per process).
-    """
-    if not HAVE_NUMBA:  # pragma: no cover - plain Python: nothing is compiled
-        return
+def _warm_vehicle() -> None:
+    """The full vehicle (construction settles it, then one step), the sensors' bus kernel (a
+    step with the driver's pedals and one without), the single-track model's axle stiffness
+    from the tyre and the brake pedal's force characteristic."""
     import numpy as np
 
-    from ua_sumo.detect._mlp_kernel import warm as warm_mlp
-    from ua_sumo.detect._rational_kernel import warm as warm_model_based
-    from ua_sumo.detect.rational import _copy_kernel, kernel_params
-    from ua_sumo.drivers._human_kernel import warm as warm_human
-    from ua_sumo.drivers.game import (
-        CarState,
-        GameSituation,
-        build_matrices,
-        competitor_answer,
-        competitor_payoff_terms,
-        solve_game,
-    )
-    from ua_sumo.drivers.steering import (
-        SteeringParams,
-        steering_kernel_params,
-        steering_step_compiled,
-    )
-    from ua_sumo.sensors.neighbours import warm as warm_neighbours
     from ua_sumo.sensors.suite import SensorSuite
     from ua_sumo.signals import DriverCommand, PlantInput
     from ua_sumo.vehicle import make_plant
@@ -106,8 +71,22 @@ def warm_all() -> None:
     suite.reset(np.random.default_rng(0))
     suite.step(0.02, out, DriverCommand(0.2, 0.0))
     suite.step(0.04, out)
-    single_track = SingleTrackParams.from_vehicle(plant.params)
+    SingleTrackParams.from_vehicle(plant.params)
     pedal_force_n(0.5, plant.params.brakes)
+
+
+def _warm_game() -> None:
+    """The lane-change game: the matrices of a situation with and without a competitor, the
+    solve (with C choosing, and under constant velocity), C's answer from a situation (one
+    call) and from matrices, and C's payoff terms from both (eq. 3.29)."""
+    from ua_sumo.drivers.game import (
+        CarState,
+        GameSituation,
+        build_matrices,
+        competitor_answer,
+        competitor_payoff_terms,
+        solve_game,
+    )
 
     ego, comp = CarState(0.0, 25.0, 0.1), CarState(-20.0, 27.0, -0.2)
     a_car, b_car = CarState(120.0, 28.0), CarState(40.0, 20.0)
@@ -124,15 +103,107 @@ def warm_all() -> None:
             competitor_answer(src, 0.3, True, 0.0, competitor_accel_mps2=-0.2)
             competitor_payoff_terms(src, 0.3, True, -0.2)
 
+
+def _warm_drivers() -> None:
+    """The lateral driver's steering step and the human driver's numeric step."""
+    from ua_sumo.drivers._human_kernel import warm as warm_human
+    from ua_sumo.drivers.steering import (
+        SteeringParams,
+        steering_kernel_params,
+        steering_step_compiled,
+    )
+
     steer = steering_kernel_params(SteeringParams())
     steering_step_compiled((0.0, 0.0, 0.0, 0.0), steer, 1.75, 0.0, 0.0, 25.0, 0.0, 3.5, 0.02, 0.0)
     warm_human()
 
-    k = kernel_params(single_track)
+
+def _warm_model_based() -> None:
+    """The model-based detector: its copy of the car (one step) and its compiled core."""
+    from ua_sumo.detect._rational_kernel import warm as warm_model_based
+    from ua_sumo.detect.rational import _copy_kernel, kernel_params
+    from ua_sumo.vehicle.params import midsize_sedan
+    from ua_sumo.vehicle.single_track import SingleTrackParams
+
+    k = kernel_params(SingleTrackParams.from_vehicle(midsize_sedan()))
     _copy_kernel(25.0, 0.0, 0.0, 500.0, 0.01, 0.02, k, 0.02, 100.0, 0.0, 0.0, 0.001)
     warm_model_based()
+
+
+def _warm_detector_and_surround() -> None:
+    """The sequential detector's forward passes and the surround sensor's noise block."""
+    from ua_sumo.detect._mlp_kernel import warm as warm_mlp
+    from ua_sumo.sensors.neighbours import warm as warm_neighbours
+
     warm_mlp()
     warm_neighbours()
 
 
-__all__ = ["KERNEL_MODULES", "dispatchers", "signatures", "warm_all"]
+WARMERS = {
+    "vehicle": _warm_vehicle,
+    "drivers": _warm_drivers,
+    "game": _warm_game,
+    "model_based": _warm_model_based,
+    "detector_and_surround": _warm_detector_and_surround,
+}
+"""The groups of ``warm_all``'s calls, by name; each compiles or loads its kernels on its own.
+``model_based`` is the costliest to compile (its core is one large kernel) and only a
+model-based or fused detector calls it (``ua_sumo.experiment.executors.kernel_groups``)."""
+
+
+def warm_all(groups: Sequence[str] | None = None, workers: int = 1) -> None:
+    """Compile, or load from numba's disk cache, every kernel with every signature that the
+    episode loop uses, by making the loop's own calls on small inputs (the groups of
+    :data:`WARMERS`, each documented there; ``groups``: only those, default all).
+
+    Idempotent and cheap once the cache exists (loading, about 0.1-0.5 s per process). With
+    ``workers`` > 1 the groups are first shared out over this process and ``workers`` - 1
+    forked ones, which run at once (the caller makes sure a fork is safe: no SUMO open): on a
+    cold cache their compiles then share the cores and land on disk, and this process's own
+    pass afterwards only loads them; on a warm cache that costs about what one pass costs. A
+    process that fails leaves its groups to this process's pass, which compiles whatever is not
+    on disk.
+    """
+    names = tuple(WARMERS) if groups is None else tuple(groups)
+    unknown = [g for g in names if g not in WARMERS]
+    if unknown:
+        raise ValueError(f"unknown kernel groups {unknown}; expected some of {tuple(WARMERS)}")
+    if not HAVE_NUMBA:  # pragma: no cover - plain Python: nothing is compiled
+        return
+    if workers > 1 and len(names) > 1:
+        _warm_forked(names, min(workers, len(names)))
+    for name in names:
+        WARMERS[name]()
+
+
+# Cold-compile seconds of each group, relative (measured on one core; the model-based core's
+# one large kernel is most of its group's): the shares are balanced on these.
+_COMPILE_WEIGHT = {"vehicle": 33, "drivers": 28, "game": 68, "model_based": 130,
+                   "detector_and_surround": 6}  # fmt: skip
+
+
+def _warm_forked(names: Sequence[str], workers: int) -> None:
+    # Longest first onto the lightest share (LPT); the first share here, the others forked.
+    shares: list[list[str]] = [[] for _ in range(workers)]
+    load = [0.0] * workers
+    for name in sorted(names, key=lambda n: -_COMPILE_WEIGHT.get(n, 1)):
+        i = load.index(min(load))
+        shares[i].append(name)
+        load[i] += _COMPILE_WEIGHT.get(name, 1)
+    ctx = multiprocessing.get_context("fork")
+    procs = [ctx.Process(target=_run_share, args=(share,), daemon=True) for share in shares[1:]]
+    for p in procs:
+        p.start()
+    try:
+        _run_share(shares[0])
+    finally:
+        for p in procs:
+            p.join()
+
+
+def _run_share(share: Sequence[str]) -> None:
+    for name in share:
+        WARMERS[name]()
+
+
+__all__ = ["KERNEL_MODULES", "WARMERS", "dispatchers", "signatures", "warm_all"]

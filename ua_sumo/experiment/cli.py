@@ -23,7 +23,7 @@ import pandas as pd
 
 from ua_sumo.config import ConfigError, to_toml
 from ua_sumo.experiment.config import ExperimentConfig, embedded_default, resolve_config
-from ua_sumo.experiment.executors import Executor, make_executor, prepare
+from ua_sumo.experiment.executors import Executor, available_cores, make_executor, prepare
 from ua_sumo.experiment.store import Store, StoreError
 from ua_sumo.experiment.worker import EpisodeFiles
 
@@ -137,7 +137,8 @@ def run_experiment(
                     "preparing the compiled kernels and the drivers' car model (a fresh "
                     "checkout builds them once, then they load from disk) ..."
                 )
-            prepare(config)
+            # A cold compile shares the cores (forked processes; not beside Ray's threads).
+            prepare(config, workers=available_cores() if executor.name != "ray" else 1)
             if progress:
                 say(f"ready in {time.perf_counter() - t_warm:.1f} s")
         bar = tqdm(

@@ -42,23 +42,36 @@ class Executor(Protocol):
     def close(self) -> None: ...
 
 
-def warm_kernels() -> None:
+def kernel_groups(config: ExperimentConfig) -> tuple[str, ...]:
+    """The groups of ``ua_sumo.kernels.WARMERS`` that the episodes of ``config`` call: all
+    but the model-based detector's core unless a model-based or fused detector runs (a data
+    set of car following runs no detector)."""
+    from ua_sumo.kernels import WARMERS
+
+    kinds = config.detector.kinds if config.experiment.kind != "car_following" else ()
+    model_based = any(k in ("model_based", "fused") for k in kinds)
+    return tuple(g for g in WARMERS if model_based or g != "model_based")
+
+
+def warm_kernels(groups: Sequence[str] | None = None, workers: int = 1) -> None:
     """Compile or load the numba kernels before the first episode, so that no episode pays
-    for a compile (``ua_sumo.kernels``)."""
+    for a compile (``ua_sumo.kernels``; ``groups`` default all). ``workers`` > 1 compiles on
+    that many processes at once where a fork is safe."""
     from ua_sumo.kernels import warm_all
 
-    warm_all()
+    warm_all(groups, workers if fork_is_safe() else 1)
 
 
-def prepare(config: ExperimentConfig) -> None:
+def prepare(config: ExperimentConfig, workers: int = 1) -> None:
     """What every episode of ``config`` needs and the first would otherwise pay for: the
-    kernels, the car model of the plant its drivers drive (measured once, then kept on disk
-    for the workers, ``ua_sumo.drivers.car_model``), and the modules and weights of its
-    detectors (one throwaway set is built; seconds on first use). Forked pool workers inherit
-    all of it."""
+    kernels its episodes call (``kernel_groups``; on ``workers`` processes, see
+    ``warm_kernels``), the car model of the plant its drivers drive (measured once, then kept
+    on disk for the workers, ``ua_sumo.drivers.car_model``), and the modules and weights of
+    its detectors (one throwaway set is built; seconds on first use). Forked pool workers
+    inherit all of it; a spawned one prepares for the first config it is given."""
     from ua_sumo.drivers.car_model import car_model
 
-    warm_kernels()
+    warm_kernels(kernel_groups(config), workers)
     kind = config.experiment.kind
     car_model(config.car_following.plant if kind == "car_following" else config.episode.plant)
     if kind != "car_following" and config.detector.kinds:
@@ -129,7 +142,9 @@ def _pool_worker(conn, forked_from: Sequence[object] | None = None) -> None:
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     if forked_from is not None:
         _after_fork(forked_from)
-    warm_kernels()  # forked after prepare: nothing left to do; spawned: loads them from disk
+    # Forked after prepare: nothing left to do; spawned: prepares (mostly loads from disk)
+    # for each config it is given that differs from the last.
+    last = None
     while True:
         try:
             message = conn.recv()
@@ -138,6 +153,9 @@ def _pool_worker(conn, forked_from: Sequence[object] | None = None) -> None:
         if message is None:
             return
         config, index = message
+        if forked_from is None and config != last:
+            prepare(config)
+            last = config
         conn.send(episode_files(config, index))
 
 
