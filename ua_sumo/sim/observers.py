@@ -54,10 +54,11 @@ class TraceRecorder:
     ``<detector>_score`` and their own).
 
     Per tick it keeps only what the row is made of: the tick's frozen records (pose, snapshot,
-    command, faulted input, fault label, sensor reading, contacts), the plant output's trace
-    values and the columns read from the components' state now (the driver's, the
-    responders', the mitigation's and the detectors'). The rows themselves are built when a
-    frame is asked for, outside the loop: the same values, as the records cannot change."""
+    command, faulted input, fault label, sensor reading, contacts), the pose's road frame, the
+    plant output's trace values and the columns read from the components' state now (the
+    driver's, the responders', the mitigation's and the detectors'). The rows themselves are
+    built when a frame is asked for, outside the loop: the same values, as the records cannot
+    change."""
 
     def __init__(self, n_steps: int) -> None:
         self.n_steps = n_steps
@@ -81,6 +82,7 @@ class TraceRecorder:
             self._stacks[s.ego_id] = s
 
     def step(self, steps: Mapping[str, EgoStep]) -> None:
+        road = self._road
         for ego_id, e in steps.items():
             pending = self._pending[ego_id]
             if len(pending) + len(self._buffers[ego_id]) >= self.n_steps:
@@ -96,17 +98,21 @@ class TraceRecorder:
                 rest[keys[0]] = det.warning
                 rest[keys[1]] = det.score
                 rest.update(det.values)
+            pose = e.pose
+            # The pose's frame: the contact check asked for it this tick (road.frame_at's
+            # memo answers without computing).
             pending.append((
-                e.time_s, e.step, e.pose, e.snapshot, e.command, e.faulted,
-                _OUTPUT_VALUES(e.output), e.label, e.reading, e.collisions, rest,
+                e.time_s, e.step, pose, road.frame_at(pose.s_m, pose.lateral_m), e.snapshot,
+                e.command, e.faulted, _OUTPUT_VALUES(e.output), e.label, e.reading,
+                e.collisions, rest,
             ))  # fmt: skip
 
     def _flush(self, ego_id: str) -> None:
         """Build the rows of the ticks kept since the last frame."""
         road, buffer, pending = self._road, self._buffers[ego_id], self._pending[ego_id]
         nan = math.nan
-        for time_s, step, pose, snap, cmd, inp, out, label, reading, hits, rest in pending:
-            x, y, z, _, _, _ = road.frame_at(pose.s_m, pose.lateral_m)
+        for time_s, step, pose, frame, snap, cmd, inp, out, label, reading, hits, rest in pending:
+            x, y, z, _, _, _ = frame
             lead, fol = snap.leader, snap.follower
             adj_lead, adj_fol = snap.adjacent_leader, snap.adjacent_follower
             if label is not self._label:
