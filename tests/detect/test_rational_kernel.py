@@ -154,15 +154,15 @@ def hard_inputs(seed: int, seconds: float) -> list[StepInput]:
         if k % 250 == 0:  # a new speed to reach: stops and launches
             v_target = float(rng.choice([0.0, 8.0, 18.0, 25.0, 30.0], p=[0.2, 0.15, 0.25, 0.2,
                                                                        0.2]))  # fmt: skip
-            if k % 1500 == 750:
-                v_target = 0.0  # at least one stop per half minute
         if k % 400 == 200:  # a lane change of the car (or, once in a while, a drift)
             lane = 1 - lane
             lat_target = (lane - 0.5) * 3.5 if rng.random() < 0.8 else 0.3 * (1 - 2 * lane)
         if k % 500 == 0:
             road = RoadInfo(float(rng.uniform(-0.06, 0.06)), float(rng.uniform(-2e-3, 2e-3)),
                             float(rng.choice([25.0, 30.0, 33.0])), 3.5)  # fmt: skip
-        a = float(np.clip(v_target - v, -3.0, 2.0))
+        if 750 <= k % 1500 < 1350:
+            v_target = 0.0  # a stop of some seconds in every half minute
+        a = -3.0 if v_target == 0.0 < v else float(np.clip(v_target - v, -3.0, 2.0))
         v = max(v + a * STEP_S, 0.0)
         s += v * STEP_S
         lat += float(np.clip(lat_target - lat, -1.2 * STEP_S, 1.2 * STEP_S))
@@ -196,7 +196,10 @@ def hard_inputs(seed: int, seconds: float) -> list[StepInput]:
         nb = NeighbourReading(t, s + rng.normal(0.0, 0.05), lat + rng.normal(0.0, 0.05),
                               heading, 1 if lat > 0.0 else 0, *cars)  # fmt: skip
         meas = a + rng.normal(0.0, 0.2) if rng.random() > 0.05 else math.nan
-        out.append(StepInput(t, nb, road, v, v, 0.1 * heading, 0.0, meas))
+        # A side slip of the size of the speed near standstill: the copy's hypot(v_x, v_y)
+        # (its speed at a reset, its drag) meets pairs of comparable size there.
+        vy = 0.1 * heading + float(rng.normal(0.0, 0.2)) * min(v, 1.0)
+        out.append(StepInput(t, nb, road, v, v, vy, 0.0, meas))
     return out
 
 
@@ -206,8 +209,9 @@ def lockstep(inputs, params=None, every=1) -> dict[str, float]:
     params = params or ModelBasedParams()
     ref, fast = ModelBasedCore(params, compiled=False), ModelBasedCore(params, compiled=True)
     seen = dict.fromkeys(("prediction", "estimate", "changing", "following", "stopped",
-                          "window_lane_reset", "negotiating"), 0)  # fmt: skip
+                          "negotiating", "held_b", "held_a"), 0)  # fmt: skip
     est0 = None
+    wk0 = 2 * fast._kernel.n_st  # the work array: the lateral driver's held B and A
     for i, x in enumerate(inputs):
         a, b = ref.step(x), fast.step(x)
         assert repr(a) == repr(b), f"step {i} at {x.time_s} s: {a} != {b}"
@@ -221,8 +225,11 @@ def lockstep(inputs, params=None, every=1) -> dict[str, float]:
         est0 = est
         seen["changing"] += st.changing
         seen["following"] += ref.copy.model.acc.mode is Mode.FOLLOWING
-        seen["stopped"] += ref.copy.pose.speed_mps == 0.0
+        seen["stopped"] += x.speed_mps == 0.0  # the car stands (a reset may find it so)
         seen["negotiating"] += st.competitor_id is not None
+        wk = fast._kernel.mem[wk0:]
+        seen["held_b"] += wk[K.W_HLEAD] != 0.0 and wk[K.W_LEAD] == 0.0
+        seen["held_a"] += wk[K.W_HALEAD] != 0.0 and wk[K.W_ALEAD] == 0.0
     seen["fills"] = sum(fast._kernel._filled)
     return seen
 
@@ -235,9 +242,12 @@ def lockstep(inputs, params=None, every=1) -> dict[str, float]:
 def test_the_compiled_core_is_the_python_core_bit_for_bit_on_hard_cases(seed, seconds):
     seen = lockstep(hard_inputs(seed, seconds))
     # The run reached what it is about: the game with a competitor and its predictions,
-    # eq. 3.29's estimate moving, the copy changing lanes, following, standing, and the
-    # kernel asking for beta and q values it had not cached.
-    for case in ("prediction", "estimate", "changing", "following", "stopped", "fills"):
+    # eq. 3.29's estimate moving, the copy changing lanes, following, standing, the lateral
+    # driver holding B and A it lost sight of, and the kernel asking for beta and q values it
+    # had not cached.
+    cases = ("prediction", "estimate", "changing", "following", "stopped", "held_b", "held_a",
+             "fills")  # fmt: skip
+    for case in cases:
         assert seen[case] > 0, (case, seen)
 
 
