@@ -138,3 +138,29 @@ def test_the_suites_tuple_path_of_the_gps_equals_its_fix_path():
         fresh_seen += fix.fresh
         held_seen += not fix.fresh
     assert fresh_seen > GPS_NOISE_BATCH and held_seen > 3 * fresh_seen
+
+
+def test_the_bus_kernels_compiled_entry_equals_its_dispatcher(make_output):
+    """``SensorSuite.step`` calls the bus kernel's entry for its one signature; on the same
+    inputs it writes what numba's dispatcher writes, and it is that entry (not the
+    dispatcher) wherever numba is installed."""
+    from ua_sumo.sensors import _kernel, suite
+    from ua_sumo.vehicle._jit import HAVE_NUMBA
+
+    s = SensorSuite(PARAMS)
+    s.reset(np.random.default_rng(2))
+    for k in range(3):
+        s.step(k * STEP_S, make_output(speed_mps=20.0 + k), DriverCommand(0.3, 0.0))
+    entry = suite._bus_entry
+    assert entry is not None
+    if HAVE_NUMBA:
+        assert entry is not _kernel.bus_step and not hasattr(entry, "compile")
+    truth = tuple(float(getattr(make_output(speed_mps=21.5), n)) for n in CHANNEL_NAMES)
+    outs = []
+    for fn in (entry, _kernel.bus_step):
+        work, out = s._work.copy(), np.empty(s._os_shape)
+        fn(truth, 0.25, 0.0, True, True, 3, s._z, work, out)
+        outs.append((work, out))
+    assert np.array_equal(outs[0][0], outs[1][0], equal_nan=True)
+    assert np.array_equal(outs[0][1], outs[1][1])
+    assert not np.array_equal(outs[0][0], s._work, equal_nan=True)  # the call did write

@@ -136,6 +136,32 @@ _TRACE_ALL_VALID[1 : 2 * _N_CHANNELS : 2] = [True] * _N_CHANNELS
 """``trace_values``' template: every channel's flag valid (the values are filled in)."""
 
 
+_bus_entry = None
+"""The bus kernel's machine-code entry for ``SensorSuite.step``'s argument types, once asked."""
+
+
+def _bus_kernel(z: np.ndarray, work: np.ndarray, out: np.ndarray):
+    """``_kernel.bus_step``'s compiled entry for the one signature ``SensorSuite.step`` calls it
+    with (11 floats, two floats, two bools, an int, float64 arrays of 3, 1 and 2 dimensions),
+    compiled or loaded from numba's cache at the first call; the kernel itself without numba.
+
+    The entry unboxes the arguments for that signature, where the dispatcher would first work
+    out the types of all nine (the tuple's element by element) and pick the overload. It
+    trusts the types, which the step guarantees (``float()`` on every value, its own arrays).
+    Kept in the module, not the suite, so that a suite pickles and copies as before."""
+    global _bus_entry
+    if _bus_entry is None:
+        if not hasattr(_k.bus_step, "compile"):  # plain Python (no numba)
+            _bus_entry = _k.bus_step
+        else:
+            from numba import typeof
+
+            sig = (typeof((0.0,) * _N_CHANNELS), *(typeof(0.0),) * 2, *(typeof(True),) * 2,
+                   typeof(0), typeof(z), typeof(work), typeof(out))  # fmt: skip
+            _bus_entry = _k.bus_step.compile(sig)
+    return _bus_entry
+
+
 @quick_init  # built once per ego and tick
 @dataclass(frozen=True, slots=True)
 class SensorReading:
@@ -250,8 +276,8 @@ class SensorSuite:
         """Measure ``plant`` at ``time_s``; pedal channels from ``command`` when given.
 
         Out of range or NaN (which fails both comparisons) is invalid and reported as NaN. The
-        bus channels' arithmetic runs in one compiled call (``_kernel.bus_step``); floats only,
-        so that numba compiles one signature."""
+        bus channels' arithmetic runs in one compiled call (``_kernel.bus_step``, through its
+        entry for the one signature: ``_bus_kernel``); floats only."""
         if self._rng is None:
             raise RuntimeError("SensorSuite needs reset(rng) before step")
         if not math.isfinite(time_s):
@@ -271,8 +297,9 @@ class SensorSuite:
         else:
             accel, brake = float(command.accel_pedal), float(command.brake_pedal)
         oversampled = np.empty(self._os_shape)
-        _k.bus_step(truth, accel, brake, command is not None, time_s > self._prev_time_s, j,
-                    self._z, self._work, oversampled)  # fmt: skip
+        bus = _bus_entry or _bus_kernel(self._z, self._work, oversampled)
+        bus(truth, accel, brake, command is not None, time_s > self._prev_time_s, j,
+            self._z, self._work, oversampled)  # fmt: skip
         self._prev_time_s = time_s
         out = self._outputs.tolist()
         gx, gy, gz, fresh = self.gps.sample(time_s, out[8], out[9], out[10])
