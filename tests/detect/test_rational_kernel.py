@@ -411,3 +411,33 @@ def test_a_pickled_compiled_core_steps_as_the_original():
     twin = pickle.loads(pickle.dumps(core))
     for x in inputs[200:]:
         assert repr(core.step(x)) == repr(twin.step(x))
+
+
+def test_the_kernel_takes_pythons_hypot_where_the_copy_does():
+    # Body velocities of comparable size, where the C library's hypot and Python's differ in
+    # the last bit: the copy's speed at its reset must be Python's (the state is compared to
+    # the bit; the C library's there fails this test). The drag's hypot is Python's too, but
+    # its last bit is lost in the car's integration, so only _py_hypot's own test covers it.
+    from ua_sumo.vehicle._jit import njit
+
+    @njit
+    def libm_hypot(x, y):  # pragma: no cover - compiled
+        return math.hypot(x, y)
+
+    rng = np.random.default_rng(7)
+    pairs = []
+    while len(pairs) < 20:
+        x, y = float(rng.uniform(0.5, 3.0)), float(rng.uniform(0.3, 2.0))
+        if libm_hypot(x, y) != math.hypot(x, y):
+            pairs.append((x, y))
+    for vx, vy in pairs:
+        # No one around, the limit at the copy's speed (the ACC commands almost nothing).
+        nb = NeighbourReading(0.0, 100.0, -1.75, 0.0, 0, MISSING, MISSING, MISSING, MISSING)
+        road = RoadInfo(0.0, 0.0, math.hypot(vx, vy), 3.5)
+        ref = ModelBasedCore(ModelBasedParams(), compiled=False)
+        fast = ModelBasedCore(ModelBasedParams(), compiled=True)
+        for k in range(3):
+            step = StepInput(k * STEP_S, nb._replace(time_s=k * STEP_S), road, vx, vx, vy, 0.0,
+                             math.nan)  # fmt: skip
+            assert repr(ref.step(step)) == repr(fast.step(step))
+            assert not state_differences(ref, fast), (vx, vy, k)
