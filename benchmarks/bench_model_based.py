@@ -7,20 +7,22 @@
 
 With ``--episode`` (an episode of ``python -m ua_sumo.detect.model_report``, SUMO traffic on a
 circuit) the detector's core (``ModelBasedCore``: the copy and eq. 3.32-3.35, not the sensor)
-is replayed over the episode's recorded inputs, built beforehand, and the step is broken down
-by replacing one part at a time with a stub that returns what it returned in the full run:
-the lateral driver (lane-change decisions, the game, steering), the rational driver's whole
-decision (lateral, ACC, desired speed and headway, the force), and the copy's whole step
-(decision, neighbours and snapshot, the car). The differences are the parts' costs.
+is replayed over the episode's recorded inputs, built beforehand: the compiled core
+(``detect._rational_kernel``) beside the Python core, whose step is broken down by replacing
+one part at a time with a stub that returns what it returned in the full run: the lateral
+driver (lane-change decisions, the game, steering), the rational driver's whole decision
+(lateral, ACC, desired speed and headway, the force), and the copy's whole step (decision,
+neighbours and snapshot, the car). The differences are the parts' costs.
 
-Drives the human driver on the full vehicle behind a lead with a slow speed wave on the scripted
-road (50 Hz, no SUMO), records what the detector's ``step`` receives (the sensor reading and the
-world snapshot), then replays those inputs through fresh detectors: the default one (the copy's
-car stepped by the compiled kernel) and the same detector with the copy's plain-Python step
-(``RationalCopy.step_reference``, the code before the kernel). Both give identical columns
-(checked here, tested in tests/detect/test_rational.py). Prints the median over interleaved
-rounds of the process's CPU time per step (``time.process_time``: on a shared machine wall time
-mostly measures waiting) and the ratio; the issue's target is 50 us per step on one core.
+Without ``--episode``: drives the human driver on the full vehicle behind a lead with a slow
+speed wave on the scripted road (50 Hz, no SUMO), records what the detector's ``step`` receives
+(the sensor reading and the world snapshot), then replays those inputs through fresh
+detectors: the default one (the compiled core), the Python core (``compiled=False``, the
+reference) and the Python core with the copy's car stepped in Python
+(``RationalCopy.step_reference``). All give identical outputs (checked here, tested in
+tests/detect/test_rational_kernel.py). Prints the median over interleaved rounds of the
+process's CPU time per step (``time.process_time``: on a shared machine wall time mostly
+measures waiting) and the ratios; the issue's target is 50 us per step on one core.
 
 ``--against TREE`` (an earlier checkout of the project, e.g. ``git worktree add``) compares code:
 each round runs this script once on TREE's package and once on this one's (``PYTHONPATH``, one
@@ -31,20 +33,19 @@ episode's recorded inputs. It prints each case before -> after with the median a
 rounds of after / before, and checks that both trees gave the same outputs bit for bit: every
 value of every step's ``Detection`` (the trace columns) and the core's every output.
 
-Measured with ``--against`` the session's starting commit cf72357, 5 rounds of 20 s, with the
-episode ``normal_oval_climb_00_20261216_75`` of the model report, at a load of 4-10 on 2 cores
-(the compiled noise block of the surround sensor, the copy's named-tuple snapshot, the
-estimators' updates only when a sample is due, the step's named tuples built directly):
+Measured with ``--against`` the session's starting commit d821a07, 4 rounds of 20 s, with the
+episode ``normal_oval_climb_00_20261216_75`` of the model report, at a load of 1-3 on 2 cores
+(the core's whole step compiled, ``detect._rational_kernel``):
 
     case                                       before -> after     ratio (range)
-    detector step in the loop (scripted drive) 183.6 -> 145.4 us   0.78 (0.44-0.83)
-    detector step replayed (scripted drive)    126.3 ->  99.1 us   0.77 (0.37-0.98)
-    core step replayed (episode)                51.0 ->  46.7 us   0.97 (0.65-1.39)
+    detector step in the loop (scripted drive) 150.1 ->  73.9 us   0.48 (0.31-0.52)
+    detector step replayed (scripted drive)    135.7 ->  56.8 us   0.38 (0.35-0.44)
+    core step replayed (episode)                57.6 ->  13.0 us   0.25 (0.18-0.28)
 
-Outputs identical in both trees. At that load single processes spread by 2x; stepping both
-trees' detectors alternately in one process, step by step (a scratch comparison, the older
-package imported under another name), gave 0.85-0.86 for the whole step and 0.90-0.93 for the
-core, each within 0.02 over 5 rounds.
+Outputs identical in both trees. At a load of 6 (5 rounds, without the episode): 0.74
+(0.44-0.80) in the loop, 0.39 (0.35-0.46) replayed. The Python core's parts on that episode
+(``--episode``, 3 rounds, load 5): lateral driver 30 us, rational decision 47 us, copy step 65
+of its 70 us; the compiled core 17.6 us there.
 """
 
 from __future__ import annotations
