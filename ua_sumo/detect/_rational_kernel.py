@@ -44,7 +44,7 @@ import numpy as np
 from ua_sumo.detect.rational import _copy_kernel
 from ua_sumo.drivers import _game_kernel as _K
 from ua_sumo.drivers.steering import _steering_kernel
-from ua_sumo.vehicle._jit import njit
+from ua_sumo.vehicle._jit import compiled_entry, njit
 
 # ---------------------------------------------------------------- status of a step
 OK, NEED_BETA, NEED_Q = 0, 1, 2
@@ -1381,23 +1381,14 @@ class CoreKernel:
 
 
 def _compiled_entry(kernel: CoreKernel):
-    """The machine-code entry of ``core_step`` for the loop's argument types (the kernel's
+    """``core_step``'s entry for the loop's argument types (``compiled_entry``): the kernel's
     arrays; a float time; the row's floats, ints for lanes and tracks, bools for validity; the
-    map's and the motion's floats), compiled or loaded from numba's cache now; ``core_step``
-    itself without numba. The entry unboxes the arguments for that one signature, where the
-    dispatcher would first work out the types of its 60 arguments and pick the overload
-    (about 2 us a step). It trusts the types: every caller passes ``NeighbourReading``'s
-    (``int`` track and lane, ``bool`` valid) and floats."""
-    if not hasattr(core_step, "compile"):  # plain Python (no numba)
-        return core_step
-    from numba import typeof
-
-    f, i, b = typeof(0.0), typeof(0), typeof(True)
-    car = (i, f, f, f, f, i, b)
+    map's and the motion's floats. Every caller passes ``NeighbourReading``'s (``int`` track and
+    lane, ``bool`` valid) and floats."""
+    car = (0, 0.0, 0.0, 0.0, 0.0, 0, True)
     arrays = (kernel.p, kernel.mem, kernel.cache, kernel.ego_b, kernel.comp_b, kernel.sc_b,
               kernel.grid)  # fmt: skip
-    sig = (*map(typeof, arrays), f, f, f, f, i, *car * 4, *(f,) * 9)
-    return core_step.compile(sig)
+    return compiled_entry(core_step, (*arrays, 0.0, 0.0, 0.0, 0.0, 0, *car * 4, *(0.0,) * 9))
 
 
 def warm() -> None:

@@ -37,6 +37,7 @@ from ua_sumo.sensors.gps import (
 )
 from ua_sumo.signals import DriverCommand, PlantOutput
 from ua_sumo.slots import quick_init
+from ua_sumo.vehicle._jit import compiled_entry
 
 
 @dataclass(frozen=True, slots=True)
@@ -141,24 +142,15 @@ _bus_entry = None
 
 
 def _bus_kernel(z: np.ndarray, work: np.ndarray, out: np.ndarray):
-    """``_kernel.bus_step``'s compiled entry for the one signature ``SensorSuite.step`` calls it
-    with (11 floats, two floats, two bools, an int, float64 arrays of 3, 1 and 2 dimensions),
-    compiled or loaded from numba's cache at the first call; the kernel itself without numba.
-
-    The entry unboxes the arguments for that signature, where the dispatcher would first work
-    out the types of all nine (the tuple's element by element) and pick the overload. It
-    trusts the types, which the step guarantees (``float()`` on every value, its own arrays).
-    Kept in the module, not the suite, so that a suite pickles and copies as before."""
+    """``_kernel.bus_step``'s entry (``compiled_entry``) for the one signature
+    ``SensorSuite.step`` calls it with (11 floats, two floats, two bools, an int, float64 arrays
+    of 3, 1 and 2 dimensions), at the first call; the step passes ``float()`` of every value and
+    its own arrays. Kept in the module, not the suite, so that a suite pickles and copies as
+    before."""
     global _bus_entry
     if _bus_entry is None:
-        if not hasattr(_k.bus_step, "compile"):  # plain Python (no numba)
-            _bus_entry = _k.bus_step
-        else:
-            from numba import typeof
-
-            sig = (typeof((0.0,) * _N_CHANNELS), *(typeof(0.0),) * 2, *(typeof(True),) * 2,
-                   typeof(0), typeof(z), typeof(work), typeof(out))  # fmt: skip
-            _bus_entry = _k.bus_step.compile(sig)
+        example = ((0.0,) * _N_CHANNELS, 0.0, 0.0, True, True, 0, z, work, out)
+        _bus_entry = compiled_entry(_k.bus_step, example)
     return _bus_entry
 
 

@@ -16,3 +16,18 @@ def njit(fn):
 
 
 HAVE_NUMBA = _njit is not None
+
+
+def compiled_entry(kernel, example_args: tuple):
+    """The machine-code entry of ``kernel`` for the types of ``example_args``, compiled or
+    loaded from numba's cache now; ``kernel`` itself without numba.
+
+    The entry unboxes the arguments for that one signature, where the dispatcher would first
+    work out their types and pick the overload (about 1-3 us a call for a dozen to 60
+    arguments). It trusts the types: a caller must always pass the example's (its own arrays,
+    ``float()`` on every value)."""
+    if not hasattr(kernel, "compile"):  # plain Python (no numba)
+        return kernel
+    from numba import typeof
+
+    return kernel.compile(tuple(typeof(a) for a in example_args))

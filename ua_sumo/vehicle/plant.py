@@ -21,6 +21,7 @@ import numpy as np
 from ua_sumo.constants import AIR_DENSITY_KGPM3, GRAVITY_MPS2, STEP_S
 from ua_sumo.signals import PlantInput, PlantOutput
 from ua_sumo.vehicle import _kernel as k
+from ua_sumo.vehicle._jit import compiled_entry
 from ua_sumo.vehicle.params import RPM_TO_RADPS, VehicleParams, midsize_sedan
 
 LEVERS = ("N", "D")
@@ -170,20 +171,10 @@ def _check_input(inp: PlantInput) -> None:
             raise ValueError(f"PlantInput.{name} must be in [0, 1], got {v}")
 
 
-def _compiled_entry(kernel, work: np.ndarray, model: np.ndarray, h: float):
-    """The machine-code entry of ``kernel`` for ``Vehicle.step``'s argument types (two float64
-    arrays, an int, floats), compiled or loaded from numba's cache now; ``kernel`` itself
-    without numba.
-
-    The entry unboxes the arguments for that one signature, where the dispatcher would first
-    work out their types and pick the overload: about 0.9 us of the step. It trusts the types,
-    which the step guarantees (its own arrays, an int, ``float()`` on every input)."""
-    if not hasattr(kernel, "compile"):  # plain Python (no numba)
-        return kernel
-    from numba import typeof
-
-    return kernel.compile((typeof(work), typeof(model), typeof(0),
-                           *(typeof(float(h)),) * (1 + k.N_INPUT)))  # fmt: skip
+def _advance_entry(work: np.ndarray, model: np.ndarray, h: float):
+    """``_kernel.advance``'s entry for ``Vehicle.step``'s argument types (two float64 arrays, an
+    int, floats): ``compiled_entry``; the step passes ``float()`` of every input."""
+    return compiled_entry(k.advance, (work, model, 0, *(float(h),) * (1 + k.N_INPUT)))
 
 
 class Vehicle:
@@ -211,7 +202,7 @@ class Vehicle:
         self._grade = 0.0
         self._last = PlantInput(0.0, 0.0, 0.0, 0.0)
         self._dt_s, self._n_sub = math.nan, 0  # the last step length and its sub-steps
-        self._advance = _compiled_entry(k.advance, self._work, self._model, self.params.substep_s)
+        self._advance = _advance_entry(self._work, self._model, self.params.substep_s)
         self.reset(0.0, 0.0)
 
     def __getstate__(self) -> dict:
@@ -220,7 +211,7 @@ class Vehicle:
 
     def __setstate__(self, state: dict) -> None:
         self.__dict__.update(state)
-        self._advance = _compiled_entry(k.advance, self._work, self._model, self.params.substep_s)
+        self._advance = _advance_entry(self._work, self._model, self.params.substep_s)
 
     # ------------------------------------------------------------------ Plant interface
     def reset(
