@@ -55,10 +55,7 @@ import gc
 import hashlib
 import json
 import math
-import os
 import statistics
-import subprocess
-import sys
 import time
 from contextlib import contextmanager
 from pathlib import Path
@@ -204,32 +201,17 @@ def one_process(seconds: float, episode: str, rounds: int) -> dict:
 
 
 def against(tree: Path, seconds: float, episode: str, rounds: int) -> int:
-    """Paired rounds: one process per tree and round, the order alternating (module notes)."""
-    here = Path(__file__).resolve().parents[1]
-    runs: dict[str, list[dict]] = {"before": [], "after": []}
-    for r in range(rounds):
-        order = (("before", tree), ("after", here))
-        for label, root in order if r % 2 == 0 else order[::-1]:
-            cmd = [sys.executable, str(Path(__file__).resolve()), "--json", "--rounds", "1",
-                   "--seconds", str(seconds)]  # fmt: skip
-            if episode:
-                cmd += ["--episode", str(Path(episode).resolve())]
-            env = {**os.environ, "PYTHONPATH": str(root)}
-            out = subprocess.run(cmd, cwd=root, env=env, capture_output=True, text=True)
-            if out.returncode != 0:
-                raise SystemExit(f"{label} ({root}) failed:\n{out.stderr[-3000:]}")
-            runs[label].append(json.loads(out.stdout.strip().splitlines()[-1]))
-    print(f"before: {runs['before'][0]['package']}\nafter:  {runs['after'][0]['package']}")
+    """Paired rounds against ``tree`` (``paired``: one process per tree and round, the order
+    alternating)."""
+    from paired import paired_runs, print_ratios
+
+    args = ["--json", "--rounds", "1", "--seconds", str(seconds)]
+    if episode:
+        args += ["--episode", str(Path(episode).resolve())]
+    runs = paired_runs(__file__, tree, rounds, lambda _: args)
     print(f"CPU time per step, median of {rounds} rounds, one process per tree and round, "
           "alternating; ratio = median over rounds of after / before (range)")  # fmt: skip
-    for name in runs["after"][0]["times"]:
-        b = [run["times"][name][0] for run in runs["before"]]
-        a = [run["times"][name][0] for run in runs["after"]]
-        ratios = [x / y for x, y in zip(a, b, strict=True)]
-        print(
-            f"  {name:44s} {statistics.median(b):7.1f} -> {statistics.median(a):7.1f} us, "
-            f"ratio {statistics.median(ratios):.2f} ({min(ratios):.2f}-{max(ratios):.2f})"
-        )
+    print_ratios(runs, lambda run, name: run["times"][name][0], 44)
     same = True
     for name in runs["after"][0]["digests"]:
         values = {run["digests"][name] for run in runs["before"] + runs["after"]}

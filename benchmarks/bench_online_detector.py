@@ -60,10 +60,7 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import statistics
-import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -187,28 +184,16 @@ def _against(tree: Path, model_dir: Path, rounds: int, tree_model: Path | None =
     in alternating order; the same weights (``model_dir``) for both, unless ``tree_model``
     gives the earlier checkout its own (weights whose settings its code does not know, such
     as a second warning path: then the pair compares code and weights together)."""
-    here = Path(__file__).resolve().parents[1]
-    runs: dict[str, list[dict]] = {"before": [], "after": []}
-    for r in range(rounds):
-        order = (("before", tree), ("after", here))
-        for label, root in order if r % 2 == 0 else order[::-1]:
-            env = {**os.environ, "PYTHONPATH": str(root)}
-            weights = tree_model if label == "before" and tree_model is not None else model_dir
-            out = subprocess.run(
-                [sys.executable, __file__, "--model", str(weights), "--rounds", "1", "--json"],
-                cwd=root, env=env, capture_output=True, text=True, check=True,
-            )  # fmt: skip
-            runs[label].append(json.loads(out.stdout.strip().splitlines()[-1]))
-    print(f"before: {runs['before'][0]['package']}\nafter:  {runs['after'][0]['package']}")
+    from paired import paired_runs, print_ratios
+
+    def argv(label: str) -> list[str]:
+        weights = tree_model if label == "before" and tree_model is not None else model_dir
+        return ["--model", str(weights), "--rounds", "1", "--json"]
+
+    runs = paired_runs(__file__, tree, rounds, argv)
     print(f"CPU time, median of {rounds} rounds, one process per tree and round, alternating; "
           "ratio = median over rounds of after / before")  # fmt: skip
-    for name in runs["after"][0]["times"]:
-        b = [run["times"][name][0] for run in runs["before"]]
-        a = [run["times"][name][0] for run in runs["after"]]
-        ratios = [x / y for x, y in zip(a, b, strict=True)]
-        mb, ma = statistics.median(b), statistics.median(a)
-        print(f"  {name:48s} {mb:7.2f} -> {ma:7.2f} us{_per_step(name, ma)}, ratio "
-              f"{statistics.median(ratios):.2f} ({min(ratios):.2f}-{max(ratios):.2f})")  # fmt: skip
+    print_ratios(runs, lambda run, name: run["times"][name][0], 48, 2, _per_step)
 
 
 def main() -> int:

@@ -29,10 +29,7 @@ import dataclasses
 import hashlib
 import json
 import math
-import os
 import statistics
-import subprocess
-import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -172,30 +169,15 @@ def digest(steps: int) -> str:
 
 
 def against(tree: Path, steps: int, rounds: int) -> int:
-    """Paired rounds: one process per tree and round, the order alternating (module notes)."""
-    here = Path(__file__).resolve().parents[1]
-    runs: dict[str, list[dict]] = {"before": [], "after": []}
-    for r in range(rounds):
-        order = (("before", tree), ("after", here))
-        for label, root in order if r % 2 == 0 else order[::-1]:
-            cmd = [sys.executable, str(Path(__file__).resolve()), "--json", "--steps", str(steps)]
-            env = {**os.environ, "PYTHONPATH": str(root)}
-            out = subprocess.run(cmd, cwd=root, env=env, capture_output=True, text=True)
-            if out.returncode != 0:
-                raise SystemExit(f"{label} ({root}) failed:\n{out.stderr[-3000:]}")
-            runs[label].append(json.loads(out.stdout.strip().splitlines()[-1]))
-    print(f"before: {runs['before'][0]['package']}\nafter:  {runs['after'][0]['package']}")
+    """Paired rounds against ``tree`` (``paired``: one process per tree and round, the order
+    alternating)."""
+    from paired import paired_runs, print_ratios
+
+    runs = paired_runs(__file__, tree, rounds, lambda _: ["--json", "--steps", str(steps)])
     print(f"full vehicle, CPU time per 50 Hz step, {steps} steps a process, median of {rounds} "
           "rounds (one process per tree and round, alternating); ratio = median over rounds of "
           "after / before (range)")  # fmt: skip
-    for name in runs["after"][0]["times"]:
-        b = [run["times"][name] * 1e6 for run in runs["before"]]
-        a = [run["times"][name] * 1e6 for run in runs["after"]]
-        ratios = [x / y for x, y in zip(a, b, strict=True)]
-        print(
-            f"  {name:12s} {statistics.median(b):7.1f} -> {statistics.median(a):7.1f} us, "
-            f"ratio {statistics.median(ratios):.2f} ({min(ratios):.2f}-{max(ratios):.2f})"
-        )
+    print_ratios(runs, lambda run, name: run["times"][name] * 1e6, 12)
     same = len({run["digest"] for run in runs["before"] + runs["after"]}) == 1
     print(f"  state and outputs over the drive: {'identical' if same else 'DIFFERENT'}")
     return 0 if same else 1
