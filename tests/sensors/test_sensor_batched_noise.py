@@ -22,11 +22,10 @@ PARAMS = SensorParams(
 BUS = [n for n in CHANNEL_NAMES if not CHANNELS[CHANNEL_NAMES.index(n)].gps]
 
 
-def reference(outputs, seed, commands=None, times=None):
+def reference(outputs, seed, commands=None, times=None, p=PARAMS):
     """Per tick: draw (oversample, bus) normals, add them; GPS: three normals per fix. The
     pedal channels read ``commands`` where given; the interpolation starts from the last tick
     only when time moved forward."""
-    p = PARAMS
     bus_rng, gps_rng = np.random.default_rng(seed).spawn(2)
     std = [p.noise_std(n) for n in BUS]
     idx = [BUS.index(n) for n in p.oversampled_channels]
@@ -36,7 +35,7 @@ def reference(outputs, seed, commands=None, times=None):
         t = k * STEP_S if times is None else times[k]
         truth = [float(getattr(out, n)) for n in CHANNEL_NAMES]
         if commands is not None:
-            truth[0], truth[2] = commands[k].accel_pedal, commands[k].brake_pedal
+            truth[0], truth[2] = float(commands[k].accel_pedal), float(commands[k].brake_pedal)
         if not t > prev_t:
             prev = None
         prev_t = t
@@ -164,3 +163,45 @@ def test_the_bus_kernels_compiled_entry_equals_its_dispatcher(make_output):
     assert np.array_equal(outs[0][0], outs[1][0], equal_nan=True)
     assert np.array_equal(outs[0][1], outs[1][1])
     assert not np.array_equal(outs[0][0], s._work, equal_nan=True)  # the call did write
+
+
+def test_values_of_other_number_types_and_the_gps_corners(make_output):
+    """The suite hands the plant's and the command's values to the bus kernel as they come
+    (its entry converts each with float()): numpy scalars, ints and a bool give the readings
+    of their float() values. With the default settings (GPS every tick), through a vertical
+    speed above the longitudinal one (no horizontal speed), reversing, standstill and NaN, each
+    fresh fix's grade is eq. 2.21 on it (``GradeEstimator.step`` on its ``GpsFix``)."""
+    p = SensorParams()
+    n = NOISE_BATCH + 40
+    outputs, commands = [], []
+    for k in range(n):
+        vx = 20.0 - 0.2 * k if k < 150 else 0.5 * (k - 200)  # zero at k = 100, then reverse
+        vz = 25.0 if k == 30 else (math.nan if k == 44 else 0.4 * math.sin(0.05 * k))
+        outputs.append(make_output(
+            speed_mps=np.float64(abs(vx)), engine_rpm=2000 + k, throttle=np.float32(0.25),
+            vx_mps=np.float64(vx), vz_mps=vz, steering_wheel_rad=k % 3 - 1, brake_pedal=False,
+        ))  # fmt: skip
+        commands.append(DriverCommand(np.float64(0.01 * (k % 50)), 0 if k % 2 else 0.125)
+                        if k % 7 else None)  # fmt: skip
+    suite = SensorSuite(p)
+    suite.reset(np.random.default_rng(21))
+    pairs = enumerate(zip(outputs, commands, strict=True))
+    got = [suite.step(k * STEP_S, o, c) for k, (o, c) in pairs]
+    cmds = [c if c is not None else DriverCommand(o.accel_pedal, o.brake_pedal)
+            for o, c in zip(outputs, commands, strict=True)]  # fmt: skip
+    want = reference(outputs, 21, cmds, p=p)
+    held = math.nan  # eq. 2.21 on each valid fix, held otherwise (``GradeEstimator``)
+    for k, (r, (values, valid, over, fresh)) in enumerate(zip(got, want, strict=True)):
+        assert np.array_equal(r.values, np.array(values), equal_nan=True), k
+        assert r.valid.tolist() == valid
+        assert np.array_equal(r.oversampled, np.array(over), equal_nan=True)
+        assert r.gps_fresh == fresh is True
+        assert all(type(v) is float for v in r.values.tolist())
+        ok = math.isfinite(r.vz_mps) and math.hypot(r.vx_mps, r.vy_mps) >= 2.0
+        if ok:
+            held = grade_angle_from_gps(r.vx_mps, r.vy_mps, r.vz_mps)
+        assert r.grade_valid == ok
+        assert r.grade_est_rad == held or math.isnan(r.grade_est_rad) and math.isnan(held)
+    assert abs(got[30].vx_mps) < 0.2  # no horizontal speed: the noise only
+    assert not got[44].is_valid("vz_mps") and not got[44].grade_valid
+    assert got[120].vx_mps < -3.0 and got[120].grade_valid and not got[100].grade_valid

@@ -52,7 +52,9 @@ def bus_step(truth, accel, brake, use_command, has_prev, j, z, work, out):
     tick's truth is the start of the interpolation; ``j``: this tick's block of ``z``.
     Writes the oversampled samples into ``out`` (rows: channels, oldest first; a new array
     from the caller, as numba's boxing of a returned array costs more than the kernel) and
-    the clean truth and the measurements into ``work``."""
+    the clean truth and the measurements into ``work``; returns what the caller reads of
+    them, the 8 measurements and the clean GPS truth (vx, vy, vz), as one tuple of floats
+    (cheaper than reading them back from ``work``)."""
     for i in range(N_CHANNELS):
         v = truth[i]
         if use_command:
@@ -79,6 +81,10 @@ def bus_step(truth, accel, brake, use_command, has_prev, j, z, work, out):
             out[c, m] = start + work[W_FRAC + m] * span + z[j, m, i] * sd
     for i in range(N_BUS):
         work[W_PREV + i] = work[W_CLEAN + i]
+    m = W_MEAS
+    c = W_CLEAN + N_BUS
+    return (work[m], work[m + 1], work[m + 2], work[m + 3], work[m + 4], work[m + 5],
+            work[m + 6], work[m + 7], work[c], work[c + 1], work[c + 2])  # fmt: skip
 
 
 __all__ = ["N_BUS", "N_CHANNELS", "W_CLEAN", "W_MEAS", "bus_step", "work_size"]

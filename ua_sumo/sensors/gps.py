@@ -114,26 +114,36 @@ class GpsReceiver:
         (the sensor suite's path, every 50 Hz step)."""
         if self._rng is None:
             raise RuntimeError("GpsReceiver needs reset(rng) before step")
-        if time_s < self._next_fix_s - _TIME_EPS_S:
+        next_fix_s = self._next_fix_s
+        if time_s < next_fix_s - _TIME_EPS_S:
             return (*self._last, False)
-        p = self.params
-        ex, ey, ez = earth_velocity(vx_mps, vy_mps, vz_mps)
         # Three normals per fix, drawn GPS_NOISE_BATCH fixes at a time: the generator's
         # normals are one sequence however they are requested, so these are the draws of one
         # call per fix.
         at = self._noise_at
-        if at >= len(self._noise):
-            self._noise = self._rng.standard_normal((GPS_NOISE_BATCH, 3)).tolist()
+        noise = self._noise
+        if at >= len(noise):
+            noise = self._noise = self._rng.standard_normal((GPS_NOISE_BATCH, 3)).tolist()
             at = 0
-        n0, n1, n2 = self._noise[at]
+        n0, n1, n2 = noise[at]
         self._noise_at = at + 1
+        # earth_velocity written out (its max(x, 0.0) as Python's max compares: 0.0 only
+        # where 0.0 > x, NaN kept): one call fewer per fix, the same floats (tested).
+        horizontal_sq = vx_mps * vx_mps - vz_mps * vz_mps
+        if 0.0 > horizontal_sq:
+            horizontal_sq = 0.0
+        p = self.params
         h = p.horizontal_noise_std_mps
-        last = self._last = (ex + h * n0, ey + h * n1, ez + p.vertical_noise_std_mps * n2)
+        last = self._last = (
+            math.copysign(math.sqrt(horizontal_sq), vx_mps) + h * n0,
+            vy_mps + h * n1,
+            vz_mps + p.vertical_noise_std_mps * n2,
+        )
         self._held = None
         # Fixes on a fixed grid from the first one, so holding does not drift.
-        if self._next_fix_s == -math.inf:
-            self._next_fix_s = time_s
-        self._next_fix_s += p.period_s
+        if next_fix_s == -math.inf:
+            next_fix_s = time_s
+        self._next_fix_s = next_fix_s + p.period_s
         return (*last, True)
 
 
@@ -178,10 +188,11 @@ class GradeEstimator:
     ) -> tuple[float, bool]:
         """``step`` on a fix given as its fields (``GpsReceiver.sample``)."""
         speed = math.hypot(vx_mps, vy_mps)
-        if not (fresh and math.isfinite(vz_mps) and speed >= self.params.min_speed_mps):
+        p = self.params
+        if not (fresh and math.isfinite(vz_mps) and speed >= p.min_speed_mps):
             return self._estimate, False
-        raw = grade_angle_from_gps(vx_mps, vy_mps, vz_mps)
-        tau = self.params.filter_tau_s
+        raw = math.atan2(vz_mps, speed)  # grade_angle_from_gps on the hypot just computed
+        tau = p.filter_tau_s
         if tau == 0.0 or math.isnan(self._estimate):
             self._estimate = raw
         else:

@@ -250,6 +250,7 @@ class SensorSuite:
         self._rng: np.random.Generator | None = None
         self._prev_time_s = math.nan
         self._z = np.empty((0, n_os, _N_BUS))
+        self._batch_len = 0
         self._batch_at = 0
 
     def reset(self, rng: np.random.Generator) -> None:
@@ -260,6 +261,7 @@ class SensorSuite:
         self.grade.reset()
         self._prev_time_s = math.nan
         self._z = self._z[:0]
+        self._batch_len = 0
         self._batch_at = 0
 
     def step(
@@ -274,30 +276,32 @@ class SensorSuite:
             raise RuntimeError("SensorSuite needs reset(rng) before step")
         if not math.isfinite(time_s):
             raise ValueError(f"time_s must be finite, got {time_s}")
-        truth = tuple(map(float, _TRUTH(plant)))
+        # The entry unboxes each value with float() (numba's unboxing of a float is
+        # PyNumber_Float), so the plant's and the command's values go in as they are.
+        truth = _TRUTH(plant)
         # This tick's block of standard normals: the fixed shape (oversample_factor, bus
         # channels) per tick, so the stream does not depend on validity; the kernel multiplies
         # each by its channel's standard deviation, as numpy's products of Python floats.
         j = self._batch_at
-        if j >= len(self._z):
+        if j >= self._batch_len:
             n_os = self.params.oversample_factor
             self._z = self._rng.standard_normal((NOISE_BATCH, n_os, _N_BUS))
+            self._batch_len = NOISE_BATCH
             j = 0
         self._batch_at = j + 1
-        if command is None:
-            accel = brake = 0.0
-        else:
-            accel, brake = float(command.accel_pedal), float(command.brake_pedal)
         oversampled = np.empty(self._os_shape)
         bus = _bus_entry or _bus_kernel(self._z, self._work, oversampled)
-        bus(truth, accel, brake, command is not None, time_s > self._prev_time_s, j,
-            self._z, self._work, oversampled)  # fmt: skip
+        if command is None:
+            r = bus(truth, 0.0, 0.0, False, time_s > self._prev_time_s, j, self._z, self._work,
+                    oversampled)  # fmt: skip
+        else:
+            r = bus(truth, command.accel_pedal, command.brake_pedal, True,
+                    time_s > self._prev_time_s, j, self._z, self._work, oversampled)  # fmt: skip
         self._prev_time_s = time_s
-        out = self._outputs.tolist()
-        gx, gy, gz, fresh = self.gps.sample(time_s, out[8], out[9], out[10])
+        # r: the 8 bus measurements, then the clean GPS truth (vx, vy, vz).
+        gx, gy, gz, fresh = self.gps.sample(time_s, r[8], r[9], r[10])
         grade_rad, grade_ok = self.grade.update(time_s, gx, gy, gz, fresh)
-        values = out[_N_CHANNELS:]
-        values += (gx, gy, gz)
+        values = (*r[:8], gx, gy, gz)
         # A finite sum has no NaN or infinity in it (these values are far from overflow).
         if math.isfinite(sum(values)):
             valid = _ALL_VALID
