@@ -53,7 +53,9 @@ import numpy as np
 import pandas as pd
 
 from ua_sumo.constants import GRAVITY_MPS2
+from ua_sumo.detect import _features_kernel as _fk
 from ua_sumo.detect.smoothing import SmoothingParams, smooth_sections
+from ua_sumo.vehicle._jit import compiled_entry
 
 OVERSAMPLED_CHANNELS = ("speed_mps", "long_accel_mps2")
 """Oversampled channels the features use (smoothed by section 2.4.1)."""
@@ -329,98 +331,99 @@ def feature_matrix(series: PointSeries, params: FeatureParams) -> np.ndarray:
     return np.column_stack(cols)
 
 
+_push_entry = None
+"""The features kernel's machine-code entry for ``OnlineFeatures.push``'s argument types."""
+
+
+def _push_kernel():
+    """``_features_kernel.push_point``'s entry (``compiled_entry``) for the one signature
+    ``OnlineFeatures.push`` calls it with (nine floats, an int, float64 and int64 arrays), at
+    the first call. Kept in the module, so that the features pickle and copy as before."""
+    global _push_entry
+    if _push_entry is None:
+        _push_entry = compiled_entry(_fk.push_point, _fk.example_args())
+    return _push_entry
+
+
 class OnlineFeatures:
-    """The same vector point by point from the stored past points (state: the last points)."""
+    """The same vector point by point from the stored past points (state: the last points).
+
+    The per-point arithmetic runs in one compiled call (``_features_kernel.push_point``) on a
+    fixed history of the last points; the vector is the same, bit for bit, as the offline
+    ``feature_matrix`` (tested)."""
 
     def __init__(self, params: FeatureParams) -> None:
         self.params = params
         p = params
         tau = p.point_interval_s
-        # The split of every pedal tap's delay, fixed by the parameters (computed once).
         sp = p.tap_spacing_points
-        self._pedal_taps = tuple(
-            tuple(_split_delay(lag + j * sp * tau, tau) for j in range(p.pedal_taps))
-            for lag in (p.engine_lag_s, p.brake_lag_s)
-        )
-        # (history list, points back) of each tap after the pedals', in vector order: V^2, MA,
-        # GR, then the expected-only inputs (lagged pedals, RPM, GR at every point back).
+        # One row per output value, in vector order: (history row, points back, pedal tap?)
+        # and the pedal taps' interpolation fractions, fixed by the parameters.
+        table: list[tuple[int, int, int]] = []
+        fracs: list[float] = []
+        for row, lag in ((0, p.engine_lag_s), (1, p.brake_lag_s)):
+            for j in range(p.pedal_taps):
+                k, f = _split_delay(lag + j * sp * tau, tau)
+                table.append((row, k, 1))
+                fracs.append(f)
+        # V^2, MA, GR, then the expected-only inputs (lagged pedals, RPM, GR at every point
+        # back), as (history row, taps).
         sources = [(2, p.speed_taps), (3, p.ma_taps), (4, p.gear_ratio_taps),
                    (5, p.lagged_pedal_taps), (6, p.lagged_pedal_taps), (7, p.rpm_taps)]  # fmt: skip
         taps = [(h, tuple(j * sp for j in range(n))) for h, n in sources]
         taps.append((4, tuple(range(1, p.dense_gear_ratio_taps + 1))))
-        self._taps = tuple((h, t) for h, t in taps if t)
-        self._gains = p.lag_gains()
+        for row, backs in taps:
+            for back in backs:
+                table.append((row, back, 0))
+                fracs.append(0.0)
+        self._table = np.ascontiguousarray(np.array(table, dtype=np.int64).reshape(-1, 3))
+        self._fracs = np.ascontiguousarray(np.array(fracs, dtype=np.float64))
+        self._width = len(table)
+        self._gains = tuple(float(g) for g in p.lag_gains())
+        self._gr_floor = float(p.gear_ratio_min_speed_mps)
         self._keep = params.history_points() + 2
-        # Once this many points are stored every tap is known: the fast path of ``push`` reads
-        # them by fixed negative indices, (near, far, fraction) for a pedal tap.
-        self._full = max(
-            [k + 2 for taps in self._pedal_taps for k, _ in taps]
-            + [j + 1 for _, taps in self._taps for j in taps]
-        )
-        self._fast_pedal = tuple(
-            tuple((-1 - k, -2 - k, f) for k, f in taps) for taps in self._pedal_taps
-        )
-        self._fast_taps = tuple((h, tuple(-1 - j for j in taps)) for h, taps in self._taps)
-        self._hist: tuple[list[float], ...] = ()
-        self.reset()
+        self._hist = np.full((_fk.N_SOURCES, self._keep), math.nan)
+        self._n = 0
+        self._last_ma = self._last_gr = math.nan
 
     def reset(self) -> None:
-        # gp, bp, v2, ma, gr, lagged gp, lagged bp, rpm: the last points, newest last.
-        self._hist = ([], [], [], [], [], [], [], [])
+        self._hist.fill(math.nan)
+        self._n = 0
+        self._last_ma = self._last_gr = math.nan
 
     @property
     def last_ma(self) -> float:
         """MA of the last pushed point [m/s^2]."""
-        return self._hist[3][-1]
+        if not self._n:
+            raise IndexError("no point pushed yet")
+        return self._last_ma
 
     @property
     def last_gear_ratio(self) -> float:
         """GR of the last pushed point [rpm / (m/s)]."""
-        return self._hist[4][-1]
+        if not self._n:
+            raise IndexError("no point pushed yet")
+        return self._last_gr
 
     def push(
         self, gp: float, bp: float, engine_rpm: float, speed_mps: float, long_accel: float,
         grade_rad: float,
     ) -> np.ndarray:  # fmt: skip
         """Add one point (its smoothed values); its feature vector (NaN where too early)."""
-        p = self.params
-        h = self._hist
-        h[0].append(gp)
-        h[1].append(bp)
-        h[2].append(speed_mps * speed_mps)
-        h[3].append(modified_acceleration(long_accel, grade_rad))
-        h[4].append(gear_ratio(engine_rpm, speed_mps, p.gear_ratio_min_speed_mps))
-        if p.lagged_pedal_taps:
-            for i, x, gain in ((5, gp, self._gains[0]), (6, bp, self._gains[1])):
-                y = h[i][-1] if h[i] else x
-                h[i].append(y + gain * (x - y))
-        if p.rpm_taps:
-            h[7].append(engine_rpm)
-        if len(h[0]) > self._keep:
-            for values in h:
-                if values:
-                    del values[0]
-        n = len(h[0])
-        if n >= self._full:
-            # The same arithmetic as below (_interp) with every tap known.
-            g, b = h[0], h[1]
-            tg, tb = self._fast_pedal
-            out = [g[i] + f * (g[j] - g[i]) for i, j, f in tg]
-            out += [b[i] + f * (b[j] - b[i]) for i, j, f in tb]
-            for src, taps in self._fast_taps:
-                x = h[src]
-                out += [x[i] for i in taps]
-            return np.array(out)
-        out: list[float] = []
-        for x, taps in zip(h[:2], self._pedal_taps, strict=True):
-            for k, f in taps:
-                if n > k + 1:
-                    out.append(_interp(x[-1 - k], x[-2 - k], f))
-                elif n == k + 1 and f == 0.0:
-                    out.append(x[0])
-                else:
-                    out.append(math.nan)
-        for src, taps in self._taps:
-            x = h[src]
-            out += [x[-1 - j] if n > j else math.nan for j in taps]
-        return np.array(out)
+        # modified_acceleration and gear_ratio written out (Python's max(speed, floor): the
+        # floor only where it is greater), the same floats (tested against feature_matrix).
+        ma = long_accel + GRAVITY_MPS2 * math.sin(grade_rad)
+        floor = self._gr_floor
+        gr = engine_rpm / (floor if floor > speed_mps else speed_mps)
+        n = self._n + 1
+        if n > self._keep:
+            n = self._keep
+        self._n = n
+        self._last_ma = ma
+        self._last_gr = gr
+        out = np.empty(self._width)
+        push = _push_entry or _push_kernel()
+        g0, g1 = self._gains
+        push(gp, bp, speed_mps, ma, gr, engine_rpm, g0, g1, n, self._hist, self._table,
+             self._fracs, out)  # fmt: skip
+        return out
