@@ -33,6 +33,7 @@ KERNEL_MODULES = (
     "ua_sumo.detect.rational",
     "ua_sumo.detect._rational_kernel",
     "ua_sumo.detect._mlp_kernel",
+    "ua_sumo.detect._features_kernel",
 )
 """Every module that defines numba kernels (``njit`` from ``ua_sumo.vehicle._jit``)."""
 
@@ -131,11 +132,14 @@ def _warm_model_based() -> None:
 
 
 def _warm_detector_and_surround() -> None:
-    """The sequential detector's forward passes and the surround sensor's noise block."""
+    """The sequential detector's forward passes and online feature step, and the surround
+    sensor's noise block."""
+    from ua_sumo.detect._features_kernel import warm as warm_features
     from ua_sumo.detect._mlp_kernel import warm as warm_mlp
     from ua_sumo.sensors.neighbours import warm as warm_neighbours
 
     warm_mlp()
+    warm_features()
     warm_neighbours()
 
 
