@@ -221,10 +221,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         for name, plant in plants:
             times[name].append(bench(plant, args.steps, clock))
         parts.append(kernel_parts(args.steps, clock))
+    # The least of the rounds too: the machine's spells (another tenant on the core) slow a
+    # whole round by up to 2x, so the least is the step's cost on a free core.
     print(f"median of {args.rounds} round(s), {args.steps} steps each, {args.clock} time")
     for name, ts in times.items():
         t = statistics.median(ts)
-        print(f"{name:13s} {t * 1e6:8.1f} us/step  {STEP_S / t:8.0f}x real time")
+        print(f"{name:13s} {t * 1e6:8.1f} us/step  {STEP_S / t:8.0f}x real time  "
+              f"(least of the rounds {min(ts) * 1e6:.1f} us)")  # fmt: skip
     print("full vehicle, step split (us/step):")
     for key in parts[0]:
         print(f"  {key:12s} {statistics.median(p[key] for p in parts) * 1e6:8.1f}")

@@ -14,6 +14,7 @@ long as it is set; see ``_kernel`` for that reading.
 from __future__ import annotations
 
 import math
+import struct
 from dataclasses import dataclass
 
 import numpy as np
@@ -25,6 +26,13 @@ from ua_sumo.vehicle._jit import compiled_entry
 from ua_sumo.vehicle.params import RPM_TO_RADPS, VehicleParams, midsize_sedan
 
 LEVERS = ("N", "D")
+
+_SETTLED: dict[bytes, tuple[np.ndarray, float]] = {}
+"""``Vehicle._settle``'s results by what they are a function of (the car's parameters, the state
+before it, speed, grade, settle time): the state after it and the pedal. Every episode of a
+Monte Carlo run starts the same car at the same speed on the same grade, so a worker settles
+it once (1700 steps, 0.1-0.4 s) instead of once an episode. Bounded, cleared when full."""
+_SETTLED_MAX = 16
 
 
 @dataclass(frozen=True, slots=True)
@@ -256,7 +264,22 @@ class Vehicle:
         """Bisect the pedal at which the car no longer accelerates once the lags have settled
         (``settle_s``), then keep that state with the velocities scaled onto ``speed_mps``.
         Downhill, where even a closed throttle accelerates, the pedal is 0 (braking is the
-        driver's business)."""
+        driver's business). A settle this process has done before is taken from ``_SETTLED``."""
+        # The packed model (every table exactly) and the parameters' repr: the sub-step is a
+        # parameter the model does not hold.
+        key = b"".join(
+            (
+                self._model.tobytes(),
+                repr(self.params).encode(),
+                self._work.tobytes(),
+                struct.pack("3d", speed_mps, grade, settle_s),
+            )
+        )
+        known = _SETTLED.get(key)
+        if known is not None:
+            self._work[:] = known[0]
+            self._last = PlantInput(known[1], 0.0, 0.0, grade)
+            return
         base = self._x.copy()
         steps = round(settle_s / STEP_S)
 
@@ -286,6 +309,9 @@ class Vehicle:
         x[k.X_E_ENGINE : k.X_E_GRADE + 1] = 0.0
         x[k.X_E_FAULT] = 0.0
         self._last = PlantInput(pedal, 0.0, 0.0, grade)
+        if len(_SETTLED) >= _SETTLED_MAX:
+            _SETTLED.clear()
+        _SETTLED[key] = (self._work.copy(), pedal)
 
     def step(self, inp: PlantInput, dt_s: float) -> PlantOutput:
         """Advance by ``dt_s`` (a whole number of sub-steps) under ``inp``."""
