@@ -5,6 +5,7 @@ labels, a detector, a mitigation, sensors, and a frame asked for in the middle o
 from __future__ import annotations
 
 import math
+from types import MappingProxyType
 
 import numpy as np
 import pytest
@@ -24,7 +25,9 @@ DT = 0.02
 
 
 class Score:
-    """A detector whose score is the measured acceleration (a value that moves every tick)."""
+    """A detector whose score is the measured acceleration (a value that moves every tick);
+    its columns come as a dict, or as a read-only view of one where the score is positive
+    (the recorder merges a view's copy)."""
 
     name = "sc"
     columns = (
@@ -38,7 +41,8 @@ class Score:
 
     def step(self, reading, snapshot, context):
         a = reading.long_accel_mps2
-        return Detection(a > 0.3, a, {"sc_speed": reading.speed_mps})
+        values = {"sc_speed": reading.speed_mps}
+        return Detection(a > 0.3, a, MappingProxyType(values) if a > 0 else values)
 
 
 class Eager:
@@ -119,6 +123,7 @@ def test_deferred_rows_equal_the_rows_read_at_each_tick(split_at):
     frame, rows, middle = _run(4.0, split_at)
     assert len(frame) == len(rows) == 200
     assert frame["ua_active"].any() and not frame["ua_active"].all()  # labels change
+    assert (frame["sc_score"] > 0).any() and (frame["sc_score"] <= 0).any()  # views and dicts
     for name in rows[0]:
         want = [r[name] for r in rows]
         got = frame[name].tolist()

@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 import operator
 from collections.abc import Mapping, Sequence
+from types import MappingProxyType
 
 import numpy as np
 import pandas as pd
@@ -68,6 +69,7 @@ class TraceRecorder:
         self._label = None
         self._label_values: tuple = ()
         self._det_keys: dict[str, tuple[str, str]] = {}
+        self._egos: dict[str, list] = {}
 
     def start(self, world: World, stacks: Sequence[EgoStack]) -> None:
         self._road = world.road
@@ -80,24 +82,33 @@ class TraceRecorder:
             self._buffers[s.ego_id] = TraceBuffer(self.n_steps, tuple(extra), FIXED_COLUMNS)
             self._pending[s.ego_id] = []
             self._stacks[s.ego_id] = s
+            # Per ego, what each tick reads: its pending records, its stack's sources and the
+            # count of ticks kept (the buffer's rows and the pending ones).
+            self._egos[s.ego_id] = [self._pending[s.ego_id], tuple(s.sources), 0]
 
     def step(self, steps: Mapping[str, EgoStep]) -> None:
         road = self._road
+        det_keys = self._det_keys
         for ego_id, e in steps.items():
-            pending = self._pending[ego_id]
-            if len(pending) + len(self._buffers[ego_id]) >= self.n_steps:
+            ego = self._egos[ego_id]
+            pending, sources, kept = ego
+            if kept >= self.n_steps:
                 raise IndexError("trace buffer is full")
+            ego[2] = kept + 1  # the ticks kept: those pending and those in the buffer
             rest: dict[str, object] = {}
-            for source in self._stacks[ego_id].sources:
+            for source in sources:
                 rest.update(source.values())
             rest.update(e.mitigation_values)
             for name, det in e.detections.items():
-                keys = self._det_keys.get(name)
+                keys = det_keys.get(name)
                 if keys is None:  # the column names, formatted once per detector
-                    keys = self._det_keys[name] = (f"{name}_warning", f"{name}_score")
+                    keys = det_keys[name] = (f"{name}_warning", f"{name}_score")
                 rest[keys[0]] = det.warning
                 rest[keys[1]] = det.score
-                rest.update(det.values)
+                values = det.values
+                # A read-only view's copy is its mapping's (a dict): a dict merges in one C
+                # pass, a view key by key. The same items in the same order.
+                rest.update(values.copy() if type(values) is MappingProxyType else values)
             pose = e.pose
             # The pose's frame: the contact check asked for it this tick (road.frame_at's
             # memo answers without computing).
