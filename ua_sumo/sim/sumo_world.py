@@ -47,6 +47,7 @@ libsumo holds one simulation per process: a second ``SumoWorld`` in the same pro
 
 from __future__ import annotations
 
+import functools
 import math
 import tempfile
 from collections.abc import Mapping
@@ -111,14 +112,22 @@ def sumo_binary(name: str = "sumo") -> str:
 
 
 def lane_lengths_m(net_file: Path) -> dict[str, float]:
-    """Length of lane 0 of every normal edge of a SUMO network [m] (lanes of an edge share it)."""
+    """Length of lane 0 of every normal edge of a SUMO network [m] (lanes of an edge share it).
+    Parsed once per file as it stands (its path, size and modification time): every episode
+    asks, and the parse costs 10 ms."""
+    st = Path(net_file).stat()
+    return dict(_lane_lengths(str(net_file), st.st_size, st.st_mtime_ns))
+
+
+@functools.lru_cache(maxsize=8)
+def _lane_lengths(net_file: str, size: int, mtime_ns: int) -> tuple[tuple[str, float], ...]:
     from xml.etree import ElementTree
 
-    out = {}
+    out = []
     for edge in ElementTree.parse(net_file).getroot().iter("edge"):
         if edge.get("function") is None:
-            out[edge.get("id")] = float(edge.find("lane").get("length"))
-    return out
+            out.append((edge.get("id"), float(edge.find("lane").get("length"))))
+    return tuple(out)
 
 
 def sumo_version() -> str:
