@@ -30,8 +30,9 @@ test: setup system-deps
 test-all: setup system-deps
 	$(BIN)/python -m pytest -n $(TEST_WORKERS) --dist loadfile
 
+# The ratios to bare SUMO with the machine's spells paired out (bench_sumo.py gives the phases).
 bench: setup
-	$(BIN)/python benchmarks/bench_sumo.py
+	$(BIN)/python benchmarks/bench_lockstep.py --cases pm,human,complete,detectors
 
 nets-check: setup
 	$(BIN)/python sumo_nets/build.py --check

@@ -64,6 +64,19 @@ def _footprint_contacts(world: SumoWorld, ego_id: str) -> set[str]:
     return out
 
 
+def _public_boxes(world: SumoWorld) -> dict:
+    """``vehicle_boxes`` from the public getters alone, four of them a vehicle."""
+    v = world._lib.vehicle
+    out = {}
+    for vid in v.getIDList():
+        x, y, z = v.getPosition3D(vid)
+        heading = math.radians(90.0 - v.getAngle(vid))
+        length = v.getLength(vid)
+        out[vid] = (x - 0.5 * length * math.cos(heading), y - 0.5 * length * math.sin(heading),
+                    z, heading, length, v.getWidth(vid))  # fmt: skip
+    return out
+
+
 def _reference_snapshot(world: SumoWorld, ego_id: str) -> WorldSnapshot:
     """The snapshot as the plain getters give it: the neighbour queries one by one through
     libsumo's public API, with the far-follower walk over the lanes behind (the oracle)."""
@@ -182,6 +195,7 @@ def weave(request):
                     "contacts_ref": _footprint_contacts(world, "ego"),
                     "sumo_adjacent_followers": _sumo_followers(world, snap),
                     "density": request.param,
+                    "boxes": (world.vehicle_boxes(), _public_boxes(world)) if k % 30 == 1 else None,
                     "subscribed": (
                         set(world._nb_subs),
                         set(world._lib.vehicle.getAllSubscriptionResults()),
@@ -242,6 +256,15 @@ def test_neighbour_subscriptions_end_when_they_are_no_longer_neighbours(weave):
         seen |= ours
     if weave[0]["density"] >= 24.0:  # the ego passes cars: some were neighbours, no longer are
         assert len(seen - weave[-1]["subscribed"][0]) >= 3
+
+
+def test_vehicle_boxes_equal_the_public_getters(weave):
+    """The Rerun box table's sizes from the type cache: the same values in the same order."""
+    checked = [r["boxes"] for r in weave if r["boxes"] is not None]
+    assert len(checked) == TICKS // 30
+    for fast, public in checked:
+        assert list(fast.items()) == list(public.items())
+    assert "ego" in checked[-1][0] and len(checked[-1][0]) > 100
 
 
 def test_counted_time_is_sumos_clock(weave):

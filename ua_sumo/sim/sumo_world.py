@@ -216,7 +216,8 @@ class _Calls:
         "speed", "accel", "lane_index", "road_id", "lane_pos", "lateral_lane_pos", "leader",
         "follower", "neighbors", "lane_vehicles", "subscription", "context", "collisions",
         "move_to_xy", "set_speed", "set_speed_factor", "set_route", "subscribe", "unsubscribe",
-        "departed", "arrived", "teleport_starts", "teleport_ends",
+        "departed", "arrived", "teleport_starts", "teleport_ends", "id_list", "position3d",
+        "angle",
     )  # fmt: skip
 
     def __init__(self, lib) -> None:
@@ -238,6 +239,8 @@ class _Calls:
         self.move_to_xy, self.set_speed = c.vehicle_moveToXY, c.vehicle_setSpeed
         self.set_speed_factor, self.set_route = c.vehicle_setSpeedFactor, c.vehicle_setRoute
         self.subscribe, self.unsubscribe = lib.vehicle.subscribe, c.vehicle_unsubscribe
+        self.id_list, self.position3d = c.vehicle_getIDList, c.vehicle_getPosition3D
+        self.angle = c.vehicle_getAngle
 
 
 class SumoWorld:
@@ -1011,20 +1014,25 @@ class SumoWorld:
         return {ego_id: self.snapshot(ego_id) for ego_id in self.egos}
 
     def vehicle_boxes(self) -> dict[str, VehicleBox]:
-        """Centre (x, y, z), heading [rad, ccw from east], length and width of every vehicle."""
-        v = self._lib.vehicle
+        """Centre (x, y, z), heading [rad, ccw from east], length and width of every vehicle.
+
+        Length and width are fixed by the vehicle's type: asked of SUMO once (``_type_of``), so
+        a Rerun recording's box table costs two calls a vehicle, not four."""
+        c, sizes = self._c, self._types
+        position, angle = c.position3d, c.angle
+        cos, sin, radians = math.cos, math.sin, math.radians
         out = {}
-        for vid in v.getIDList():
-            x, y, z = v.getPosition3D(vid)
-            heading = math.radians(90.0 - v.getAngle(vid))
-            length = v.getLength(vid)
+        for vid in c.id_list():
+            x, y, z = position(vid)
+            heading = radians(90.0 - angle(vid))
+            length, _, width = sizes.get(vid) or self._type_of(vid)
             out[vid] = (
-                x - 0.5 * length * math.cos(heading),
-                y - 0.5 * length * math.sin(heading),
+                x - 0.5 * length * cos(heading),
+                y - 0.5 * length * sin(heading),
                 z,
                 heading,
                 length,
-                v.getWidth(vid),
+                width,
             )
         return out
 
