@@ -32,7 +32,7 @@ test-all: setup system-deps
 
 # The ratios to bare SUMO with the machine's spells paired out (bench_sumo.py gives the phases).
 bench: setup
-	$(BIN)/python benchmarks/bench_lockstep.py --cases pm,human,complete,detectors
+	$(BIN)/python benchmarks/bench_lockstep.py --cases pm,human,complete,rerun,detectors
 
 nets-check: setup
 	$(BIN)/python sumo_nets/build.py --check

@@ -15,13 +15,15 @@ with ``--against`` the earlier tree runs its own code the same way), beside bare
 ego of point mass and IDM stand-ins (the loop's own floor: snapshot, pose written, contacts,
 trace); ``human``, the full vehicle and the human driver; ``complete``, the default episode with
 Rerun off (what ``python -m ua_sumo.experiment`` runs per episode: the default config's human
-driver, competitor, faults, sensors, detector, mitigation and trace observer); ``detectors``, the
-complete episode with the ``--detectors`` kinds and brake assist. The loops run without their
+driver, competitor, faults, sensors, detector, mitigation and trace observer); ``rerun``, the same
+with Rerun on (the vehicle boxes kept every tick; writing the ``.rrd`` after the last tick is not
+in a turn: ``bench_sumo.py`` times it); ``detectors``, the complete episode with the
+``--detectors`` kinds and brake assist. The loops run without their
 profile laps. A turn's time is its process's CPU time (``time.process_time``):
 while one case runs the others block on a pipe and spend none.
 
     python benchmarks/bench_lockstep.py [--duration 60] [--densities 4,8,24] [--slice 25]
-        [--cases pm,human,complete,detectors] [--detectors model_based] [--against TREE]
+        [--cases pm,human,complete,rerun,detectors] [--detectors model_based] [--against TREE]
         [--split] [--cpu N]
 
 ``--against TREE`` adds TREE's run of every case to the same lockstep, so the after / before
@@ -43,6 +45,7 @@ CASES = {
     "pm": "ego loop: point mass + IDM stand-ins",
     "human": "ego loop: full vehicle + human driver",
     "complete": "complete default episode, Rerun off",
+    "rerun": "complete default episode, Rerun on",
     "detectors": "complete + detectors + brake assist",
 }
 """``--cases`` keys and the ``bench_sumo.CASES`` each runs."""
