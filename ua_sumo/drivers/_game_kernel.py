@@ -330,6 +330,15 @@ def competitor_blocks(comp, sc, any_ok):
 
 
 @njit
+def _headway_high(ps, vs, p_lo, p_hi, v_lo, len_s, len_c, min_v):
+    """The largest S-C headway (3.15, ``pair_headway``) over C's positions in [p_lo, p_hi]
+    at speeds of at least ``v_lo``: the bumper gap is largest at an extreme position, the
+    follower's speed is at least min(v_s, v_lo)."""
+    gap = max(max(abs(ps - p_lo), abs(ps - p_hi)) - 0.5 * (len_s + len_c), 0.0)
+    return gap / max(min(vs, v_lo), min_v)
+
+
+@njit
 def _bound(cl, ps, vs, p_lo, p_hi, v_lo, v_hi, saf_hi, ha_hi, fw_lo, fw_hi, beta_c, sp_c0,
            sigma_c, rp0, len_s, len_c, min_v, scale, rs):  # fmt: skip
     """:func:`_block_bound` on scalars (the block's summary and the situation's scalars)."""
@@ -345,8 +354,7 @@ def _bound(cl, ps, vs, p_lo, p_hi, v_lo, v_hi, saf_hi, ha_hi, fw_lo, fw_hi, beta
         s_hi = space_same(t_hi, scale, rs)
         # C's safety against S: at most that at the largest S-C headway in the block, which
         # tightens the bound only below the largest headway to A (the safety factor grows).
-        gap = max(max(abs(ps - p_lo), abs(ps - p_hi)) - 0.5 * (len_s + len_c), 0.0)
-        h_hi = gap / max(min(vs, v_lo), min_v)
+        h_hi = _headway_high(ps, vs, p_lo, p_hi, v_lo, len_s, len_c, min_v)
         if h_hi < ha_hi:
             sf = -1.0 if h_hi == 0.0 else safety(h_hi, sigma_c)
             saf_hi = min(saf_hi, (sf - sp_c0) * 0.5)
@@ -382,18 +390,99 @@ def _next_block(bub):
 
 
 @njit
-def row_value(cl, i, ego, comp, sc, has_c, beta_s, beta_c, k_min, tol, force_c, ws, hint=-1):
+def cheap_block_bounds(blocks, sc, beta_c):
+    """Per c_l (rows) and block of C's answers (columns): an upper bound of C's payoff over
+    the block that holds for every leader action, without an exp: :func:`_bound` with the
+    space payoff at its highest (the tent of 3.19 at its peak t_cs = 0, the ramp of 3.23 at
+    1) and C's safety against A alone. ``_bound`` of a block is at most this (the bracket
+    grows with both terms, the payoff with the bracket); -inf for a block without an
+    allowed answer, as there."""
+    nb = blocks.shape[1]
+    out = np.empty((2, nb))
+    rp0 = sc[S_RP0]
+    for cl in range(2):
+        s_hi = space_diff(0.0, sc[S_SCALE], sc[S_RAMP_SIGMA]) if cl == 0 else 1.0
+        for b in range(nb):
+            if blocks[B_ANY_OK, b] == 0.0:
+                out[cl, b] = -np.inf
+                continue
+            bracket = (1.0 - beta_c) * blocks[B_SAF_HI, b] + beta_c * (s_hi - rp0) * 0.5 + 1.0
+            fw = blocks[B_FW_HI, b] if bracket >= 0.0 else blocks[B_FW_LO, b]
+            out[cl, b] = fw * bracket - 1.0 + _BOUND_MARGIN
+    return out
+
+
+@njit
+def _search_block(cl, b, ps, vs, comp, beta_c, any_ok, space_c, h_sc, u_c, best, sp_c0,
+                  sigma_c, rp0, len_s, len_c, min_v, scale, rs):  # fmt: skip
+    """C's payoff (into ``u_c``), space payoff and S-C headway of every answer of block ``b``
+    to the leader action at (``ps``, ``vs``); returns the highest of ``best`` and them."""
+    for j in range(b * BLOCK, min((b + 1) * BLOCK, comp.shape[1])):
+        saf_c, spc, h = _cell(
+            cl, ps, vs, comp[C_POS, j], comp[C_SPEED, j], comp[C_SP_A, j], comp[C_H_A, j],
+            sp_c0, sigma_c, rp0, len_s, len_c, min_v, scale, rs,
+        )  # fmt: skip
+        space_c[j] = spc
+        h_sc[j] = h
+        allowed = not any_ok or comp[C_OK, j] != 0.0
+        u = total(comp[C_FW, j], saf_c, spc, beta_c) if allowed else -np.inf
+        u_c[j] = u
+        best = max(best, u)
+    return best
+
+
+@njit
+def _row_loses(cl, ps, vs, fw_s, sp_stay, sp_change, sp_s0, sigma_rule, blocks, searched, bub,
+               space_c, h_sc, u_c, cut, beta_s, k_min, v_floor, rp0, len_s, len_c, min_v,
+               scale, rs):  # fmt: skip
+    """Whether S's value of the leader action at (``ps``, ``vs``) is below ``v_floor`` or
+    -inf, from a partial search of C's answers: ``cut`` is C's best payoff found less the
+    tolerance, so C's best-response set lies within the searched answers at or above ``cut``
+    and the unsearched blocks whose bound ``bub`` is at or above it. S's value, its payoff at
+    the worst of that set for it, is at most its payoff with its safety at the largest S-C
+    headway and C's space payoff at the lowest over those answers (known for the searched
+    ones; bounded for a block as in :func:`_space_low` and :func:`_change_safety_high`)."""
+    nc = u_c.size
+    s_lo = np.inf
+    h_hi = -np.inf
+    for b in range(blocks.shape[1]):
+        if searched[b]:
+            for j in range(b * BLOCK, min((b + 1) * BLOCK, nc)):
+                if u_c[j] >= cut:
+                    s_lo = min(s_lo, space_c[j])
+                    h_hi = max(h_hi, h_sc[j])
+        elif bub[b] >= cut:
+            p_lo, p_hi, v_lo = blocks[B_POS_LO, b], blocks[B_POS_HI, b], blocks[B_V_LO, b]
+            d_lo, d_hi = max(v_lo, min_v), max(blocks[B_V_HI, b], min_v)
+            s_lo = min(s_lo, _space_low(cl, ps, p_lo, p_hi, d_lo, d_hi, rp0, scale, rs))
+            if cl == 1:
+                h_hi = max(h_hi, _headway_high(ps, vs, p_lo, p_hi, v_lo, len_s, len_c, min_v))
+    saf_hi = _leader_safety(cl, sp_stay, sp_change, sp_s0, sigma_rule, h_hi)
+    if not saf_hi + _BOUND_MARGIN > k_min:
+        return True  # S's safety fails at every answer that can be C's best response
+    return total(fw_s, saf_hi, -s_lo, beta_s) + _BOUND_MARGIN < v_floor
+
+
+@njit
+def row_value(cl, i, ego, comp, sc, has_c, beta_s, beta_c, k_min, tol, force_c, ws, hint=-1,
+              v_floor=np.nan):  # fmt: skip
     """S's guaranteed payoff for the leader action (cl, i) and C's pessimistic answer.
 
     C's best-response set (3.28) holds the answers within ``tol`` of C's best payoff; S counts
     on the worst of them for itself (3.27; the first such answer among equals). C's answers
-    are searched block by block from the highest payoff bound down: a block whose bound is
-    below C's best payoff found, less the tolerance, holds no best response and is skipped.
-    S's own action constraints are not applied here. ``ws`` is the scratch of :func:`solve`.
-    The block ``hint`` (C's answer to a neighbouring leader action) is searched first: a good
-    best payoff early skips more blocks. The order changes which blocks are skipped, never the
-    result: every answer within ``tol`` of C's best lies in a block that is searched.
-    The cells and bounds are evaluated on scalars taken out of the arrays once per row.
+    are searched block by block: first the block ``hint`` (C's answer to a neighbouring
+    leader action: a good best payoff early skips more blocks), then from the highest payoff
+    bound down. A block whose bound is below C's best payoff found, less the tolerance,
+    holds no best response and is skipped; the blocks whose exp-free bound
+    (:func:`cheap_block_bounds`) is below it after the hint block get no exact bound at all.
+    The order changes which blocks are skipped, never the result: every answer within
+    ``tol`` of C's best lies in a block that is searched. S's own action constraints are not
+    applied here. ``ws`` is the scratch of :func:`solve`.
+
+    ``v_floor`` (not NaN): the caller needs the row only if its value is at least that and
+    finite; after the hint block, when :func:`_row_loses` shows it cannot be, the row ends
+    with (-inf, the hint block's first answer), which the caller never keeps. The cells and
+    bounds are evaluated on scalars taken out of the arrays once per row.
     """
     fw_s = ego[E_FW, i]
     sp_stay, sp_change = ego[E_SP_STAY, i], ego[E_SP_CHANGE, i]
@@ -414,56 +503,55 @@ def row_value(cl, i, ego, comp, sc, has_c, beta_s, beta_c, k_min, tol, force_c, 
         )  # fmt: skip
         saf = _leader_safety(cl, sp_stay, sp_change, sp_s0, sigma_rule, h)
         return (total(fw_s, saf, -spc, beta_s) if saf > k_min else -np.inf), force_c
-    blocks, any_ok, space_c, h_sc, u_c, done, bub = ws
-    nc, nb = comp.shape[1], blocks.shape[1]
+    blocks, any_ok, space_c, h_sc, u_c, searched, bub, cheap = ws
+    nb = blocks.shape[1]
+    cb = cheap[cl]
+    searched[:] = False
+    best = -np.inf
+    if hint >= 0 and cb[hint] != -np.inf:
+        searched[hint] = True
+        best = _search_block(cl, hint, ps, vs, comp, beta_c, any_ok, space_c, h_sc, u_c, best,
+                             sp_c0, sigma_c, rp0, len_s, len_c, min_v, scale, rs)  # fmt: skip
+    cut0 = best - tol
     for b in range(nb):
-        if blocks[B_ANY_OK, b] == 0.0:
-            bub[b] = -np.inf
+        if searched[b] or cb[b] == -np.inf or cb[b] < cut0:
+            bub[b] = -np.inf  # searched, no allowed answer, or no best response
             continue
         bub[b] = _bound(
             cl, ps, vs, blocks[B_POS_LO, b], blocks[B_POS_HI, b], blocks[B_V_LO, b],
             blocks[B_V_HI, b], blocks[B_SAF_HI, b], blocks[B_HA_HI, b], blocks[B_FW_LO, b],
             blocks[B_FW_HI, b], beta_c, sp_c0, sigma_c, rp0, len_s, len_c, min_v, scale, rs,
         )  # fmt: skip
-    done[:] = False
-    best = -np.inf
-    for k in range(nb + 1):
-        b_next = -1
-        ub_next = -np.inf
-        if k == 0:
-            if hint < 0 or bub[hint] == -np.inf:
-                continue
-            b_next, ub_next = hint, bub[hint]
-        else:
-            b_next, ub_next = _next_block(bub)
+    if not math.isnan(v_floor) and best != -np.inf:
+        loses = _row_loses(
+            cl, ps, vs, fw_s, sp_stay, sp_change, sp_s0, sigma_rule, blocks, searched, bub,
+            space_c, h_sc, u_c, cut0, beta_s, k_min, v_floor, rp0, len_s, len_c, min_v, scale,
+            rs,
+        )  # fmt: skip
+        if loses:
+            return -np.inf, hint * BLOCK
+    while True:
+        b_next, ub_next = _next_block(bub)
         if b_next < 0 or ub_next < best - tol:
             break
         bub[b_next] = -np.inf
-        for j in range(b_next * BLOCK, min((b_next + 1) * BLOCK, nc)):
-            saf_c, spc, h = _cell(
-                cl, ps, vs, comp[C_POS, j], comp[C_SPEED, j], comp[C_SP_A, j], comp[C_H_A, j],
-                sp_c0, sigma_c, rp0, len_s, len_c, min_v, scale, rs,
-            )  # fmt: skip
-            space_c[j] = spc
-            h_sc[j] = h
-            u = (
-                -np.inf
-                if any_ok and comp[C_OK, j] == 0.0
-                else total(comp[C_FW, j], saf_c, spc, beta_c)
-            )
-            u_c[j] = u
-            done[j] = True
-            best = max(best, u)
+        searched[b_next] = True
+        best = _search_block(cl, b_next, ps, vs, comp, beta_c, any_ok, space_c, h_sc, u_c, best,
+                             sp_c0, sigma_c, rp0, len_s, len_c, min_v, scale, rs)  # fmt: skip
+    nc = comp.shape[1]
     cut = best - tol
     worst = np.inf
     answer = 0
-    for j in range(nc):
-        if done[j] and u_c[j] >= cut:
-            saf = _leader_safety(cl, sp_stay, sp_change, sp_s0, sigma_rule, h_sc[j])
-            v = total(fw_s, saf, -space_c[j], beta_s) if saf > k_min else -np.inf
-            if v < worst:
-                worst = v
-                answer = j
+    for b in range(nb):  # the searched answers in index order
+        if not searched[b]:
+            continue
+        for j in range(b * BLOCK, min((b + 1) * BLOCK, nc)):
+            if u_c[j] >= cut:
+                saf = _leader_safety(cl, sp_stay, sp_change, sp_s0, sigma_rule, h_sc[j])
+                v = total(fw_s, saf, -space_c[j], beta_s) if saf > k_min else -np.inf
+                if v < worst:
+                    worst = v
+                    answer = j
     return worst, answer
 
 
@@ -504,9 +592,8 @@ def _change_safety_high(ego, sc, i, pc_lo, pc_hi, vc_lo):
     a_s[i]: its safety against A, and against C at the largest S-C headway that C's positions
     and speeds allow (the bumper gap is largest at an extreme position, the follower's speed
     is at least min(v_s, least v_c); the safety factor grows with the headway)."""
-    ps, vs = ego[E_POS, i], ego[E_SPEED, i]
-    gap = max(max(abs(ps - pc_lo), abs(ps - pc_hi)) - 0.5 * (sc[S_LEN_S] + sc[S_LEN_C]), 0.0)
-    h_hi = gap / max(min(vs, vc_lo), sc[S_MIN_V])
+    h_hi = _headway_high(ego[E_POS, i], ego[E_SPEED, i], pc_lo, pc_hi, vc_lo, sc[S_LEN_S],
+                         sc[S_LEN_C], sc[S_MIN_V])  # fmt: skip
     return _leader_safety(1, 0.0, ego[E_SP_CHANGE, i], sc[S_SP_S0], sc[S_SIGMA_RULE], h_hi)
 
 
@@ -520,9 +607,11 @@ def solve(ego, comp, sc, has_c, beta_s, beta_c, k_min, tol, force_c):
     value -inf and index 0 where no action is feasible. ``fallback`` is the highest stay
     action that keeps behind B (0 if none) and ``fallback_answer`` C's answer to it (computed
     only when no stay action is feasible, else 0). An action's value is at most S's payoff
-    with its safety at its best (for a change, against C too: :func:`_change_safety_high`) and
-    C's space payoff at its worst; actions are tried from the highest such bound down, and the
-    search of one c_l stops once the bound falls below the best value found. Without C an
+    with its safety against B (stay) or A (change) and C's space payoff at the floor of its
+    range, a bound without an exp; actions are tried from the highest such bound down, the
+    search of one c_l stops once the bound falls below the best value found, a change whose
+    safety against C fails at every answer (:func:`_change_safety_high`) is skipped, and a
+    row that cannot reach the best value ends early (``row_value``'s ``v_floor``). Without C an
     action's value is that bound less the margin, so the search is one pass in index order
     (:func:`_solve_alone`, the same result).
     """
@@ -544,12 +633,11 @@ def solve(ego, comp, sc, has_c, beta_s, beta_c, k_min, tol, force_c):
     else:
         blocks = np.empty((BLOCK_ROWS, 0))  # C's answer is forced: no search over blocks
     scratch = np.empty((3, nc))
-    ws = (blocks, any_ok, scratch[0], scratch[1], scratch[2], np.zeros(nc, dtype=np.bool_),
-          np.empty(blocks.shape[1]))  # fmt: skip
-    min_v = sc[S_MIN_V]
+    nb = blocks.shape[1]
+    ws = (blocks, any_ok, scratch[0], scratch[1], scratch[2], np.zeros(nb, dtype=np.bool_),
+          np.empty(nb), cheap_block_bounds(blocks, sc, beta_c))  # fmt: skip
     pc_lo, pc_hi = comp[C_POS].min(), comp[C_POS].max()
     vc_lo = comp[C_SPEED].min()
-    d_lo, d_hi = max(vc_lo, min_v), max(comp[C_SPEED].max(), min_v)
     ub = np.empty(n)
     v_out = np.empty(2)
     i_out = np.zeros(2, dtype=np.int64)
@@ -557,19 +645,16 @@ def solve(ego, comp, sc, has_c, beta_s, beta_c, k_min, tol, force_c):
     for cl in range(2):
         ok_row = E_OK_STAY if cl == 0 else E_OK_CHANGE
         sp_row = E_SP_STAY if cl == 0 else E_SP_CHANGE
+        # C's space payoff is at least its value at the floor of 3.19 (0) or 3.23 (-1).
+        space_lo = -0.5 * sc[S_RP0] if cl == 0 else -0.5 * (1.0 + sc[S_RP0])
         for i in range(n):
+            # S's safety against B (stay) or A (change): against C it can only be lower.
             saf = (ego[sp_row, i] - sc[S_SP_S0]) * 0.5
-            if cl == 1:
-                saf = _change_safety_high(ego, sc, i, pc_lo, pc_hi, vc_lo)
             if ego[ok_row, i] == 0.0 or not saf + _BOUND_MARGIN > k_min:
                 # Infeasible, or S's safety fails for every answer of C.
                 ub[i] = -np.inf
                 continue
-            neg_space = -_space_low(
-                cl, ego[E_POS, i], pc_lo, pc_hi, d_lo, d_hi, sc[S_RP0], sc[S_SCALE],
-                sc[S_RAMP_SIGMA],
-            )  # fmt: skip
-            ub[i] = total(ego[E_FW, i], saf, neg_space, beta_s) + _BOUND_MARGIN
+            ub[i] = total(ego[E_FW, i], saf, -space_lo, beta_s) + _BOUND_MARGIN
         order = np.argsort(-ub, kind="mergesort")
         v_best, i_best, a_best = -np.inf, n, 0
         hint = -1
@@ -577,9 +662,12 @@ def solve(ego, comp, sc, has_c, beta_s, beta_c, k_min, tol, force_c):
             i = order[k]
             if ub[i] == -np.inf or ub[i] < v_best:
                 break
-            v, a = row_value(
-                cl, i, ego, comp, sc, has_c, beta_s, beta_c, k_min, tol, force_c, ws, hint
-            )
+            if cl == 1:
+                saf_hi = _change_safety_high(ego, sc, i, pc_lo, pc_hi, vc_lo)
+                if not saf_hi + _BOUND_MARGIN > k_min:
+                    continue  # S's safety against C fails at every answer: the value is -inf
+            v, a = row_value(cl, i, ego, comp, sc, has_c, beta_s, beta_c, k_min, tol, force_c,
+                             ws, hint, v_best)  # fmt: skip
             hint = a // BLOCK
             if v > v_best or (v == v_best and i < i_best):
                 v_best, i_best, a_best = v, i, a
