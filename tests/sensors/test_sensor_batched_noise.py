@@ -157,12 +157,14 @@ def test_the_bus_kernels_compiled_entry_equals_its_dispatcher(make_output):
     truth = tuple(float(getattr(make_output(speed_mps=21.5), n)) for n in CHANNEL_NAMES)
     outs = []
     for fn in (entry, _kernel.bus_step):
-        work, out = s._work.copy(), np.empty(s._os_shape)
+        work, out = s._work.copy(), np.zeros((4, *s._os_shape))
         fn(truth, 0.25, 0.0, True, True, 3, s._z, work, out)
         outs.append((work, out))
     assert np.array_equal(outs[0][0], outs[1][0], equal_nan=True)
     assert np.array_equal(outs[0][1], outs[1][1])
     assert not np.array_equal(outs[0][0], s._work, equal_nan=True)  # the call did write
+    # ... into its tick's block of the batch only.
+    assert np.all(outs[0][1][3] != 0.0) and not outs[0][1][:3].any()
 
 
 def test_values_of_other_number_types_and_the_gps_corners(make_output):

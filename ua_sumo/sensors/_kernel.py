@@ -10,7 +10,9 @@ Python and numpy operations it replaces, so the readings are identical bit for b
 
 The kernel keeps its constants, its state and its outputs in one array (``work``), laid out by
 the offsets below; the standard normals of a batch of ticks come in a second (``z``, of shape
-(ticks, oversample_factor, bus channels): one block per tick, drawn by numpy).
+(ticks, oversample_factor, bus channels): one block per tick, drawn by numpy), and the
+oversampled samples of the same ticks go to a third (``out``, (ticks, oversampled channels,
+oversample_factor)), one block per tick.
 """
 
 from __future__ import annotations
@@ -49,9 +51,10 @@ def work_size(n_oversampled: int, oversample_factor: int) -> int:
 def bus_step(truth, accel, brake, use_command, has_prev, j, z, work, out):
     """One tick (module docstring). ``truth``: the 11 true values; with ``use_command`` the
     pedal channels (0 and 2) read ``accel`` and ``brake`` instead; ``has_prev``: the last
-    tick's truth is the start of the interpolation; ``j``: this tick's block of ``z``.
-    Writes the oversampled samples into ``out`` (rows: channels, oldest first; a new array
-    from the caller, as numba's boxing of a returned array costs more than the kernel) and
+    tick's truth is the start of the interpolation; ``j``: this tick's block of ``z`` and of
+    ``out``. Writes the oversampled samples into ``out[j]`` (rows: channels, oldest first;
+    ``out`` holds a batch of ticks like ``z``, each tick's block the reading's array, as
+    numba's boxing of a returned array costs more than the kernel) and
     the clean truth and the measurements into ``work``; returns what the caller reads of
     them, the 8 measurements and the clean GPS truth (vx, vy, vz), as one tuple of floats
     (cheaper than reading them back from ``work``)."""
@@ -63,7 +66,7 @@ def bus_step(truth, accel, brake, use_command, has_prev, j, z, work, out):
             elif i == 2:
                 v = brake
         work[W_CLEAN + i] = v if work[W_LO + i] <= v <= work[W_HI + i] else math.nan
-    n_os_ch, n_os = out.shape
+    n_os_ch, n_os = out.shape[1], out.shape[2]
     for i in range(N_BUS):
         work[W_MEAS + i] = work[W_CLEAN + i] + z[j, n_os - 1, i] * work[W_STD + i]
     osi = W_FRAC + n_os
@@ -78,7 +81,7 @@ def bus_step(truth, accel, brake, use_command, has_prev, j, z, work, out):
         span = now - start
         sd = work[W_STD + i]
         for m in range(n_os):
-            out[c, m] = start + work[W_FRAC + m] * span + z[j, m, i] * sd
+            out[j, c, m] = start + work[W_FRAC + m] * span + z[j, m, i] * sd
     for i in range(N_BUS):
         work[W_PREV + i] = work[W_CLEAN + i]
     m = W_MEAS

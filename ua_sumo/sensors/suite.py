@@ -144,9 +144,9 @@ _bus_entry = None
 def _bus_kernel(z: np.ndarray, work: np.ndarray, out: np.ndarray):
     """``_kernel.bus_step``'s entry (``compiled_entry``) for the one signature
     ``SensorSuite.step`` calls it with (11 floats, two floats, two bools, an int, float64 arrays
-    of 3, 1 and 2 dimensions), at the first call; the step passes ``float()`` of every value and
-    its own arrays. Kept in the module, not the suite, so that a suite pickles and copies as
-    before."""
+    of 3, 1 and 3 dimensions), at the first call; the step passes its own arrays, and values
+    that the entry unboxes with float() (numbers). Kept in the module, not the suite, so that a
+    suite pickles and copies as before."""
     global _bus_entry
     if _bus_entry is None:
         example = ((0.0,) * _N_CHANNELS, 0.0, 0.0, True, True, 0, z, work, out)
@@ -250,6 +250,7 @@ class SensorSuite:
         self._rng: np.random.Generator | None = None
         self._prev_time_s = math.nan
         self._z = np.empty((0, n_os, _N_BUS))
+        self._os = np.empty((0, *self._os_shape))
         self._batch_len = 0
         self._batch_at = 0
 
@@ -261,6 +262,7 @@ class SensorSuite:
         self.grade.reset()
         self._prev_time_s = math.nan
         self._z = self._z[:0]
+        self._os = self._os[:0]
         self._batch_len = 0
         self._batch_at = 0
 
@@ -286,18 +288,22 @@ class SensorSuite:
         if j >= self._batch_len:
             n_os = self.params.oversample_factor
             self._z = self._rng.standard_normal((NOISE_BATCH, n_os, _N_BUS))
+            # The batch's oversampled samples: each tick's block is its reading's array (a
+            # C-ordered view, cheaper than a new array per tick; nothing writes it later).
+            self._os = np.empty((NOISE_BATCH, *self._os_shape))
             self._batch_len = NOISE_BATCH
             j = 0
         self._batch_at = j + 1
-        oversampled = np.empty(self._os_shape)
-        bus = _bus_entry or _bus_kernel(self._z, self._work, oversampled)
+        os_batch = self._os
+        bus = _bus_entry or _bus_kernel(self._z, self._work, os_batch)
         if command is None:
             r = bus(truth, 0.0, 0.0, False, time_s > self._prev_time_s, j, self._z, self._work,
-                    oversampled)  # fmt: skip
+                    os_batch)  # fmt: skip
         else:
             r = bus(truth, command.accel_pedal, command.brake_pedal, True,
-                    time_s > self._prev_time_s, j, self._z, self._work, oversampled)  # fmt: skip
+                    time_s > self._prev_time_s, j, self._z, self._work, os_batch)  # fmt: skip
         self._prev_time_s = time_s
+        oversampled = os_batch[j]
         # r: the 8 bus measurements, then the clean GPS truth (vx, vy, vz).
         gx, gy, gz, fresh = self.gps.sample(time_s, r[8], r[9], r[10])
         grade_rad, grade_ok = self.grade.update(time_s, gx, gy, gz, fresh)
