@@ -54,6 +54,11 @@ rounds 19.7 -> 11.9 us. What remains, per 50 Hz step in context: the feature ste
 about 4-5 us each (the chain's own Python, the expected network's kernel call about 1.2-1.7 us
 of dispatch and 2.7 us of arithmetic, 48 tanh of it), smoothing and joining the section about
 2.5 us, the trace row and the four steps that decide nothing about 1 us.
+
+Later, ``--against`` 093581d, 9 rounds, load 4-5 on 2 cores, the same weights: the feature step
+in one compiled call (``_features_kernel.push_point``) 0.19 (0.18-0.30) per point for ours
+(7.7 -> 1.45 us), 0.28 for the vector of 2.24; the whole detector step 0.67 (0.40-0.80),
+5.5 -> 3.7 us per 50 Hz step; chain, networks and smoothing cases unchanged code, ratio 1.0.
 """
 
 from __future__ import annotations
