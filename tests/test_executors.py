@@ -81,6 +81,39 @@ def test_prepare_loads_the_configured_detectors(monkeypatch):
     assert "ua_sumo.detect.model_based" in sys.modules
 
 
+def test_prepare_settles_every_egos_start(monkeypatch):
+    """After ``prepare`` each ego of each road starts steady without the pedal search (libsumo
+    imported too), so a worker's first episode costs what its later ones do."""
+    import sys
+
+    from ua_sumo.experiment import resolve_config
+    from ua_sumo.experiment.executors import prepare
+    from ua_sumo.road import load_road
+    from ua_sumo.vehicle import plant
+    from ua_sumo.vehicle.plant import Vehicle
+
+    monkeypatch.setattr(plant, "_SETTLED", {})
+    roads = ("oval_climb", "flat_hill")
+    config = resolve_config(
+        None, ['experiment.roads=["oval_climb", "flat_hill"]', "episode.egos=2",
+               "episode.ego_start_s_m=400.0", "detector.kinds=[]"],
+    )  # fmt: skip
+    prepare(config)
+    assert "libsumo" in sys.modules
+    steps = []
+    step = Vehicle.step
+    monkeypatch.setattr(Vehicle, "step", lambda self, *a: steps.append(1) or step(self, *a))
+    grades = set()
+    for name in roads:
+        for j in range(2):
+            grade = load_road(name).at(400.0 + j * config.episode.ego_spacing_m).grade
+            grades.add(grade)
+            Vehicle().reset(config.episode.ego_start_speed_mps, grade)
+    assert steps == [] and len(grades) >= 2 and len(plant._SETTLED) == len(grades)
+    Vehicle().reset(config.episode.ego_start_speed_mps + 1.0, 0.0)  # not an ego's start
+    assert len(steps) > 1000
+
+
 @pytest.mark.sumo
 def test_forked_and_spawned_workers_give_the_serial_bytes(tmp_path):
     """Forked workers run on the main process's loaded kernels and car model; spawned ones

@@ -66,8 +66,9 @@ def prepare(config: ExperimentConfig, workers: int = 1) -> None:
     """What every episode of ``config`` needs and the first would otherwise pay for: the
     kernels its episodes call (``kernel_groups``; on ``workers`` processes, see
     ``warm_kernels``), the car model of the plant its drivers drive (measured once, then kept
-    on disk for the workers, ``ua_sumo.drivers.car_model``), and the modules and weights of
-    its detectors (one throwaway set is built; seconds on first use). Forked pool workers
+    on disk for the workers, ``ua_sumo.drivers.car_model``), the modules and weights of its
+    detectors (one throwaway set is built; seconds on first use), and for SUMO episodes
+    libsumo and the egos' steady starts (``sim.episode.prepare_starts``). Forked pool workers
     inherit all of it; a spawned one prepares for the first config it is given."""
     from ua_sumo.drivers.car_model import car_model
 
@@ -78,6 +79,10 @@ def prepare(config: ExperimentConfig, workers: int = 1) -> None:
         from ua_sumo.detect.config import build_detectors
 
         build_detectors(config.detector)
+    if kind == "sumo":
+        from ua_sumo.sim.episode import prepare_starts
+
+        prepare_starts(config.episode, config.experiment.roads or (config.episode.road,))
 
 
 def available_cores() -> int:

@@ -347,6 +347,20 @@ def build_stack(
     )
 
 
+def prepare_starts(params: EpisodeParams, roads: Sequence[str]) -> None:
+    """What the first of these episodes on these roads would pay for and the rest not: the
+    import of libsumo, and each ego's steady start (its plant reset at its start speed and
+    grade, which ``Vehicle`` keeps per process). A worker forked after this starts every
+    episode as its later ones do."""
+    import libsumo  # noqa: F401 (0.3 s, once a process)
+
+    for name in roads:
+        road = load_road(name)
+        for j in range(params.egos):
+            s_m = params.ego_start_s_m + j * params.ego_spacing_m
+            make_plant(params.plant).reset(params.ego_start_speed_mps, road.at(s_m).grade)
+
+
 def run_episode(
     params: EpisodeParams,
     traffic: TrafficParams,
