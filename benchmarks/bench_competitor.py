@@ -1,25 +1,34 @@
 """Cost of the lane-change game's calls per 50 Hz step, on seeded lane-change situations.
 
 Run: ``python benchmarks/bench_competitor.py [--situations N] [--rounds R] [--seed S]``.
-Prints microseconds per call (CPU time of this process, the least over interleaved rounds: a
+Prints microseconds per call (CPU time of this thread, the least over interleaved rounds: a
 shared machine's load inflates wall time) of what one tick costs while a lane change is under
 way:
 
 * the SUMO competitor's answer (``CompetitorPolicy.accel``: eq. 3.28 from the cars, one call
   into the compiled kernel), once per tick per encounter;
 * the ego's game (``build_matrices`` + ``solve_game``, eq. 3.27-3.28), once per tick while the
-  ego negotiates, and its prediction of C's answer from the same matrices;
+  ego negotiates, the solve alone (``solve_game`` on matrices built once), and its prediction
+  of C's answer from the same matrices;
 * C's payoff terms for the estimate of eq. 3.29 (twice per tick);
 
 and the time ``ua_sumo.kernels.warm_all`` takes to load every kernel (compiled on the first
 run of a fresh checkout, loaded from numba's disk cache afterwards).
+
+``--against TREE`` (an earlier checkout, e.g. ``git worktree add``) compares code: paired rounds
+(``paired``: one process per tree and round, the order alternating), each call's time before ->
+after with the median and range over rounds of after / before, and whether both trees gave
+the same solutions, answers and payoff terms bit for bit.
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
+import json
 import time
 from collections.abc import Callable, Sequence
+from pathlib import Path
 
 import numpy as np
 
@@ -53,9 +62,39 @@ def situations(n: int, rng: np.random.Generator) -> list[tuple[GameSituation, fl
 
 
 def _per_call_us(fn: Callable[[], int], rounds: list[float]) -> None:
-    t0 = time.process_time()
+    t0 = time.thread_time()
     calls = fn()
-    rounds.append((time.process_time() - t0) / calls * 1e6)
+    rounds.append((time.thread_time() - t0) / calls * 1e6)
+
+
+def against(tree: Path, n: int, seed: int, rounds: int) -> int:
+    """Paired rounds against ``tree``; 0 when both trees' outputs are identical."""
+    from paired import paired_runs, print_ratios
+
+    args = ["--json", "--situations", str(n), "--seed", str(seed), "--rounds", "3"]
+    runs = paired_runs(__file__, tree, rounds, lambda _: args)
+    print(f"CPU time per call, least of 3 passes over {n} situations a process, median of "
+          f"{rounds} rounds (one process per tree and round, alternating); ratio = median over "
+          "rounds of after / before (range)")  # fmt: skip
+    print_ratios(runs, lambda run, name: run["times"][name], 45)
+    same = len({run["digest"] for run in runs["before"] + runs["after"]}) == 1
+    print(f"  solutions, answers and terms: {'identical' if same else 'DIFFERENT'}")
+    return 0 if same else 1
+
+
+def digest(sits: list, p) -> str:
+    """A hash of every output the benchmark's calls give (bit for bit)."""
+    h = hashlib.sha256()
+    for s, q in sits:
+        m = build_matrices(s, p)
+        sol = solve_game(m, 0.0, q, p, prefer_change=True)
+        c = s.competitor
+        pol = CompetitorPolicy(q, p)
+        h.update(repr((sol, competitor_answer(m, s.ego.accel_mps2, True, q, p, 0.0),
+                       competitor_payoff_terms(m, s.ego.accel_mps2, True, 0.3, p),
+                       pol.accel(c, s.ego, True, 1.8, 3.6, s.target_leader, s.origin_leader),
+                       )).encode())  # fmt: skip
+    return h.hexdigest()
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -63,7 +102,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--situations", type=int, default=1000)
     parser.add_argument("--rounds", type=int, default=5)
     parser.add_argument("--seed", type=int, default=13)
+    parser.add_argument(
+        "--against", type=Path, default=None, help="an earlier checkout: paired rounds, CPU time"
+    )
+    parser.add_argument("--json", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
+    if args.against is not None:
+        if not (args.against / "ua_sumo" / "drivers" / "game.py").is_file():
+            raise SystemExit(f"--against {args.against}: no ua_sumo package there")
+        return against(args.against.resolve(), args.situations, args.seed, args.rounds)
 
     from ua_sumo.kernels import warm_all
 
@@ -88,6 +135,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             solve_game(build_matrices(s, p), 0.0, q, p, prefer_change=True)
         return len(sits)
 
+    def solve_only() -> int:
+        for m, (_, q) in zip(matrices, sits, strict=True):
+            solve_game(m, 0.0, q, p, prefer_change=True)
+        return len(sits)
+
     def prediction() -> int:
         for m, (s, q) in zip(matrices, sits, strict=True):
             competitor_answer(m, s.ego.accel_mps2, True, q, p, 0.0)
@@ -101,6 +153,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     cases = {
         "competitor answer (CompetitorPolicy.accel)": competitor,
         "ego game (build_matrices + solve_game)": ego_game,
+        "solve alone (solve_game on matrices)": solve_only,
         "ego's prediction of C (from matrices)": prediction,
         "payoff terms for eq. 3.29": terms,
     }
@@ -108,6 +161,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     for _ in range(args.rounds):
         for name, fn in cases.items():
             _per_call_us(fn, per_call[name])
+    if args.json:  # one process's figures, for ``against``
+        import ua_sumo
+
+        times = {name: min(r) for name, r in per_call.items()}
+        print(json.dumps({"package": str(Path(ua_sumo.__file__).parent), "times": times,
+                          "digest": digest(sits, p)}))  # fmt: skip
+        return 0
     print(f"warm_all: {warm_s:.2f} s (wall)")
     for name, rounds in per_call.items():
         print(f"{name:45s} {min(rounds):8.1f} us/call (median {np.median(rounds):.1f})")
