@@ -19,6 +19,7 @@ observers receive every ego's step and build what they keep (``ua_sumo.sim.obser
 
 from __future__ import annotations
 
+import gc
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -190,83 +191,92 @@ def run_loop(
     spent = dict.fromkeys(PHASES, 0.0)
     t0 = clock()
     k = 0
-    for k in range(n_steps):  # noqa: B007 (k is the count of ticks run)
-        tp = clock()
-        snaps = world.snapshots()
-        if profile:
-            tp = _lap(spent, "snapshot", tp)
-        cmds = {}
-        for s in stacks:
-            cmds[s.ego_id] = s.driver.step(snaps[s.ego_id], s.output)
-        if profile:
-            tp = _lap(spent, "driver", tp)
-        for s in stacks:
-            for responder in s.responders:
-                responder.step(world, snaps[s.ego_id], s.driver)
-        if profile:
-            tp = _lap(spent, "responders", tp)
-        acted = {}
-        poses = {}
-        for s in stacks:
-            snap, cmd, last_out = snaps[s.ego_id], cmds[s.ego_id], s.output
-            faulted, label = s.fault.step(snap.time_s, cmd, last_out, snap.grade)
+    # The ticks make no reference cycles (tests/sim/test_loop_gc.py), so the cyclic collector
+    # would only walk the heap: in a 120-s default episode 100 young passes and one full one
+    # over every object of the process, 20-25 us a tick (2-3 %). Paused for the ticks only.
+    collecting = gc.isenabled()
+    gc.disable()
+    try:
+        for k in range(n_steps):  # noqa: B007 (k is the count of ticks run)
+            tp = clock()
+            snaps = world.snapshots()
             if profile:
-                tp = _lap(spent, "fault", tp)
-            last_det = s.last.detections if s.last is not None else {}
-            inp, mvalues = s.mitigation.step(faulted, cmd, last_det, last_out)
+                tp = _lap(spent, "snapshot", tp)
+            cmds = {}
+            for s in stacks:
+                cmds[s.ego_id] = s.driver.step(snaps[s.ego_id], s.output)
             if profile:
-                tp = _lap(spent, "mitigation", tp)
-            out = s.plant.step(inp, dt)
-            s.pose = advance_pose(
-                s.pose, out.vx_mps, out.vy_mps, out.yaw_rate_radps, snap.curvature_1pm, dt
-            )
-            s.output = out
-            acted[s.ego_id] = (faulted, label, inp, mvalues)
-            poses[s.ego_id] = (s.pose, out.long_accel_mps2)
+                tp = _lap(spent, "driver", tp)
+            for s in stacks:
+                for responder in s.responders:
+                    responder.step(world, snaps[s.ego_id], s.driver)
             if profile:
-                tp = _lap(spent, "plant", tp)
-        world.set_poses(poses)
-        world.step()
-        if profile:
-            tp = _lap(spent, "world", tp)
-        steps = {}
-        hit = False
-        now = world.time_s
-        for s in stacks:
-            hits = tuple(world.collisions(s.ego_id))
+                tp = _lap(spent, "responders", tp)
+            acted = {}
+            poses = {}
+            for s in stacks:
+                snap, cmd, last_out = snaps[s.ego_id], cmds[s.ego_id], s.output
+                faulted, label = s.fault.step(snap.time_s, cmd, last_out, snap.grade)
+                if profile:
+                    tp = _lap(spent, "fault", tp)
+                last_det = s.last.detections if s.last is not None else {}
+                inp, mvalues = s.mitigation.step(faulted, cmd, last_det, last_out)
+                if profile:
+                    tp = _lap(spent, "mitigation", tp)
+                out = s.plant.step(inp, dt)
+                s.pose = advance_pose(
+                    s.pose, out.vx_mps, out.vy_mps, out.yaw_rate_radps, snap.curvature_1pm, dt
+                )
+                s.output = out
+                acted[s.ego_id] = (faulted, label, inp, mvalues)
+                poses[s.ego_id] = (s.pose, out.long_accel_mps2)
+                if profile:
+                    tp = _lap(spent, "plant", tp)
+            world.set_poses(poses)
+            world.step()
             if profile:
-                tp = _lap(spent, "collisions", tp)
-            snap, cmd = snaps[s.ego_id], cmds[s.ego_id]
-            faulted, label, inp, mvalues = acted[s.ego_id]
-            # The pedal sensors read the driver's pedals (GP_d), not what the ECU received.
-            reading = s.sensors.step(now, s.output, cmd) if s.sensors is not None else None
+                tp = _lap(spent, "world", tp)
+            steps = {}
+            hit = False
+            now = world.time_s
+            for s in stacks:
+                hits = tuple(world.collisions(s.ego_id))
+                if profile:
+                    tp = _lap(spent, "collisions", tp)
+                snap, cmd = snaps[s.ego_id], cmds[s.ego_id]
+                faulted, label, inp, mvalues = acted[s.ego_id]
+                # The pedal sensors read the driver's pedals (GP_d), not what the ECU received.
+                reading = s.sensors.step(now, s.output, cmd) if s.sensors is not None else None
+                if profile:
+                    tp = _lap(spent, "sensors", tp)
+                detections = {}
+                if s.detectors:
+                    if reading is None:
+                        raise ValueError(f"ego {s.ego_id!r} has detectors but no sensors")
+                    # What the car's own systems know: brake assist has cut the engine power.
+                    context = {"engine_cut": inp.throttle_limit <= 0.0, **mvalues}
+                    for d in s.detectors:
+                        detections[d.name] = d.step(reading, snap, context)
+                if profile:
+                    tp = _lap(spent, "detectors", tp)
+                step = EgoStep(
+                    k, now, snap, cmd, faulted, inp, label, s.output, s.pose, reading,
+                    detections, mvalues, hits,
+                )  # fmt: skip
+                s.last = step
+                steps[s.ego_id] = step
+                if hits:
+                    contacts[s.ego_id].extend(hits)
+                    hit = True
+            for obs in observers:
+                obs.step(steps)
             if profile:
-                tp = _lap(spent, "sensors", tp)
-            detections = {}
-            if s.detectors:
-                if reading is None:
-                    raise ValueError(f"ego {s.ego_id!r} has detectors but no sensors")
-                # What the car's own systems know: brake assist has cut the engine power.
-                context = {"engine_cut": inp.throttle_limit <= 0.0, **mvalues}
-                for d in s.detectors:
-                    detections[d.name] = d.step(reading, snap, context)
-            if profile:
-                tp = _lap(spent, "detectors", tp)
-            step = EgoStep(
-                k, now, snap, cmd, faulted, inp, label, s.output, s.pose, reading,
-                detections, mvalues, hits,
-            )  # fmt: skip
-            s.last = step
-            steps[s.ego_id] = step
-            if hits:
-                contacts[s.ego_id].extend(hits)
-                hit = True
-        for obs in observers:
-            obs.step(steps)
-        if profile:
-            tp = _lap(spent, "observers", tp)
-        if hit and stop_on_collision:
-            break
+                tp = _lap(spent, "observers", tp)
+            if hit and stop_on_collision:
+                break
+    finally:
+        if collecting:
+            gc.enable()
     wall = clock() - t0
     return LoopResult(k + 1 if n_steps else 0, wall, contacts, spent if profile else {})
 
