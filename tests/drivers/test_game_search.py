@@ -182,3 +182,41 @@ def test_cheap_bounds_hold_over_every_cell():
     t = np.concatenate([np.linspace(-12.0, 12.0, 4001), np.linspace(-1e-3, 1e-3, 2001)])
     peak = K.space_diff(0.0, sc[K.S_SCALE], sc[K.S_RAMP_SIGMA])
     assert all(K.space_diff(float(x), sc[K.S_SCALE], sc[K.S_RAMP_SIGMA]) <= peak for x in t)
+
+
+def test_row_bounds_hold_over_every_row():
+    # The leader bounds that order and skip the rows are at least S's value of every row
+    # (the exhaustive search's), the one without an exp at least the tighter one, and both
+    # -inf exactly where no answer of C gives a finite value and the bound says so.
+    rng = np.random.default_rng(17)
+    p = GameParams()
+    _, _, k_min, tol = _game._setup(p)
+    tight = 0
+    for sit in _situations(rng, 60):
+        m = _game.build_matrices(sit, p)
+        beta_s, beta_c = beta_of_q(rng.uniform(-3, 3)), beta_of_q(rng.uniform(-3, 3))
+        comp = m.comp
+        span = (comp[K.C_POS].min(), comp[K.C_POS].max(), comp[K.C_SPEED].min(),
+                comp[K.C_SPEED].max())  # fmt: skip
+        value = _row_values(m, beta_s, beta_c, k_min, tol)
+        for cl in range(2):
+            for i in range(m.grid.size):
+                cheap = K.row_bound(cl, i, m.ego, m.scalars, beta_s, k_min)
+                exact = K.row_bound(cl, i, m.ego, m.scalars, beta_s, k_min, span)
+                assert cheap >= exact >= value[cl, i]
+                tight += exact != -np.inf and exact < value[cl, i] + 0.15
+    assert tight >= 500  # the tighter bound is within 0.15 of the value often
+
+
+def _row_values(m, beta_s, beta_c, k_min, tol):
+    """S's value of every leader action (2, n) by the exhaustive search (-inf: infeasible)."""
+    safety_s, safety_c, space_c = K.full_matrices(m.ego, m.comp, m.scalars)
+    u_c = m.fw_c * ((1.0 - beta_c) * safety_c + beta_c * space_c + 1.0) - 1.0
+    ok_c = m.comp[K.C_OK] != 0.0
+    if ok_c.any():
+        u_c = np.where(ok_c, u_c, -np.inf)
+    u_s = m.fw_s * ((1.0 - beta_s) * safety_s + beta_s * -space_c + 1.0) - 1.0
+    u_s = np.where(safety_s > k_min, u_s, -np.inf)
+    in_br = u_c >= u_c.max(axis=-1, keepdims=True) - tol
+    value = np.where(in_br, u_s, np.inf).min(axis=-1)
+    return np.where(m.leader_ok, value, -np.inf)

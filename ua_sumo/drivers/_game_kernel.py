@@ -598,6 +598,31 @@ def _change_safety_high(ego, sc, i, pc_lo, pc_hi, vc_lo):
 
 
 @njit
+def row_bound(cl, i, ego, sc, beta_s, k_min, span=None):
+    """An upper bound of S's value of the leader action (cl, i) (3.27, with C present); -inf
+    when the action is infeasible or S's safety fails at every answer of C. Without ``span``
+    no exp: S's safety against B (stay) or A (change) and C's space payoff at the floor of
+    3.19 (0) or 3.23 (-1). With ``span`` (the least and largest position and speed of C's
+    answers after T_cl) tighter: S's safety against C too at its best
+    (:func:`_change_safety_high`) and C's space payoff at its lowest (:func:`_space_low`)."""
+    ok_row = E_OK_STAY if cl == 0 else E_OK_CHANGE
+    sp_row = E_SP_STAY if cl == 0 else E_SP_CHANGE
+    saf = (ego[sp_row, i] - sc[S_SP_S0]) * 0.5
+    if span is None:
+        neg_space = -(-0.5 * sc[S_RP0] if cl == 0 else -0.5 * (1.0 + sc[S_RP0]))
+    else:
+        pc_lo, pc_hi, vc_lo, vc_hi = span
+        if cl == 1:
+            saf = _change_safety_high(ego, sc, i, pc_lo, pc_hi, vc_lo)
+        d_lo, d_hi = max(vc_lo, sc[S_MIN_V]), max(vc_hi, sc[S_MIN_V])
+        neg_space = -_space_low(cl, ego[E_POS, i], pc_lo, pc_hi, d_lo, d_hi, sc[S_RP0],
+                                sc[S_SCALE], sc[S_RAMP_SIGMA])  # fmt: skip
+    if ego[ok_row, i] == 0.0 or not saf + _BOUND_MARGIN > k_min:
+        return -np.inf
+    return total(ego[E_FW, i], saf, neg_space, beta_s) + _BOUND_MARGIN
+
+
+@njit
 def solve(ego, comp, sc, has_c, beta_s, beta_c, k_min, tol, force_c):
     """Best leader action per c_l (stay, change) by eq. 3.27-3.28, branch and bound.
 
@@ -608,10 +633,11 @@ def solve(ego, comp, sc, has_c, beta_s, beta_c, k_min, tol, force_c):
     action that keeps behind B (0 if none) and ``fallback_answer`` C's answer to it (computed
     only when no stay action is feasible, else 0). An action's value is at most S's payoff
     with its safety against B (stay) or A (change) and C's space payoff at the floor of its
-    range, a bound without an exp; actions are tried from the highest such bound down, the
-    search of one c_l stops once the bound falls below the best value found, a change whose
-    safety against C fails at every answer (:func:`_change_safety_high`) is skipped, and a
-    row that cannot reach the best value ends early (``row_value``'s ``v_floor``). Without C an
+    range, a bound without an exp (:func:`row_bound`); actions are tried from the highest such
+    bound down, and the search of one c_l stops once the bound falls below the best value
+    found. An action that gets so far is skipped when its tighter bound (``row_bound`` with
+    C's span) is below that value, and a row that cannot reach it ends early
+    (``row_value``'s ``v_floor``). Without C an
     action's value is that bound less the margin, so the search is one pass in index order
     (:func:`_solve_alone`, the same result).
     """
@@ -636,25 +662,14 @@ def solve(ego, comp, sc, has_c, beta_s, beta_c, k_min, tol, force_c):
     nb = blocks.shape[1]
     ws = (blocks, any_ok, scratch[0], scratch[1], scratch[2], np.zeros(nb, dtype=np.bool_),
           np.empty(nb), cheap_block_bounds(blocks, sc, beta_c))  # fmt: skip
-    pc_lo, pc_hi = comp[C_POS].min(), comp[C_POS].max()
-    vc_lo = comp[C_SPEED].min()
+    span = comp[C_POS].min(), comp[C_POS].max(), comp[C_SPEED].min(), comp[C_SPEED].max()
     ub = np.empty(n)
     v_out = np.empty(2)
     i_out = np.zeros(2, dtype=np.int64)
     a_out = np.zeros(2, dtype=np.int64)
     for cl in range(2):
-        ok_row = E_OK_STAY if cl == 0 else E_OK_CHANGE
-        sp_row = E_SP_STAY if cl == 0 else E_SP_CHANGE
-        # C's space payoff is at least its value at the floor of 3.19 (0) or 3.23 (-1).
-        space_lo = -0.5 * sc[S_RP0] if cl == 0 else -0.5 * (1.0 + sc[S_RP0])
         for i in range(n):
-            # S's safety against B (stay) or A (change): against C it can only be lower.
-            saf = (ego[sp_row, i] - sc[S_SP_S0]) * 0.5
-            if ego[ok_row, i] == 0.0 or not saf + _BOUND_MARGIN > k_min:
-                # Infeasible, or S's safety fails for every answer of C.
-                ub[i] = -np.inf
-                continue
-            ub[i] = total(ego[E_FW, i], saf, -space_lo, beta_s) + _BOUND_MARGIN
+            ub[i] = row_bound(cl, i, ego, sc, beta_s, k_min)
         order = np.argsort(-ub, kind="mergesort")
         v_best, i_best, a_best = -np.inf, n, 0
         hint = -1
@@ -662,10 +677,8 @@ def solve(ego, comp, sc, has_c, beta_s, beta_c, k_min, tol, force_c):
             i = order[k]
             if ub[i] == -np.inf or ub[i] < v_best:
                 break
-            if cl == 1:
-                saf_hi = _change_safety_high(ego, sc, i, pc_lo, pc_hi, vc_lo)
-                if not saf_hi + _BOUND_MARGIN > k_min:
-                    continue  # S's safety against C fails at every answer: the value is -inf
+            if row_bound(cl, i, ego, sc, beta_s, k_min, span) < v_best:
+                continue  # the tighter bound, only for the rows that get this far
             v, a = row_value(cl, i, ego, comp, sc, has_c, beta_s, beta_c, k_min, tol, force_c,
                              ws, hint, v_best)  # fmt: skip
             hint = a // BLOCK
