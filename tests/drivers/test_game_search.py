@@ -20,24 +20,8 @@ def exhaustive_solve(ego, comp, sc, beta_s, beta_c, k_min, tol, force_c):
     """``K.solve``'s result (with a competitor) by evaluating every cell: C's best-response
     set per leader action (3.28), S's worst payoff over it (3.27, the first answer among
     equals), the first best leader action per c_l; -inf and index 0 where none is feasible."""
-    safety_s, safety_c, space_c = K.full_matrices(ego, comp, sc)
-    fw_s = ego[K.E_FW][None, :, None]
-    fw_c = comp[K.C_FW][None, None, :]
-    u_c = fw_c * ((1.0 - beta_c) * safety_c + beta_c * space_c + 1.0) - 1.0
-    ok_c = comp[K.C_OK] != 0.0
-    if ok_c.any():
-        u_c = np.where(ok_c, u_c, -np.inf)
-    u_s = fw_s * ((1.0 - beta_s) * safety_s + beta_s * -space_c + 1.0) - 1.0
-    u_s = np.where(safety_s > k_min, u_s, -np.inf)
-    if force_c >= 0:
-        in_br = np.broadcast_to(np.arange(u_c.shape[-1]) == force_c, u_c.shape)
-    else:
-        in_br = u_c >= u_c.max(axis=-1, keepdims=True) - tol
-    worst = np.where(in_br, u_s, np.inf)
-    answer = np.argmin(worst, axis=-1)
-    value = np.take_along_axis(worst, answer[..., None], axis=-1)[..., 0]
+    value, answer = _row_search(ego, comp, sc, beta_s, beta_c, k_min, tol, force_c)
     leader_ok = ego[[K.E_OK_STAY, K.E_OK_CHANGE]] != 0.0
-    value = np.where(leader_ok, value, -np.inf)
     out_v, out_i, out_a = [], [], []
     for cl in range(2):
         i = int(np.argmax(value[cl]))
@@ -210,13 +194,27 @@ def test_row_bounds_hold_over_every_row():
 
 def _row_values(m, beta_s, beta_c, k_min, tol):
     """S's value of every leader action (2, n) by the exhaustive search (-inf: infeasible)."""
-    safety_s, safety_c, space_c = K.full_matrices(m.ego, m.comp, m.scalars)
-    u_c = m.fw_c * ((1.0 - beta_c) * safety_c + beta_c * space_c + 1.0) - 1.0
-    ok_c = m.comp[K.C_OK] != 0.0
+    return _row_search(m.ego, m.comp, m.scalars, beta_s, beta_c, k_min, tol, -1)[0]
+
+
+def _row_search(ego, comp, sc, beta_s, beta_c, k_min, tol, force_c):
+    """S's value of every leader action (2, n; -inf where infeasible) and C's answer that
+    gives it (the first of the worst best responses), from every cell of the game."""
+    safety_s, safety_c, space_c = K.full_matrices(ego, comp, sc)
+    fw_s = ego[K.E_FW][None, :, None]
+    fw_c = comp[K.C_FW][None, None, :]
+    u_c = fw_c * ((1.0 - beta_c) * safety_c + beta_c * space_c + 1.0) - 1.0
+    ok_c = comp[K.C_OK] != 0.0
     if ok_c.any():
         u_c = np.where(ok_c, u_c, -np.inf)
-    u_s = m.fw_s * ((1.0 - beta_s) * safety_s + beta_s * -space_c + 1.0) - 1.0
+    u_s = fw_s * ((1.0 - beta_s) * safety_s + beta_s * -space_c + 1.0) - 1.0
     u_s = np.where(safety_s > k_min, u_s, -np.inf)
-    in_br = u_c >= u_c.max(axis=-1, keepdims=True) - tol
-    value = np.where(in_br, u_s, np.inf).min(axis=-1)
-    return np.where(m.leader_ok, value, -np.inf)
+    if force_c >= 0:
+        in_br = np.broadcast_to(np.arange(u_c.shape[-1]) == force_c, u_c.shape)
+    else:
+        in_br = u_c >= u_c.max(axis=-1, keepdims=True) - tol
+    worst = np.where(in_br, u_s, np.inf)
+    answer = np.argmin(worst, axis=-1)
+    value = np.take_along_axis(worst, answer[..., None], axis=-1)[..., 0]
+    leader_ok = ego[[K.E_OK_STAY, K.E_OK_CHANGE]] != 0.0
+    return np.where(leader_ok, value, -np.inf), answer
