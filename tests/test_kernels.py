@@ -227,3 +227,41 @@ def test_every_kernel_module_is_listed():
     assert uses == set(kernels.KERNEL_MODULES)
     assert all(d.signatures is not None for d in kernels.dispatchers().values())
     assert len(kernels.dispatchers()) >= 25
+
+
+# A kernel that calls a kernel of another module, both cached: numba re-checks a cache against
+# the kernel's own source file only.
+_CALLEE = "from numba import njit\n\n\n@njit(cache=True)\ndef g(x):\n    return x + {inc}\n"
+_CALLER = (
+    "from numba import njit\n\nfrom depmod import g\n\n\n"
+    "@njit(cache=True)\ndef f(x):\n    return g(x) * 2.0\n"
+)
+_RUN_CALLER = """
+import json, sys
+sys.path.insert(0, sys.argv[1])
+from ua_sumo import kernels
+kernels.KERNEL_MODULES, kernels._COMPILED_IN = ("depmod", "callmod"), ()
+flushed = kernels.drop_stale_caches() if sys.argv[2] == "1" else None
+import callmod
+print(json.dumps([flushed, callmod.f(1.0)]))
+"""
+
+
+@pytest.mark.skipif(not HAVE_NUMBA, reason="nothing is cached without numba")
+def test_a_callee_changed_in_another_module_flushes_its_callers_cache(tmp_path):
+    def run(drop: bool):
+        out = subprocess.run([sys.executable, "-c", _RUN_CALLER, str(tmp_path), str(int(drop))],
+                             capture_output=True, text=True, check=True)  # fmt: skip
+        return json.loads(out.stdout.strip().splitlines()[-1])
+
+    (tmp_path / "depmod.py").write_text(_CALLEE.format(inc="1.0"))
+    (tmp_path / "callmod.py").write_text(_CALLER)
+    cache_dir = str(tmp_path / "__pycache__")
+    assert run(drop=True) == [[cache_dir], 4.0]  # no stamp yet: flushed, then compiled
+    assert (tmp_path / "__pycache__" / kernels.SOURCES_STAMP).is_file()
+    assert run(drop=True) == [[], 4.0]  # the same sources: the caches are kept
+    (tmp_path / "depmod.py").write_text(_CALLEE.format(inc="10.0"))
+    # numba alone: the caller's cache is fresh by its own file, so it keeps the old callee.
+    assert run(drop=False) == [None, 4.0]
+    assert run(drop=True) == [[cache_dir], 22.0]
+    assert run(drop=True) == [[], 22.0]

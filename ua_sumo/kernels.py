@@ -15,9 +15,12 @@ Without numba the kernels are plain Python and there is nothing to warm.
 
 from __future__ import annotations
 
+import hashlib
 import importlib
+import importlib.util
 import multiprocessing
 from collections.abc import Sequence
+from pathlib import Path
 
 from ua_sumo.vehicle._jit import HAVE_NUMBA
 
@@ -155,12 +158,69 @@ WARMERS = {
 model-based or fused detector calls it (``ua_sumo.experiment.executors.kernel_groups``)."""
 
 
+SOURCES_STAMP = "ua_sumo_kernel_sources.sha256"
+"""The file, in each directory of numba's caches, naming the kernel sources they were built
+from (``drop_stale_caches``)."""
+
+
+_COMPILED_IN = ("ua_sumo.constants",)
+"""Modules outside :data:`KERNEL_MODULES` whose values kernels compile in (numba freezes a
+global at compile time)."""
+
+
+def _sources_digest() -> str:
+    """SHA-256 over the source files of :data:`KERNEL_MODULES` and ``_COMPILED_IN``, in order."""
+    h = hashlib.sha256()
+    for name in (*KERNEL_MODULES, *_COMPILED_IN):
+        origin = importlib.util.find_spec(name).origin
+        h.update(name.encode() + b"\0" + Path(origin).read_bytes() + b"\0")
+    return h.hexdigest()
+
+
+def drop_stale_caches() -> list[str]:
+    """Flush numba's on-disk caches of every kernel where they were built from other sources
+    of :data:`KERNEL_MODULES` than the present ones; the directories flushed.
+
+    numba checks a cached kernel against its own source file only, and a kernel compiles the
+    kernels it calls into itself: the plant's ``advance`` holds the tyre's, the model-based
+    core the game's ``solve``. After a change of a callee's module its callers' caches would
+    keep the old callee, silently (and ``benchmarks/compare_traces.py`` would compare the old
+    maths). So each cache directory keeps a stamp of the sources (:data:`SOURCES_STAMP`);
+    where it differs (or ``ua_sumo.constants``, whose values kernels compile in, changed),
+    every kernel cached there is flushed and compiles anew. Flushing does not
+    unload what this process has already loaded: call it first (``warm_all`` does)."""
+    if not HAVE_NUMBA:  # pragma: no cover - plain Python: nothing is cached
+        return []
+    digest = _sources_digest()
+    by_dir: dict[Path, list] = {}
+    for d in dispatchers().values():
+        cache = getattr(d, "_cache", None)
+        path = getattr(cache, "cache_path", None)
+        if path:  # a kernel without cache=True has none
+            by_dir.setdefault(Path(path), []).append(cache)
+    flushed = []
+    for path, caches in by_dir.items():
+        stamp = path / SOURCES_STAMP
+        try:
+            if stamp.read_text() == digest:
+                continue
+        except OSError:  # none yet: a fresh cache, or one from before the stamps
+            pass
+        for cache in caches:
+            cache.flush()
+        path.mkdir(parents=True, exist_ok=True)
+        stamp.write_text(digest)
+        flushed.append(str(path))
+    return flushed
+
+
 def warm_all(groups: Sequence[str] | None = None, workers: int = 1) -> None:
     """Compile, or load from numba's disk cache, every kernel with every signature that the
     episode loop uses, by making the loop's own calls on small inputs (the groups of
     :data:`WARMERS`, each documented there; ``groups``: only those, default all).
 
-    Idempotent and cheap once the cache exists (loading, about 0.1-0.5 s per process). With
+    Idempotent and cheap once the cache exists (loading, about 0.1-0.5 s per process); caches
+    built from other kernel sources are flushed first (``drop_stale_caches``). With
     ``workers`` > 1 the groups are first shared out over this process and ``workers`` - 1
     forked ones, which run at once (the caller makes sure a fork is safe: no SUMO open): on a
     cold cache their compiles then share the cores and land on disk, and this process's own
@@ -174,6 +234,7 @@ def warm_all(groups: Sequence[str] | None = None, workers: int = 1) -> None:
         raise ValueError(f"unknown kernel groups {unknown}; expected some of {tuple(WARMERS)}")
     if not HAVE_NUMBA:  # pragma: no cover - plain Python: nothing is compiled
         return
+    drop_stale_caches()
     if workers > 1 and len(names) > 1:
         _warm_forked(names, min(workers, len(names)))
     for name in names:
