@@ -208,8 +208,11 @@ def drop_stale_caches() -> list[str]:
             pass
         for cache in caches:
             cache.flush()
-        path.mkdir(parents=True, exist_ok=True)
-        stamp.write_text(digest)
+        try:
+            path.mkdir(parents=True, exist_ok=True)
+            stamp.write_text(digest)
+        except OSError:  # numba chose a place it can write; if not, it caches nothing there
+            pass
         flushed.append(str(path))
     return flushed
 
