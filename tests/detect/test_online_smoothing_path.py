@@ -1,7 +1,6 @@
-"""The online detector smooths the joined section's two rows itself (the kernel average, or
-``smooth_row`` where a sample is not finite) when the section is a C-ordered float64 block;
-any other block goes through ``OnlineSmoother.push_rows``. Both must give the same decisions
-and values, bit for bit, through sections with invalid (NaN) samples and one with no valid
+"""The online detector's decisions and values do not depend on how the sensors' oversampled
+arrays lie in memory (``OnlineSmoother.push_rows`` takes a C-ordered block as it is and copies
+any other), bit for bit, through sections with invalid (NaN) samples and one with no valid
 sample at all."""
 
 from __future__ import annotations
@@ -58,17 +57,3 @@ def test_the_two_smoothing_paths_decide_alike(readings):
     _same(fast, slow)
     # The NaN samples reached the detector: the all-NaN section gives no rise score there.
     assert any(not math.isnan(v["seqdet_rise_score"]) for v in fast)
-
-
-def test_joined_sections_with_invalid_samples_match_push_rows(readings, monkeypatch):
-    """The shipped detector (sections of several steps) against the same detector whose
-    joined blocks are Fortran-ordered copies (the same values), which go to ``push_rows``."""
-    import ua_sumo.detect.online as online
-
-    det = default_sequential_detector()
-    assert det.steps_per_point > 1
-    fast = _values(det, readings)
-    join = online._join
-    monkeypatch.setattr(online, "_join", lambda arrays, axis: np.asfortranarray(join(arrays, axis)))
-    slow = _values(default_sequential_detector(), readings)
-    _same(fast, slow)

@@ -109,13 +109,9 @@ def test_the_early_exit_of_a_row_changes_no_solution():
     # A row is cut off only when it provably cannot reach the best value found (or its value
     # is -inf): with the exit and without it (a NaN floor) every other row is the same, with
     # any hint block searched first.
-    rng = np.random.default_rng(99)
-    p = GameParams()
-    _, _, k_min, tol = _game._setup(p)
+    _, _, k_min, tol = _game._setup(GameParams())
     exits = 0
-    for sit in _situations(rng, 40):
-        m = _game.build_matrices(sit, p)
-        beta_s, beta_c = beta_of_q(rng.uniform(-2, 2)), beta_of_q(rng.uniform(-2, 2))
+    for m, beta_s, beta_c in _drawn_games(99, 40, 2.0):
         ws = _workspace(m, beta_c)
         want = exhaustive_solve(m.ego, m.comp, m.scalars, beta_s, beta_c, k_min, tol, -1)
         v_best = [want[0], want[1]]
@@ -132,6 +128,16 @@ def test_the_early_exit_of_a_row_changes_no_solution():
                             assert got[0] == -np.inf
                             assert full[0] < floor or full[0] == -np.inf
     assert exits >= 100
+
+
+def _drawn_games(seed: int, n: int, q_max: float):
+    """The matrices of ``n`` drawn situations, each with S's and C's weights beta of an
+    aggressiveness drawn in [-q_max, q_max]."""
+    rng = np.random.default_rng(seed)
+    p = GameParams()
+    for sit in _situations(rng, n):
+        m = _game.build_matrices(sit, p)
+        yield m, beta_of_q(rng.uniform(-q_max, q_max)), beta_of_q(rng.uniform(-q_max, q_max))
 
 
 def _workspace(m, beta_c):
@@ -172,13 +178,9 @@ def test_row_bounds_hold_over_every_row():
     # The leader bounds that order and skip the rows are at least S's value of every row
     # (the exhaustive search's), the one without an exp at least the tighter one, and both
     # -inf exactly where no answer of C gives a finite value and the bound says so.
-    rng = np.random.default_rng(17)
-    p = GameParams()
-    _, _, k_min, tol = _game._setup(p)
+    _, _, k_min, tol = _game._setup(GameParams())
     tight = 0
-    for sit in _situations(rng, 60):
-        m = _game.build_matrices(sit, p)
-        beta_s, beta_c = beta_of_q(rng.uniform(-3, 3)), beta_of_q(rng.uniform(-3, 3))
+    for m, beta_s, beta_c in _drawn_games(17, 60, 3.0):
         comp = m.comp
         span = (comp[K.C_POS].min(), comp[K.C_POS].max(), comp[K.C_SPEED].min(),
                 comp[K.C_SPEED].max())  # fmt: skip

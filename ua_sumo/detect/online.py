@@ -27,17 +27,12 @@ import pandas as pd
 from ua_sumo.components import Detection
 from ua_sumo.detect.features import OnlineFeatures, point_rows, point_series
 from ua_sumo.detect.sequential import ChainState, SequentialModel, detect_series
-from ua_sumo.detect.smoothing import OnlineSmoother, smooth_row
+from ua_sumo.detect.smoothing import OnlineSmoother
 from ua_sumo.trace import Column
 
 if TYPE_CHECKING:
     from ua_sumo.sensors.suite import SensorReading
     from ua_sumo.signals import WorldSnapshot
-
-_F8 = np.dtype(np.float64)
-"""The joined section's dtype from the suite's readings (the smoothing's fast path)."""
-_join = np.concatenate
-"""Joins a section's steps (``np.concatenate``: the tests put a Fortran-ordered join here)."""
 
 DEFAULT_OVERSAMPLED = ("speed_mps", "yaw_rate_radps", "long_accel_mps2")
 """The order of ``SensorReading.oversampled`` rows with the default ``SensorParams``."""
@@ -123,32 +118,14 @@ class SequentialUADetector:
         section.append(reading.oversampled)
         if len(section) < self.steps_per_point:
             return self._undecided
-        block = _join(section, 1) if self.steps_per_point > 1 else section[0]
+        block = np.concatenate(section, axis=1) if self.steps_per_point > 1 else section[0]
         self._section = []
         smoother = self._smoother
         if smoother is None:
             smoother = self._smoother = OnlineSmoother(
                 block.shape[1], self.model.features.smoothing
             )
-        if (
-            block.dtype is _F8
-            and block.flags.c_contiguous
-            and block.ndim == 2
-            and block.shape[1] == smoother.samples_per_section
-        ):
-            # What push_rows does after its checks (smooth_row), written out for the two rows:
-            # the kernel average, or smooth_row's own where a sample is not finite.
-            kernel = smoother.kernel
-            row = block[self._i_speed]
-            v = float(kernel.dot(row))
-            if not math.isfinite(v):
-                v = smooth_row(row, kernel)
-            row = block[self._i_accel]
-            a = float(kernel.dot(row))
-            if not math.isfinite(a):
-                a = smooth_row(row, kernel)
-        else:
-            v, a = smoother.push_rows(block, self._i_speed, self._i_accel)
+        v, a = smoother.push_rows(block, self._i_speed, self._i_accel)
         gp = 0.0 if context.get("engine_cut") else reading.accel_pedal
         rpm = reading.engine_rpm
         features = self._features

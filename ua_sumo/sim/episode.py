@@ -287,6 +287,16 @@ def driver_sources(driver: Driver, responders: Sequence[Responder]) -> tuple[Tra
     return tuple(sources)
 
 
+def ego_start(params: EpisodeParams, road: Road, j: int) -> EgoPose:
+    """Where ego ``j`` starts: ``j * ego_spacing_m`` ahead of ego 0, in the start lane."""
+    return EgoPose(
+        s_m=params.ego_start_s_m + j * params.ego_spacing_m,
+        lateral_m=road.lane_lateral_m(params.ego_start_lane),
+        heading_rad=0.0,
+        speed_mps=params.ego_start_speed_mps,
+    )
+
+
 def build_stack(
     params: EpisodeParams,
     road: Road,
@@ -326,17 +336,11 @@ def build_stack(
         d.reset(np.random.default_rng([s.sensors, 101 + k]))
     mitigation = mitigation or NullMitigation()
     mitigation.reset(np.random.default_rng([s.faults, 100]))
-    start = EgoPose(
-        s_m=params.ego_start_s_m + j * params.ego_spacing_m,
-        lateral_m=road.lane_lateral_m(params.ego_start_lane),
-        heading_rad=0.0,
-        speed_mps=params.ego_start_speed_mps,
-    )
     return EgoStack(
         ego_id=params.ego_id(j),
         plant=make_plant(params.plant),
         driver=driver,
-        start=start,
+        start=ego_start(params, road, j),
         body=EgoBody(),
         fault=fault,
         mitigation=mitigation,
@@ -357,8 +361,8 @@ def prepare_starts(params: EpisodeParams, roads: Sequence[str]) -> None:
     for name in roads:
         road = load_road(name)
         for j in range(params.egos):
-            s_m = params.ego_start_s_m + j * params.ego_spacing_m
-            make_plant(params.plant).reset(params.ego_start_speed_mps, road.at(s_m).grade)
+            start = ego_start(params, road, j)  # reset as start_egos resets it
+            make_plant(params.plant).reset(start.speed_mps, road.at(start.s_m).grade)
 
 
 def run_episode(
