@@ -1,10 +1,16 @@
 """The loop pauses the cyclic garbage collector for its ticks only, which is safe because a
 tick makes no reference cycles: the whole default pipeline (human driver, competitor, faults,
-sensors, both detectors, brake assist, trace) runs a SUMO episode and leaves none behind."""
+sensors, both detectors, brake assist, trace) runs a SUMO episode and leaves none behind.
+
+The episode runs in a fresh interpreter: in a test worker, cycles left by earlier tests (a
+closed matplotlib figure, seen in CI) can fall into the probed ticks and be counted as theirs."""
 
 from __future__ import annotations
 
 import gc
+import json
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -48,7 +54,7 @@ class CycleProbe:
             gc.garbage.clear()
 
 
-def _episode_with(probe: CycleProbe, monkeypatch) -> None:
+def _episode_with(probe: CycleProbe) -> None:
     config = resolve_config(
         None,
         ["episode.duration_s=6.0", 'detector.kinds=["sequential", "model_based"]',
@@ -56,9 +62,7 @@ def _episode_with(probe: CycleProbe, monkeypatch) -> None:
     )  # fmt: skip
     prepare(config)  # as every run does: no kernel is loaded inside the ticks
     plain = episode.run_loop
-    monkeypatch.setattr(
-        episode, "run_loop", lambda w, s, n, obs, *a: plain(w, s, n, [*obs, probe], *a)
-    )
+    episode.run_loop = lambda w, s, n, obs, *a: plain(w, s, n, [*obs, probe], *a)
     params, _ = episode_for(config, 0)
     episode.run_episode(
         params, config.traffic, config.sumo, seeds_of(config, 0), faults=config.faults,
@@ -66,22 +70,46 @@ def _episode_with(probe: CycleProbe, monkeypatch) -> None:
     )  # fmt: skip
 
 
+def probe_fresh_episode(leak: bool) -> dict:
+    """Run in a fresh interpreter (see ``_in_fresh_interpreter``): what the probe saw."""
+    probe = CycleProbe(first=20, last=299, leak=leak)
+    _episode_with(probe)
+    assert probe.garbage is not None, "the probe never reached its last tick"
+    return {
+        "garbage": [f"{type(g).__qualname__}: {repr(g)[:80]}" for g in probe.garbage],
+        "lists": sum(isinstance(g, list) for g in probe.garbage),
+        "enabled": probe.enabled,
+        "enabled_after": gc.isenabled(),
+    }
+
+
+def _in_fresh_interpreter(leak: bool) -> dict:
+    script = (
+        "import importlib.util, json, sys\n"
+        "spec = importlib.util.spec_from_file_location('loop_gc_probe', sys.argv[1])\n"
+        "module = importlib.util.module_from_spec(spec)\n"
+        "spec.loader.exec_module(module)\n"
+        "print(json.dumps(module.probe_fresh_episode(sys.argv[2] == 'leak')))\n"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", script, __file__, "leak" if leak else "clean"],
+        capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr[-3000:]
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
 @pytest.mark.sumo
 @pytest.mark.parametrize("leak", [False, True], ids=["pipeline", "a_leaking_observer"])
-def test_the_ticks_make_no_reference_cycles(monkeypatch, leak):
-    probe = CycleProbe(first=20, last=299, leak=leak)
-    try:
-        _episode_with(probe, monkeypatch)
-    finally:
-        gc.set_debug(0)
-    assert probe.garbage is not None
+def test_the_ticks_make_no_reference_cycles(leak):
+    seen = _in_fresh_interpreter(leak)
     if leak:  # the probe sees cycles when there are some: one list a tick
-        assert sum(isinstance(g, list) for g in probe.garbage) >= 279
+        assert seen["lists"] >= 279
     else:
-        assert probe.garbage == []
+        assert seen["garbage"] == []
     # The collector was paused at every tick, and runs again after the loop.
-    assert probe.enabled == [False] * 300
-    assert gc.isenabled()
+    assert seen["enabled"] == [False] * 300
+    assert seen["enabled_after"]
 
 
 def _scripted(n: int, observers=()):
@@ -94,7 +122,7 @@ def _scripted(n: int, observers=()):
     return run_loop(world, [stack], n, observers)
 
 
-def test_the_collector_is_restored_as_it_was(monkeypatch):
+def test_the_collector_is_restored_as_it_was():
     gc.disable()
     try:
         _scripted(5)
